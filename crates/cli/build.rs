@@ -1,0 +1,1 @@
+fn main(){ s2v_build::link_runtime_libraries(false); }

@@ -1,0 +1,1 @@
+fn main(){ println!("{}", s2v_sim::mujoco_version()); }

@@ -1,0 +1,45 @@
+use std::path::{Path, PathBuf};
+
+use crate::SimError;
+
+/// Where a model's MJCF files come from: each is a folder under [`asset_dir`], unpacked from a
+/// pinned PyPI wheel by `make setup`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AssetSource {
+    /// `dm_control/suite/` of `dm-control==1.0.50`.
+    DmControl,
+    /// `gymnasium_robotics/envs/assets/` of `gymnasium-robotics==1.2.3`.
+    GymnasiumRobotics,
+}
+
+impl AssetSource {
+    fn folder(self) -> &'static str {
+        match self {
+            AssetSource::DmControl => "dm_control",
+            AssetSource::GymnasiumRobotics => "gymnasium_robotics",
+        }
+    }
+
+    /// Absolute path of `relative` inside this source's folder (it may not exist).
+    pub fn path(self, relative: impl AsRef<Path>) -> Result<PathBuf, SimError> {
+        let root = asset_dir().join(self.folder());
+        if !root.is_dir() {
+            return Err(SimError::AssetsMissing { path: root });
+        }
+        Ok(root.join(relative))
+    }
+}
+
+/// The project-local dependency folder; `S2V_DEPS_DIR` overrides the one baked in at build time.
+pub fn deps_dir() -> PathBuf {
+    std::env::var_os("S2V_DEPS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("S2V_DEFAULT_DEPS_DIR")))
+}
+
+/// Root of the unpacked model files; `S2V_ASSETS_DIR` overrides `<deps>/assets`.
+pub fn asset_dir() -> PathBuf {
+    std::env::var_os("S2V_ASSETS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| deps_dir().join("assets"))
+}

@@ -1,0 +1,361 @@
+//! Headless rendering: an EGL context on the first usable device (Mesa's llvmpipe on a
+//! machine without a GPU), MuJoCo's own offscreen framebuffer, RGB u8 and depth in metres.
+//!
+//! A [`Renderer`] is bound to the thread that made it (EGL contexts are per thread), so it is
+//! deliberately `!Send`: each environment thread creates its own.
+
+use std::marker::PhantomData;
+use std::num::NonZeroU32;
+use std::sync::Arc;
+
+use glutin::api::egl::context::PossiblyCurrentContext;
+use glutin::api::egl::device::Device;
+use glutin::api::egl::display::Display;
+use glutin::api::egl::surface::Surface;
+use glutin::config::{ConfigSurfaceTypes, ConfigTemplateBuilder};
+use glutin::context::{ContextApi, ContextAttributesBuilder, GlProfile, Version};
+use glutin::prelude::*;
+use glutin::surface::{PbufferSurface, SurfaceAttributesBuilder};
+use mujoco_rs::mujoco_c as ffi;
+use serde::{Deserialize, Serialize};
+
+use crate::{Data, Model, ObjKind, SimError};
+
+/// Visual quality settings. The choice is recorded in every run's metadata.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VisualPreset {
+    /// The model's own visual settings, exactly as dm_control renders them (for alignment
+    /// checks and figures).
+    Reference,
+    /// Shadow map 512, no floor reflection, no multisampling: about 5x faster on llvmpipe with
+    /// nearly identical images (see `docs/benchmarks.md`). The default for learning.
+    #[default]
+    Fast,
+}
+
+impl VisualPreset {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VisualPreset::Reference => "reference",
+            VisualPreset::Fast => "fast",
+        }
+    }
+}
+
+impl std::str::FromStr for VisualPreset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "reference" => Ok(Self::Reference),
+            "fast" => Ok(Self::Fast),
+            other => Err(format!("unknown visual preset '{other}' (expected 'reference' or 'fast')")),
+        }
+    }
+}
+
+const FAST_SHADOW_SIZE: i32 = 512;
+
+/// Which camera to render from.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Camera {
+    /// MuJoCo's default free camera (dm_control's `camera_id=-1`).
+    Free,
+    /// A model camera by index.
+    Index(usize),
+    /// A model camera by name.
+    Name(String),
+}
+
+impl Camera {
+    /// Resolves to MuJoCo's camera id (-1 for the free camera), checking it exists.
+    pub fn resolve(&self, model: &Model) -> Result<i32, SimError> {
+        match self {
+            Camera::Free => Ok(-1),
+            Camera::Index(i) if *i < model.ncam() => Ok(*i as i32),
+            Camera::Index(i) => Err(SimError::CameraOutOfRange {
+                index: *i,
+                count: model.ncam(),
+                model: model.name().to_string(),
+            }),
+            Camera::Name(name) => Ok(model.require_id(ObjKind::Camera, name)? as i32),
+        }
+    }
+}
+
+/// One rendered image: RGB rows top to bottom, and z-depth in metres if requested.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+    pub depth_m: Option<Vec<f32>>,
+}
+
+struct Gl {
+    context: PossiblyCurrentContext,
+    surface: Surface<PbufferSurface>,
+}
+
+impl Gl {
+    fn new() -> Result<Self, SimError> {
+        let gl_err = |e: glutin::error::Error| SimError::Gl(e.to_string());
+        let devices = Device::query_devices().map_err(gl_err)?;
+        let mut last = String::from("no EGL device found");
+        for device in devices {
+            match Self::on_device(&device) {
+                Ok(gl) => return Ok(gl),
+                Err(e) => last = e.to_string(),
+            }
+        }
+        Err(SimError::Gl(last))
+    }
+
+    fn on_device(device: &Device) -> Result<Self, glutin::error::Error> {
+        // SAFETY: the device comes from EGL's own enumeration.
+        let display = unsafe { Display::with_device(device, None)? };
+        let template = ConfigTemplateBuilder::new()
+            .with_surface_type(ConfigSurfaceTypes::PBUFFER)
+            .with_alpha_size(0)
+            .with_depth_size(24)
+            .with_stencil_size(8)
+            .build();
+        // SAFETY: valid display and template.
+        let config = unsafe { display.find_configs(template)? }.next().ok_or_else(|| {
+            glutin::error::Error::from(glutin::error::ErrorKind::NotSupported("no EGL config"))
+        })?;
+        // MuJoCo draws with the compatibility profile.
+        let attributes = ContextAttributesBuilder::new()
+            .with_profile(GlProfile::Compatibility)
+            .with_context_api(ContextApi::OpenGl(Some(Version::new(2, 0))))
+            .build(None);
+        // SAFETY: valid display and config.
+        let context = unsafe { display.create_context(&config, &attributes)? };
+        // MuJoCo renders into its own offscreen framebuffer; this surface only makes the
+        // context current, so it is tiny.
+        let one = NonZeroU32::new(1).unwrap();
+        let surface_attributes = SurfaceAttributesBuilder::<PbufferSurface>::new().build(one, one);
+        // SAFETY: valid display, config and size.
+        let surface = unsafe { display.create_pbuffer_surface(&config, &surface_attributes)? };
+        let context = context.make_current(&surface)?;
+        Ok(Self { context, surface })
+    }
+
+    fn make_current(&self) -> Result<(), SimError> {
+        self.context.make_current(&self.surface).map_err(|e| SimError::Gl(e.to_string()))
+    }
+}
+
+/// An offscreen renderer for one model, bound to the creating thread.
+pub struct Renderer {
+    // Field order matters: MuJoCo's GL objects are freed (in `Drop`) while the EGL context
+    // is still alive, and the context is dropped last.
+    context: Box<ffi::mjrContext>,
+    scene: Box<ffi::mjvScene>,
+    option: ffi::mjvOption,
+    perturb: ffi::mjvPerturb,
+    camera: ffi::mjvCamera,
+    model: Arc<Model>,
+    preset: VisualPreset,
+    buffer: (usize, usize),
+    near_m: f32,
+    far_m: f32,
+    scratch_rgb: Vec<u8>,
+    scratch_depth: Vec<f32>,
+    gl: Gl,
+    _not_send: PhantomData<*const ()>,
+}
+
+impl Renderer {
+    /// Creates a renderer for `model` with the given visual preset.
+    pub fn new(model: Arc<Model>, preset: VisualPreset) -> Result<Self, SimError> {
+        let gl = Gl::new()?;
+        gl.make_current()?;
+        let mut context_model = model.try_clone();
+        if preset == VisualPreset::Fast {
+            let quality = &mut context_model.raw_mut().vis.quality;
+            quality.shadowsize = quality.shadowsize.min(FAST_SHADOW_SIZE);
+            quality.offsamples = 0;
+        }
+        let buffer = (
+            context_model.raw().vis.global.offwidth.max(1) as usize,
+            context_model.raw().vis.global.offheight.max(1) as usize,
+        );
+        // SAFETY: the GL context is current on this thread; MuJoCo initialises the structs
+        // with its default functions before use.
+        let (context, scene, option, perturb, camera) = unsafe {
+            let mut context: Box<ffi::mjrContext> = Box::new(std::mem::zeroed());
+            ffi::mjr_defaultContext(context.as_mut());
+            ffi::mjr_makeContext(
+                context_model.as_ptr(),
+                context.as_mut(),
+                ffi::mjtFontScale::mjFONTSCALE_150 as i32,
+            );
+            ffi::mjr_setBuffer(ffi::mjtFramebuffer::mjFB_OFFSCREEN as i32, context.as_mut());
+            let mut scene: Box<ffi::mjvScene> = Box::new(std::mem::zeroed());
+            ffi::mjv_defaultScene(scene.as_mut());
+            let max_geom = 1000.max(2 * model.ngeom() as i32 + 100);
+            ffi::mjv_makeScene(model.as_ptr(), scene.as_mut(), max_geom);
+            if preset == VisualPreset::Fast {
+                scene.flags[ffi::mjtRndFlag::mjRND_REFLECTION as usize] = 0;
+            }
+            let mut option: ffi::mjvOption = std::mem::zeroed();
+            ffi::mjv_defaultOption(&mut option);
+            let mut perturb: ffi::mjvPerturb = std::mem::zeroed();
+            ffi::mjv_defaultPerturb(&mut perturb);
+            let mut camera: ffi::mjvCamera = std::mem::zeroed();
+            ffi::mjv_defaultCamera(&mut camera);
+            (context, scene, option, perturb, camera)
+        };
+        let raw = model.raw();
+        let extent = raw.stat.extent as f32;
+        let near_m = raw.vis.map.znear * extent;
+        let far_m = raw.vis.map.zfar * extent;
+        Ok(Self {
+            context,
+            scene,
+            option,
+            perturb,
+            camera,
+            model,
+            preset,
+            buffer,
+            near_m,
+            far_m,
+            scratch_rgb: Vec::new(),
+            scratch_depth: Vec::new(),
+            gl,
+            _not_send: PhantomData,
+        })
+    }
+
+    pub fn preset(&self) -> VisualPreset {
+        self.preset
+    }
+
+    pub fn model(&self) -> &Arc<Model> {
+        &self.model
+    }
+
+    /// Renders `data` from `camera` into a new frame.
+    pub fn render(
+        &mut self,
+        data: &mut Data,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        with_depth: bool,
+    ) -> Result<Frame, SimError> {
+        let mut rgb = vec![0u8; width * height * 3];
+        let mut depth = with_depth.then(|| vec![0f32; width * height]);
+        self.render_into(data, camera, width, height, &mut rgb, depth.as_deref_mut())?;
+        Ok(Frame { width, height, rgb, depth_m: depth })
+    }
+
+    /// Renders into caller-owned buffers (RGB `h*w*3`, depth `h*w` metres), rows top to
+    /// bottom, so a hot loop allocates nothing.
+    pub fn render_into(
+        &mut self,
+        data: &mut Data,
+        camera: &Camera,
+        width: usize,
+        height: usize,
+        rgb: &mut [u8],
+        depth_m: Option<&mut [f32]>,
+    ) -> Result<(), SimError> {
+        if width == 0 || height == 0 {
+            return Err(SimError::BadImageSize { width, height });
+        }
+        if rgb.len() != width * height * 3 {
+            return Err(SimError::BadLength {
+                what: "RGB image",
+                expected: width * height * 3,
+                got: rgb.len(),
+            });
+        }
+        if let Some(d) = depth_m.as_deref() {
+            if d.len() != width * height {
+                return Err(SimError::BadLength {
+                    what: "depth image",
+                    expected: width * height,
+                    got: d.len(),
+                });
+            }
+        }
+        assert!(
+            Arc::ptr_eq(data.model(), &self.model),
+            "renderer and data belong to different models"
+        );
+        let camera_id = camera.resolve(&self.model)?;
+        self.gl.make_current()?;
+        if width > self.buffer.0 || height > self.buffer.1 {
+            let (w, h) = (width.max(self.buffer.0), height.max(self.buffer.1));
+            // SAFETY: current context; MuJoCo reallocates its offscreen buffers.
+            unsafe {
+                ffi::mjr_resizeOffscreen(w as i32, h as i32, self.context.as_mut());
+                ffi::mjr_setBuffer(ffi::mjtFramebuffer::mjFB_OFFSCREEN as i32, self.context.as_mut());
+            }
+            self.buffer = (w, h);
+        }
+        // SAFETY: model, data, scene and context are valid and belong together; the viewport
+        // fits the offscreen buffer (ensured above); output buffers have the checked sizes.
+        unsafe {
+            if camera_id < 0 {
+                ffi::mjv_defaultFreeCamera(self.model.as_ptr(), &mut self.camera);
+            } else {
+                self.camera.type_ = ffi::mjtCamera::mjCAMERA_FIXED as i32;
+                self.camera.fixedcamid = camera_id;
+            }
+            ffi::mjv_updateScene(
+                self.model.as_ptr(),
+                data.as_mut_ptr(),
+                &self.option,
+                &self.perturb,
+                &mut self.camera,
+                ffi::mjtCatBit::mjCAT_ALL as i32,
+                self.scene.as_mut(),
+            );
+            let viewport = ffi::mjrRect { left: 0, bottom: 0, width: width as i32, height: height as i32 };
+            ffi::mjr_render(viewport, self.scene.as_mut(), self.context.as_ref());
+            self.scratch_rgb.resize(width * height * 3, 0);
+            let want_depth = depth_m.is_some();
+            if want_depth {
+                self.scratch_depth.resize(width * height, 0.0);
+            }
+            ffi::mjr_readPixels(
+                self.scratch_rgb.as_mut_ptr(),
+                if want_depth { self.scratch_depth.as_mut_ptr() } else { std::ptr::null_mut() },
+                viewport,
+                self.context.as_ref(),
+            );
+        }
+        // OpenGL reads rows bottom-up.
+        let row = width * 3;
+        for (y, out) in rgb.chunks_exact_mut(row).enumerate() {
+            let src = (height - 1 - y) * row;
+            out.copy_from_slice(&self.scratch_rgb[src..src + row]);
+        }
+        if let Some(depth) = depth_m {
+            let (near, far) = (self.near_m, self.far_m);
+            for (y, out) in depth.chunks_exact_mut(width).enumerate() {
+                let src = (height - 1 - y) * width;
+                for (o, &z) in out.iter_mut().zip(&self.scratch_depth[src..src + width]) {
+                    // Invert the perspective depth-buffer mapping to metric z-depth.
+                    *o = near / (1.0 - z * (1.0 - near / far));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Renderer {
+    fn drop(&mut self) {
+        let _ = self.gl.make_current();
+        // SAFETY: both were initialised by MuJoCo in `new`; the context is current.
+        unsafe {
+            ffi::mjr_freeContext(self.context.as_mut());
+            ffi::mjv_freeScene(self.scene.as_mut());
+        }
+    }
+}

@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# One-command, idempotent setup for a fresh machine.
+#
+# Installs, pinned:
+#   - Debian GL packages for headless EGL on Mesa llvmpipe;
+#   - MuJoCo 3.17.0's shared library and headers, from the PyPI `mujoco` wheel;
+#   - the MJCF model files shipped in the `dm-control` and `gymnasium-robotics` wheels
+#     (unpacked, never pip-installed);
+#   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel.
+# Everything lands in the git-ignored `.deps/` folder next to this repository's root.
+# A second run finds every stamp in place and returns in well under a second.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+DEPS="$ROOT/.deps"
+WHEELS="$DEPS/wheels"
+PYTHON="${PYTHON:-python3}"
+
+MUJOCO_VERSION=3.17.0
+DM_CONTROL_VERSION=1.0.50
+GYMNASIUM_ROBOTICS_VERSION=1.2.3
+TORCH_VERSION=2.13.0
+APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri)
+
+log() { printf '[setup] %s\n' "$*" >&2; }
+
+# A stamp records the exact version a step installed, so a version bump re-runs it.
+stamp_ok() { [[ -f "$DEPS/stamps/$1" && "$(cat "$DEPS/stamps/$1")" == "$2" ]]; }
+stamp_set() { mkdir -p "$DEPS/stamps"; printf '%s' "$2" > "$DEPS/stamps/$1"; }
+
+# Downloads one wheel (no dependencies) into .deps/wheels and prints its path.
+fetch_wheel() {
+  local spec="$1" platform_args=("${@:2}")
+  mkdir -p "$WHEELS"
+  local name="${spec%%==*}" version="${spec##*==}"
+  local pattern="${name//-/_}-${version}-*.whl"
+  local found
+  found=$(find "$WHEELS" -maxdepth 1 -name "$pattern" | head -n 1)
+  if [[ -z "$found" ]]; then
+    log "downloading $spec from PyPI"
+    "$PYTHON" -m pip download --quiet --no-deps --only-binary=:all: "${platform_args[@]}" -d "$WHEELS" "$spec" >&2
+    found=$(find "$WHEELS" -maxdepth 1 -name "$pattern" | head -n 1)
+  fi
+  [[ -n "$found" ]] || { log "could not download $spec"; exit 1; }
+  printf '%s' "$found"
+}
+
+# Extracts the members of a wheel under `prefix` into `dest`, dropping `strip` from their paths.
+unpack() {
+  local wheel="$1" prefix="$2" strip="$3" dest="$4"
+  "$PYTHON" - "$wheel" "$prefix" "$strip" "$dest" <<'PY'
+import os, sys, zipfile, shutil
+wheel, prefix, strip, dest = sys.argv[1:]
+with zipfile.ZipFile(wheel) as z:
+    for info in z.infolist():
+        name = info.filename
+        if not name.startswith(prefix) or name.endswith("/"):
+            continue
+        out = os.path.join(dest, name[len(strip):])
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        with z.open(info) as src, open(out + ".part", "wb") as dst:
+            shutil.copyfileobj(src, dst)
+        os.replace(out + ".part", out)
+        mode = (info.external_attr >> 16) & 0o777
+        if mode:
+            os.chmod(out, mode)
+PY
+}
+
+install_apt() {
+  local missing=()
+  for p in "${APT_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if ((${#missing[@]})); then
+    log "installing Debian packages: ${missing[*]}"
+    local sudo=""
+    [[ $(id -u) -eq 0 ]] || sudo="sudo"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  fi
+}
+
+MANYLINUX=(--platform manylinux_2_28_x86_64 --python-version 3.11 --implementation cp --abi cp311)
+
+install_mujoco() {
+  stamp_ok mujoco "$MUJOCO_VERSION" && [[ -f "$DEPS/mujoco/lib/libmujoco.so" ]] && return
+  local wheel
+  wheel=$(fetch_wheel "mujoco==$MUJOCO_VERSION" "${MANYLINUX[@]}")
+  rm -rf "$DEPS/mujoco"
+  unpack "$wheel" "mujoco/libmujoco.so" "mujoco/" "$DEPS/mujoco/lib"
+  unpack "$wheel" "mujoco/include/" "mujoco/" "$DEPS/mujoco"
+  ln -sf "libmujoco.so.$MUJOCO_VERSION" "$DEPS/mujoco/lib/libmujoco.so"
+  stamp_set mujoco "$MUJOCO_VERSION"
+  log "MuJoCo $MUJOCO_VERSION in .deps/mujoco"
+}
+
+install_models() {
+  if ! stamp_ok dm_control "$DM_CONTROL_VERSION"; then
+    local wheel
+    wheel=$(fetch_wheel "dm-control==$DM_CONTROL_VERSION")
+    rm -rf "$DEPS/assets/dm_control"
+    unpack "$wheel" "dm_control/suite/" "dm_control/suite/" "$DEPS/assets/dm_control"
+    find "$DEPS/assets/dm_control" -name '*.py' -delete
+    stamp_set dm_control "$DM_CONTROL_VERSION"
+    log "dm_control $DM_CONTROL_VERSION models in .deps/assets/dm_control"
+  fi
+  if ! stamp_ok gymnasium_robotics "$GYMNASIUM_ROBOTICS_VERSION"; then
+    local wheel
+    wheel=$(fetch_wheel "gymnasium-robotics==$GYMNASIUM_ROBOTICS_VERSION")
+    rm -rf "$DEPS/assets/gymnasium_robotics"
+    unpack "$wheel" "gymnasium_robotics/envs/assets/" "gymnasium_robotics/envs/assets/" "$DEPS/assets/gymnasium_robotics"
+    stamp_set gymnasium_robotics "$GYMNASIUM_ROBOTICS_VERSION"
+    log "gymnasium-robotics $GYMNASIUM_ROBOTICS_VERSION models in .deps/assets/gymnasium_robotics"
+  fi
+}
+
+install_torch() {
+  stamp_ok torch "$TORCH_VERSION" && [[ -f "$DEPS/torch/lib/libtorch_cpu.so" ]] && return
+  local wheel
+  wheel=$(fetch_wheel "torch==$TORCH_VERSION" "${MANYLINUX[@]}")
+  rm -rf "$DEPS/torch"
+  log "unpacking libtorch from $(basename "$wheel") (about a minute)"
+  unpack "$wheel" "torch/lib/" "torch/" "$DEPS/torch"
+  unpack "$wheel" "torch/include/" "torch/" "$DEPS/torch"
+  unpack "$wheel" "torch/share/" "torch/" "$DEPS/torch"
+  stamp_set torch "$TORCH_VERSION"
+  log "libtorch $TORCH_VERSION in .deps/torch"
+}
+
+main() {
+  install_apt
+  install_mujoco
+  install_models
+  if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; fi
+}
+
+main "$@"
