@@ -1,1 +1,3 @@
-fn main(){ s2v_build::link_runtime_libraries(false); }
+fn main() {
+    s2v_build::link_runtime_libraries(false);
+}

@@ -1,1 +1,51 @@
-fn main(){ println!("{}", s2v_sim::mujoco_version()); }
+//! `s2v`: learn visual control policies by State-to-Visual DAgger or visual RL.
+//!
+//! This binary only parses arguments and wires the library crates together; each subcommand
+//! lives in its own module.
+
+mod cmd_bench;
+mod cmd_envs;
+mod cmd_rollout;
+mod media;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "s2v",
+    version,
+    about = "State-to-Visual DAgger vs visual RL on MuJoCo tasks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the tasks and their specs.
+    Envs(cmd_envs::Args),
+    /// Roll out random actions; write a JSONL trace (and frames with --pixels).
+    Rollout(cmd_rollout::Args),
+    /// Throughput benchmarks.
+    Bench(cmd_bench::Args),
+    /// The README's main job: a small built-in run that writes frames and a summary.
+    Demo(cmd_rollout::DemoArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("S2V_LOG")
+                .unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Envs(a) => cmd_envs::run(a),
+        Command::Rollout(a) => cmd_rollout::run(a),
+        Command::Bench(a) => cmd_bench::run(a),
+        Command::Demo(a) => cmd_rollout::demo(a),
+    }
+}

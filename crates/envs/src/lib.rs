@@ -1,1 +1,29 @@
-//! placeholder
+//! Environments for s2v: the [`Env`] contract every suite implements, the wrappers (action
+//! repeat, frame stacking), the threaded [`VecEnv`], and the task suites themselves.
+//!
+//! Data flow: a task computes its state observation, reward and termination from the physics;
+//! a suite's env applies its stepping semantics; pixels are rendered only when a
+//! [`PixelConfig`] was given, once per agent step, after any action repeat.
+//!
+//! This crate knows nothing of learning.
+
+pub mod dmc;
+mod env;
+mod error;
+mod obs;
+mod pixels;
+mod registry;
+mod rng;
+mod spec;
+mod vec_env;
+mod wrappers;
+
+pub use env::{validate_action, Env};
+pub use error::EnvError;
+pub use obs::{Observation, PhysicsState, Pixels, TimeStep};
+pub use pixels::PixelRenderer;
+pub use registry::{make, make_with, registry, EnvOptions, TaskEntry};
+pub use rng::{episode_seed, TaskRng};
+pub use spec::{CameraInfo, ImageSpec, PixelConfig, TaskSpec};
+pub use vec_env::{BatchStep, EnvFactory, VecEnv};
+pub use wrappers::{ActionRepeat, FrameStack};

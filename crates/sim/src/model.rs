@@ -71,7 +71,14 @@ impl Drop for Model {
 
 impl std::fmt::Debug for Model {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Model({}, nq={}, nv={}, nu={})", self.name, self.nq(), self.nv(), self.nu())
+        write!(
+            f,
+            "Model({}, nq={}, nv={}, nu={})",
+            self.name,
+            self.nq(),
+            self.nv(),
+            self.nu()
+        )
     }
 }
 
@@ -136,7 +143,9 @@ impl Model {
     pub fn from_xml_file(path: impl AsRef<Path>) -> Result<Self, SimError> {
         let path = path.as_ref();
         if !path.is_file() {
-            return Err(SimError::ModelNotFound { path: path.to_path_buf() });
+            return Err(SimError::ModelNotFound {
+                path: path.to_path_buf(),
+            });
         }
         let name = path.display().to_string();
         let c_path = CString::new(name.clone()).map_err(|_| SimError::ModelLoad {
@@ -185,8 +194,14 @@ impl Model {
         match NonNull::new(ptr) {
             Some(ptr) => Ok(Self { ptr, name }),
             None => {
-                let message = CStr::from_ptr(error.as_ptr()).to_string_lossy().trim().to_string();
-                Err(SimError::ModelLoad { source_name: name, message })
+                let message = CStr::from_ptr(error.as_ptr())
+                    .to_string_lossy()
+                    .trim()
+                    .to_string();
+                Err(SimError::ModelLoad {
+                    source_name: name,
+                    message,
+                })
             }
         }
     }
@@ -195,7 +210,10 @@ impl Model {
     pub fn try_clone(&self) -> Self {
         // SAFETY: mj_copyModel with a null destination allocates a fresh model.
         let ptr = unsafe { ffi::mj_copyModel(std::ptr::null_mut(), self.ptr.as_ptr()) };
-        Self { ptr: NonNull::new(ptr).expect("mj_copyModel failed"), name: self.name.clone() }
+        Self {
+            ptr: NonNull::new(ptr).expect("mj_copyModel failed"),
+            name: self.name.clone(),
+        }
     }
 
     /// A copy that simulates with actuator forces disabled (`mjDSBL_ACTUATION`). Shared
@@ -291,7 +309,9 @@ impl Model {
             String::new()
         } else {
             // SAFETY: non-null, NUL-terminated string owned by the model.
-            unsafe { CStr::from_ptr(ptr) }.to_string_lossy().into_owned()
+            unsafe { CStr::from_ptr(ptr) }
+                .to_string_lossy()
+                .into_owned()
         }
     }
 
@@ -352,7 +372,10 @@ impl Data {
     pub fn new(model: Arc<Model>) -> Self {
         // SAFETY: valid model.
         let ptr = unsafe { ffi::mj_makeData(model.as_ptr()) };
-        Self { ptr: NonNull::new(ptr).expect("mj_makeData failed (out of memory?)"), model }
+        Self {
+            ptr: NonNull::new(ptr).expect("mj_makeData failed (out of memory?)"),
+            model,
+        }
     }
 
     pub fn model(&self) -> &Arc<Model> {

@@ -49,7 +49,9 @@ impl std::str::FromStr for VisualPreset {
         match s {
             "reference" => Ok(Self::Reference),
             "fast" => Ok(Self::Fast),
-            other => Err(format!("unknown visual preset '{other}' (expected 'reference' or 'fast')")),
+            other => Err(format!(
+                "unknown visual preset '{other}' (expected 'reference' or 'fast')"
+            )),
         }
     }
 }
@@ -121,9 +123,11 @@ impl Gl {
             .with_stencil_size(8)
             .build();
         // SAFETY: valid display and template.
-        let config = unsafe { display.find_configs(template)? }.next().ok_or_else(|| {
-            glutin::error::Error::from(glutin::error::ErrorKind::NotSupported("no EGL config"))
-        })?;
+        let config = unsafe { display.find_configs(template)? }
+            .next()
+            .ok_or_else(|| {
+                glutin::error::Error::from(glutin::error::ErrorKind::NotSupported("no EGL config"))
+            })?;
         // MuJoCo draws with the compatibility profile.
         let attributes = ContextAttributesBuilder::new()
             .with_profile(GlProfile::Compatibility)
@@ -142,7 +146,9 @@ impl Gl {
     }
 
     fn make_current(&self) -> Result<(), SimError> {
-        self.context.make_current(&self.surface).map_err(|e| SimError::Gl(e.to_string()))
+        self.context
+            .make_current(&self.surface)
+            .map_err(|e| SimError::Gl(e.to_string()))
     }
 }
 
@@ -249,7 +255,12 @@ impl Renderer {
         let mut rgb = vec![0u8; width * height * 3];
         let mut depth = with_depth.then(|| vec![0f32; width * height]);
         self.render_into(data, camera, width, height, &mut rgb, depth.as_deref_mut())?;
-        Ok(Frame { width, height, rgb, depth_m: depth })
+        Ok(Frame {
+            width,
+            height,
+            rgb,
+            depth_m: depth,
+        })
     }
 
     /// Renders into caller-owned buffers (RGB `h*w*3`, depth `h*w` metres), rows top to
@@ -293,7 +304,10 @@ impl Renderer {
             // SAFETY: current context; MuJoCo reallocates its offscreen buffers.
             unsafe {
                 ffi::mjr_resizeOffscreen(w as i32, h as i32, self.context.as_mut());
-                ffi::mjr_setBuffer(ffi::mjtFramebuffer::mjFB_OFFSCREEN as i32, self.context.as_mut());
+                ffi::mjr_setBuffer(
+                    ffi::mjtFramebuffer::mjFB_OFFSCREEN as i32,
+                    self.context.as_mut(),
+                );
             }
             self.buffer = (w, h);
         }
@@ -315,7 +329,12 @@ impl Renderer {
                 ffi::mjtCatBit::mjCAT_ALL as i32,
                 self.scene.as_mut(),
             );
-            let viewport = ffi::mjrRect { left: 0, bottom: 0, width: width as i32, height: height as i32 };
+            let viewport = ffi::mjrRect {
+                left: 0,
+                bottom: 0,
+                width: width as i32,
+                height: height as i32,
+            };
             ffi::mjr_render(viewport, self.scene.as_mut(), self.context.as_ref());
             self.scratch_rgb.resize(width * height * 3, 0);
             let want_depth = depth_m.is_some();
@@ -324,7 +343,11 @@ impl Renderer {
             }
             ffi::mjr_readPixels(
                 self.scratch_rgb.as_mut_ptr(),
-                if want_depth { self.scratch_depth.as_mut_ptr() } else { std::ptr::null_mut() },
+                if want_depth {
+                    self.scratch_depth.as_mut_ptr()
+                } else {
+                    std::ptr::null_mut()
+                },
                 viewport,
                 self.context.as_ref(),
             );

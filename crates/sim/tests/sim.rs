@@ -28,10 +28,16 @@ fn missing_model_file_names_the_path() {
 
 #[test]
 fn malformed_model_reports_mujocos_message() {
-    let err = Model::from_xml_string("<mujoco><worldbody><geom type='nope'/></worldbody></mujoco>", "/tmp/bad.xml")
-        .unwrap_err();
+    let err = Model::from_xml_string(
+        "<mujoco><worldbody><geom type='nope'/></worldbody></mujoco>",
+        "/tmp/bad.xml",
+    )
+    .unwrap_err();
     let text = err.to_string();
-    assert!(text.contains("/tmp/bad.xml") && text.to_lowercase().contains("nope"), "{text}");
+    assert!(
+        text.contains("/tmp/bad.xml") && text.to_lowercase().contains("nope"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -40,8 +46,14 @@ fn loads_dm_control_model_with_includes_and_names() {
     assert_eq!((model.nq(), model.nv(), model.nu()), (2, 2, 1));
     assert!(model.id(ObjKind::Joint, "slider").is_some());
     assert!(model.id(ObjKind::Joint, "no_such_joint").is_none());
-    let err = model.require_id(ObjKind::Body, "ghost").unwrap_err().to_string();
-    assert!(err.contains("ghost") && err.contains("cartpole.xml"), "{err}");
+    let err = model
+        .require_id(ObjKind::Body, "ghost")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("ghost") && err.contains("cartpole.xml"),
+        "{err}"
+    );
     assert!(model.uses_rk4());
 }
 
@@ -80,7 +92,12 @@ fn one_model_many_threads_give_identical_trajectories() {
         }
         data.qpos().to_vec()
     };
-    let handles: Vec<_> = (0..2).map(|_| { let m = model.clone(); std::thread::spawn(move || run(m)) }).collect();
+    let handles: Vec<_> = (0..2)
+        .map(|_| {
+            let m = model.clone();
+            std::thread::spawn(move || run(m))
+        })
+        .collect();
     let results: Vec<_> = handles.into_iter().map(|h| h.join().unwrap()).collect();
     assert_eq!(results[0], results[1]);
     assert_eq!(results[0], run(model));
@@ -97,9 +114,17 @@ fn forward_without_actuation_ignores_bias_forces() {
     let mut data = Data::new(model.clone());
     data.qpos_mut()[0] = 1.0;
     data.forward();
-    assert!((data.qacc()[0] + 10.0).abs() < 1e-6, "actuated qacc {}", data.qacc()[0]);
+    assert!(
+        (data.qacc()[0] + 10.0).abs() < 1e-6,
+        "actuated qacc {}",
+        data.qacc()[0]
+    );
     data.forward_with(&twin);
-    assert!(data.qacc()[0].abs() < 1e-9, "unactuated qacc {}", data.qacc()[0]);
+    assert!(
+        data.qacc()[0].abs() < 1e-9,
+        "unactuated qacc {}",
+        data.qacc()[0]
+    );
 }
 
 #[test]
@@ -109,7 +134,9 @@ fn renders_non_blank_frames_at_any_size() {
     data.forward();
     let mut renderer = Renderer::new(model, VisualPreset::Fast).unwrap();
     for (w, h) in [(32, 24), (84, 84), (200, 120)] {
-        let frame = renderer.render(&mut data, &Camera::Index(0), w, h, false).unwrap();
+        let frame = renderer
+            .render(&mut data, &Camera::Index(0), w, h, false)
+            .unwrap();
         assert_eq!(frame.rgb.len(), w * h * 3);
         let min = *frame.rgb.iter().min().unwrap();
         let max = *frame.rgb.iter().max().unwrap();
@@ -117,9 +144,13 @@ fn renders_non_blank_frames_at_any_size() {
     }
     let named = renderer.render(&mut data, &Camera::Name("fixed".into()), 16, 16, false);
     assert!(named.is_ok());
-    let err = renderer.render(&mut data, &Camera::Name("nope".into()), 16, 16, false).unwrap_err();
+    let err = renderer
+        .render(&mut data, &Camera::Name("nope".into()), 16, 16, false)
+        .unwrap_err();
     assert!(err.to_string().contains("nope"));
-    let err = renderer.render(&mut data, &Camera::Index(99), 16, 16, false).unwrap_err();
+    let err = renderer
+        .render(&mut data, &Camera::Index(99), 16, 16, false)
+        .unwrap_err();
     assert!(matches!(err, SimError::CameraOutOfRange { .. }));
 }
 
@@ -132,18 +163,25 @@ fn depth_is_metric_z_distance() {
     data.forward();
     for preset in [VisualPreset::Fast, VisualPreset::Reference] {
         let mut renderer = Renderer::new(model.clone(), preset).unwrap();
-        let frame = renderer.render(&mut data, &Camera::Name("down".into()), 64, 48, true).unwrap();
+        let frame = renderer
+            .render(&mut data, &Camera::Name("down".into()), 64, 48, true)
+            .unwrap();
         let depth = frame.depth_m.unwrap();
         // A plane perpendicular to the optical axis has the same z-depth everywhere.
         for &d in &depth {
-            assert!((d - 2.0).abs() < 2e-3, "{preset:?}: depth {d} m, expected 2 m");
+            assert!(
+                (d - 2.0).abs() < 2e-3,
+                "{preset:?}: depth {d} m, expected 2 m"
+            );
         }
     }
     // With the box 0.5 m up (top face at 0.55 m), the centre pixel sees it 1.45 m away.
     data.qpos_mut()[0] = 0.0;
     data.forward();
     let mut renderer = Renderer::new(model, VisualPreset::Fast).unwrap();
-    let frame = renderer.render(&mut data, &Camera::Name("down".into()), 64, 48, true).unwrap();
+    let frame = renderer
+        .render(&mut data, &Camera::Name("down".into()), 64, 48, true)
+        .unwrap();
     let centre = frame.depth_m.unwrap()[24 * 64 + 32];
     assert!((centre - 1.45).abs() < 2e-3, "centre depth {centre}");
 }
@@ -156,7 +194,10 @@ fn same_state_gives_identical_pixels_and_threads_render_independently() {
         data.qpos_mut()[1] = 0.7;
         data.forward();
         let mut renderer = Renderer::new(model, VisualPreset::Reference).unwrap();
-        renderer.render(&mut data, &Camera::Index(0), 48, 48, false).unwrap().rgb
+        renderer
+            .render(&mut data, &Camera::Index(0), 48, 48, false)
+            .unwrap()
+            .rgb
     };
     let a = render_once(model.clone());
     let b = render_once(model.clone());

@@ -1,0 +1,193 @@
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use s2v_envs::{episode_seed, EnvOptions, PixelConfig};
+use s2v_sim::VisualPreset;
+use serde_json::json;
+
+use crate::media;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Task id, e.g. dmc/cartpole-swingup (see `s2v envs`).
+    #[arg(long)]
+    task: String,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Agent steps; episodes restart (with the next episode seed) when they end.
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    /// Also render the task's default cameras and write the frames.
+    #[arg(long)]
+    pixels: bool,
+    /// Image size (default: the task's).
+    #[arg(long)]
+    size: Option<usize>,
+    #[arg(long, default_value = "fast")]
+    preset: VisualPreset,
+    #[arg(long, default_value = "out/rollout")]
+    out: PathBuf,
+}
+
+/// Random actions, uniform in the task's bounds, from their own seeded stream.
+fn random_action(rng: &mut ChaCha8Rng, low: &[f64], high: &[f64]) -> Vec<f64> {
+    low.iter()
+        .zip(high)
+        .map(|(&l, &h)| rng.gen_range(l..=h))
+        .collect()
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let summary = rollout(&args)?;
+    println!("{summary}");
+    Ok(())
+}
+
+fn rollout(args: &Args) -> Result<String> {
+    let probe = s2v_envs::make(&args.task)?;
+    let pixels = args.pixels.then(|| {
+        let mut cfg = PixelConfig::task_default(probe.spec(), args.preset);
+        if let Some(s) = args.size {
+            cfg.width = s;
+            cfg.height = s;
+        }
+        cfg
+    });
+    drop(probe);
+    let mut env = s2v_envs::make_with(
+        &args.task,
+        &EnvOptions {
+            pixels: pixels.clone(),
+            ..Default::default()
+        },
+    )?;
+    let spec = env.spec().clone();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let frames_dir = args.out.join("frames");
+    if args.pixels {
+        std::fs::create_dir_all(&frames_dir)?;
+    }
+    let trace_path = args.out.join("trace.jsonl");
+    let tmp_path = args.out.join("trace.jsonl.part");
+    let mut trace = std::io::BufWriter::new(
+        std::fs::File::create(&tmp_path)
+            .with_context(|| format!("creating {}", tmp_path.display()))?,
+    );
+    writeln!(
+        trace,
+        "{}",
+        json!({
+            "type": "header",
+            "task": spec.id,
+            "seed": args.seed,
+            "spec": spec,
+            "mujoco_version": s2v_sim::mujoco_version(),
+            "pixels": pixels,
+            "s2v_version": env!("CARGO_PKG_VERSION"),
+        })
+    )?;
+
+    let mut action_rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0xAC71_0000_0000_0000);
+    let mut images = Vec::new();
+    let (mut episode, mut total_return, mut episodes_done) = (0u64, 0.0, 0usize);
+    let mut reset_seed = episode_seed(args.seed, 0, episode);
+    let mut ts = env.reset(reset_seed)?;
+    let write_reset = |trace: &mut dyn Write,
+                       env: &dyn s2v_envs::Env,
+                       ts: &s2v_envs::TimeStep,
+                       seed: u64,
+                       step: usize|
+     -> Result<()> {
+        writeln!(
+            trace,
+            "{}",
+            json!({"type": "reset", "step": step, "episode_seed": seed, "state": ts.obs.state,
+                   "physics": env.physics_state(), "task": env.task_state()})
+        )?;
+        Ok(())
+    };
+    write_reset(&mut trace, env.as_ref(), &ts, reset_seed, 0)?;
+    let cameras = spec.default_image.cameras.len();
+    let start = Instant::now();
+    for step in 1..=args.steps {
+        if let Some(p) = ts.obs.pixels.as_ref() {
+            let img = media::to_image(p, cameras);
+            media::write_png(&frames_dir.join(format!("frame_{:06}.png", step - 1)), &img)?;
+            images.push(img);
+        }
+        let action = random_action(&mut action_rng, &spec.action_low, &spec.action_high);
+        ts = env.step(&action)?;
+        total_return += ts.reward;
+        writeln!(
+            trace,
+            "{}",
+            json!({"type": "step", "step": step, "action": action, "reward": ts.reward, "state": ts.obs.state,
+                   "terminated": ts.terminated, "truncated": ts.truncated, "success": ts.success,
+                   "physics": env.physics_state(), "task": env.task_state()})
+        )?;
+        if ts.done() && step < args.steps {
+            episodes_done += 1;
+            episode += 1;
+            reset_seed = episode_seed(args.seed, 0, episode);
+            ts = env.reset(reset_seed)?;
+            write_reset(&mut trace, env.as_ref(), &ts, reset_seed, step)?;
+        }
+    }
+    let elapsed = start.elapsed().as_secs_f64();
+    trace.flush()?;
+    drop(trace);
+    std::fs::rename(&tmp_path, &trace_path)?;
+    if !images.is_empty() {
+        media::write_gif(
+            &args.out.join("rollout.gif"),
+            &images,
+            (spec.control_timestep * 1000.0).max(20.0) as u32,
+        )?;
+        media::write_strip(&args.out.join("strip.png"), &images, 8)?;
+    }
+    Ok(format!(
+        "{}: {} steps ({} finished episodes), return {:.3}, {:.0} steps/s{}; trace {}{}",
+        spec.id,
+        args.steps,
+        episodes_done,
+        total_return,
+        args.steps as f64 / elapsed.max(1e-9),
+        if args.pixels { " with pixels" } else { "" },
+        trace_path.display(),
+        if images.is_empty() {
+            String::new()
+        } else {
+            format!(
+                ", frames {}, animation {}",
+                frames_dir.display(),
+                args.out.join("rollout.gif").display()
+            )
+        }
+    ))
+}
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+}
+
+/// The small built-in default: 200 random steps of cartpole swing-up with 84x84 pixels.
+pub fn demo(args: DemoArgs) -> Result<()> {
+    let summary = rollout(&Args {
+        task: "dmc/cartpole-swingup".into(),
+        seed: 0,
+        steps: 200,
+        pixels: true,
+        size: None,
+        preset: VisualPreset::Fast,
+        out: args.out,
+    })?;
+    println!("{summary}");
+    Ok(())
+}

@@ -1,0 +1,88 @@
+//! Writing images and animations for people to look at.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use image::{codecs::gif, Delay, Frame, RgbImage, RgbaImage};
+use s2v_envs::Pixels;
+
+/// The newest frame of a pixel observation as one RGB image, cameras side by side.
+pub fn to_image(p: &Pixels, cameras: usize) -> RgbImage {
+    let plane = p.width * p.height;
+    let groups = p.rgb_channels() / 3;
+    let cameras = cameras.clamp(1, groups.max(1));
+    let first = groups - cameras;
+    let mut img = RgbImage::new((p.width * cameras) as u32, p.height as u32);
+    for c in 0..cameras {
+        let base = (first + c) * 3 * plane;
+        for y in 0..p.height {
+            for x in 0..p.width {
+                let i = y * p.width + x;
+                let px = [
+                    p.rgb[base + i],
+                    p.rgb[base + plane + i],
+                    p.rgb[base + 2 * plane + i],
+                ];
+                img.put_pixel((c * p.width + x) as u32, y as u32, image::Rgb(px));
+            }
+        }
+    }
+    img
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename, so an interrupted write
+/// never leaves a truncated file behind.
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.part",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("tmp")
+    ));
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    atomic_write(path, &bytes)
+}
+
+/// An animated GIF, looping, `delay_ms` per frame.
+pub fn write_gif(path: &Path, frames: &[RgbImage], delay_ms: u32) -> Result<()> {
+    let mut bytes = Vec::new();
+    {
+        let mut encoder = gif::GifEncoder::new_with_speed(&mut bytes, 10);
+        encoder.set_repeat(gif::Repeat::Infinite)?;
+        for f in frames {
+            let rgba: RgbaImage = image::DynamicImage::ImageRgb8(f.clone()).to_rgba8();
+            encoder.encode_frame(Frame::from_parts(
+                rgba,
+                0,
+                0,
+                Delay::from_numer_denom_ms(delay_ms, 1),
+            ))?;
+        }
+    }
+    atomic_write(path, &bytes)
+}
+
+/// Up to `count` evenly spaced frames side by side.
+pub fn write_strip(path: &Path, frames: &[RgbImage], count: usize) -> Result<()> {
+    anyhow::ensure!(!frames.is_empty(), "no frames to write");
+    let count = count.clamp(1, frames.len());
+    let (w, h) = frames[0].dimensions();
+    let mut strip = RgbImage::new(w * count as u32, h);
+    for k in 0..count {
+        let idx = if count == 1 {
+            0
+        } else {
+            k * (frames.len() - 1) / (count - 1)
+        };
+        image::imageops::replace(&mut strip, &frames[idx], (k as u32 * w) as i64, 0);
+    }
+    write_png(path, &strip)
+}

@@ -1,0 +1,31 @@
+use s2v_sim::SimError;
+
+/// Everything that can go wrong creating or stepping an environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error("unknown task '{id}'; known tasks: {known}")]
+    UnknownTask { id: String, known: String },
+    #[error("task {task}: invalid action: {reason}")]
+    InvalidAction { task: String, reason: String },
+    #[error("task {task}: step() called before reset()")]
+    NotReset { task: String },
+    #[error("task {task}: {reason}")]
+    BadOption { task: String, reason: String },
+    #[error("task {task}: {source}")]
+    Sim {
+        task: String,
+        #[source]
+        source: SimError,
+    },
+    #[error("environment worker thread {0} stopped unexpectedly")]
+    WorkerDied(usize),
+}
+
+impl EnvError {
+    pub fn sim(task: &str, source: SimError) -> Self {
+        EnvError::Sim {
+            task: task.to_string(),
+            source,
+        }
+    }
+}
