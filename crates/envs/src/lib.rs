@@ -7,9 +7,11 @@
 //!
 //! This crate knows nothing of learning.
 
+pub mod adroit;
 pub mod dmc;
 mod env;
 mod error;
+pub mod maniskill;
 mod obs;
 mod pixels;
 mod registry;
@@ -22,7 +24,7 @@ pub use env::{validate_action, Env};
 pub use error::EnvError;
 pub use obs::{Observation, PhysicsState, Pixels, TimeStep};
 pub use pixels::PixelRenderer;
-pub use registry::{make, make_with, registry, EnvOptions, TaskEntry};
+pub use registry::{make, make_with, registry, Constructor, EnvOptions, TaskEntry};
 pub use rng::{episode_seed, TaskRng};
 pub use spec::{CameraInfo, ImageSpec, PixelConfig, TaskSpec};
 pub use vec_env::{BatchStep, EnvFactory, VecEnv};

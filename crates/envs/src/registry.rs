@@ -2,7 +2,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dmc::{cartpole::Cartpole, DmcEnv};
 use crate::{ActionRepeat, Env, EnvError, FrameStack, PixelConfig};
 
 /// How to build an environment beyond its id.
@@ -18,7 +17,8 @@ pub struct EnvOptions {
     pub frame_stack: usize,
 }
 
-type Constructor = fn(Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError>;
+/// Builds a task's base environment (pixels only if configured).
+pub type Constructor = fn(Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError>;
 
 /// One registered task.
 pub struct TaskEntry {
@@ -26,25 +26,12 @@ pub struct TaskEntry {
     pub build: Constructor,
 }
 
-fn dmc<T: crate::dmc::DmcTask>(
-    task: T,
-    pixels: Option<PixelConfig>,
-) -> Result<Box<dyn Env>, EnvError> {
-    Ok(Box::new(DmcEnv::new(task, pixels)?))
-}
-
-/// All tasks, in the order `s2v envs` lists them.
+/// All tasks, in the order `s2v envs` lists them. Each suite owns its list.
 pub fn registry() -> Vec<TaskEntry> {
-    vec![
-        TaskEntry {
-            id: "dmc/cartpole-balance",
-            build: |p| dmc(Cartpole::new(false, false), p),
-        },
-        TaskEntry {
-            id: "dmc/cartpole-swingup",
-            build: |p| dmc(Cartpole::new(true, false), p),
-        },
-    ]
+    let mut all = crate::dmc::tasks();
+    all.extend(crate::adroit::tasks());
+    all.extend(crate::maniskill::tasks());
+    all
 }
 
 /// Builds a state-only environment.

@@ -21,11 +21,30 @@ use std::sync::Arc;
 
 use s2v_sim::{AssetSource, Data, Model, SimError};
 
+use crate::registry::TaskEntry;
 use crate::rng::task_rng;
 use crate::{
     validate_action, CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig,
     PixelRenderer, Pixels, TaskRng, TaskSpec, TimeStep,
 };
+
+fn entry<T: DmcTask>(task: T, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError> {
+    Ok(Box::new(DmcEnv::new(task, pixels)?))
+}
+
+/// The DMC tasks s2v provides, as `dmc/<domain>-<task>`.
+pub fn tasks() -> Vec<TaskEntry> {
+    vec![
+        TaskEntry {
+            id: "dmc/cartpole-balance",
+            build: |p| entry(cartpole::Cartpole::new(false, false), p),
+        },
+        TaskEntry {
+            id: "dmc/cartpole-swingup",
+            build: |p| entry(cartpole::Cartpole::new(true, false), p),
+        },
+    ]
+}
 
 /// Where a domain's MJCF comes from.
 pub enum ModelSource {
