@@ -382,6 +382,12 @@ impl Data {
         &self.model
     }
 
+    /// The model for per-episode edits (e.g. Gymnasium's reset writes `body_pos`), only while
+    /// this data is its sole owner: a model shared with other threads is never changed.
+    pub fn model_mut(&mut self) -> Option<&mut Model> {
+        Arc::get_mut(&mut self.model)
+    }
+
     /// The raw struct, for fields without a safe accessor.
     pub fn raw(&self) -> &ffi::mjData {
         // SAFETY: valid for our lifetime.
@@ -456,6 +462,45 @@ impl Data {
         (c.geom[0] as usize, c.geom[1] as usize)
     }
 
+    /// Forward kinematics and the com-based quantities Jacobians need (`mj_kinematics` +
+    /// `mj_comPos`), without collision or dynamics: the cheap inner loop of inverse kinematics.
+    pub fn kinematics(&mut self) {
+        // SAFETY: model and data match.
+        unsafe {
+            ffi::mj_kinematics(self.model.as_ptr(), self.ptr.as_ptr());
+            ffi::mj_comPos(self.model.as_ptr(), self.ptr.as_ptr());
+        }
+    }
+
+    /// Translational and rotational Jacobians (each 3 x nv, row-major) of site `site`.
+    pub fn jac_site(&self, site: usize, jacp: &mut [f64], jacr: &mut [f64]) {
+        let n = 3 * self.model.nv();
+        assert!(site < self.model.nsite(), "site {site} out of range");
+        assert!(jacp.len() == n && jacr.len() == n, "Jacobians must hold 3*nv numbers");
+        // SAFETY: valid ids and buffers of 3*nv numbers each.
+        unsafe {
+            ffi::mj_jacSite(
+                self.model.as_ptr(),
+                self.ptr.as_ptr(),
+                jacp.as_mut_ptr(),
+                jacr.as_mut_ptr(),
+                site as i32,
+            )
+        }
+    }
+
+    /// Contact `i < ncon()`: its frame (row-major; row 0 is the normal, pointing from geom1 to
+    /// geom2) and its force `[normal, tangent1, tangent2]` in that frame, as `mj_contactForce`.
+    pub fn contact_frame_force(&self, i: usize) -> ([f64; 9], [f64; 3]) {
+        assert!(i < self.ncon());
+        // SAFETY: index checked against ncon.
+        let c = unsafe { &*self.raw().contact.add(i) };
+        let mut f = [0.0; 6];
+        // SAFETY: valid contact id, 6 numbers written.
+        unsafe { ffi::mj_contactForce(self.model.as_ptr(), self.ptr.as_ptr(), i as i32, &mut f) };
+        (c.frame, [f[0], f[1], f[2]])
+    }
+
     /// Velocity `[angular(3), linear(3)]` of an object, in its local frame if `local`.
     pub fn object_velocity(&self, kind: ObjKind, id: usize, local: bool) -> [f64; 6] {
         let mut out = [0.0; 6];
@@ -494,6 +539,8 @@ impl Data {
         qacc, qacc_mut: f64 = qacc[nv * 1];
         qacc_warmstart, qacc_warmstart_mut: f64 = qacc_warmstart[nv * 1];
         qfrc_applied, qfrc_applied_mut: f64 = qfrc_applied[nv * 1];
+        /// Coriolis, centrifugal and gravity forces (valid after `step1`/`forward`).
+        qfrc_bias, qfrc_bias_mut: f64 = qfrc_bias[nv * 1];
         xfrc_applied, xfrc_applied_mut: f64 = xfrc_applied[nbody * 6];
         actuator_force, actuator_force_mut: f64 = actuator_force[nu * 1];
         xpos, xpos_mut: f64 = xpos[nbody * 3];

@@ -293,10 +293,15 @@ impl Renderer {
                 });
             }
         }
+        // The data may belong to a copy of the renderer's model that differs only in
+        // per-episode poses (body/site positions): the scene is built from the data's model.
+        let (a, b) = (data.model().raw(), self.model.raw());
         assert!(
-            Arc::ptr_eq(data.model(), &self.model),
+            Arc::ptr_eq(data.model(), &self.model)
+                || (a.nbuffer == b.nbuffer && a.ngeom == b.ngeom && a.nmesh == b.nmesh),
             "renderer and data belong to different models"
         );
+        let scene_model = data.model().clone();
         let camera_id = camera.resolve(&self.model)?;
         self.gl.make_current()?;
         if width > self.buffer.0 || height > self.buffer.1 {
@@ -321,7 +326,7 @@ impl Renderer {
                 self.camera.fixedcamid = camera_id;
             }
             ffi::mjv_updateScene(
-                self.model.as_ptr(),
+                scene_model.as_ptr(),
                 data.as_mut_ptr(),
                 &self.option,
                 &self.perturb,
