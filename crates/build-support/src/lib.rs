@@ -22,6 +22,8 @@ pub fn deps_dir() -> PathBuf {
 pub fn mujoco_lib_dir() -> PathBuf {
     let dir = deps_dir().join("mujoco/lib");
     let lib = dir.join(format!("libmujoco.so.{MUJOCO_VERSION}"));
+    // Re-run the build script when the library appears or disappears.
+    println!("cargo:rerun-if-changed={}", lib.display());
     if !lib.is_file() {
         panic!(
             "\n\nMuJoCo {MUJOCO_VERSION} is not installed (expected {}).\n\
@@ -42,6 +44,7 @@ pub fn link_runtime_libraries(with_torch: bool) {
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", mujoco.display());
     if with_torch {
         let torch = deps_dir().join("torch/lib");
+        println!("cargo:rerun-if-changed={}", torch.join("libtorch_cpu.so").display());
         if !torch.join("libtorch_cpu.so").is_file() {
             panic!(
                 "\n\nlibtorch is not installed (expected {}).\nRun `{SETUP_COMMAND}` first.\n",

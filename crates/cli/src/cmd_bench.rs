@@ -1,4 +1,11 @@
-use anyhow::Result;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use s2v_envs::{EnvFactory, EnvOptions, PixelConfig, VecEnv};
+use s2v_sim::{Data, VisualPreset};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -14,11 +21,17 @@ enum What {
 
 #[derive(clap::Args)]
 pub struct EnvArgs {
-    #[arg(long, default_value = "dmc/cartpole-swingup")]
+    #[arg(long, default_value = "dmc/walker-run")]
     task: String,
-    /// Agent steps per measurement.
+    /// Agent steps per stepping measurement.
     #[arg(long, default_value_t = 20000)]
     steps: usize,
+    /// Frames per rendering measurement.
+    #[arg(long, default_value_t = 200)]
+    frames: usize,
+    /// Repetitions; the best of each is reported (other load only slows a run down).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -27,6 +40,116 @@ pub fn run(args: Args) -> Result<()> {
     }
 }
 
-fn bench_env(_args: EnvArgs) -> Result<()> {
-    anyhow::bail!("not yet implemented")
+fn best_rate(repeats: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
+    let mut best: f64 = 0.0;
+    for _ in 0..repeats.max(1) {
+        best = best.max(f()?);
+    }
+    Ok(best)
+}
+
+fn bench_env(args: EnvArgs) -> Result<()> {
+    let mut env = s2v_envs::make(&args.task)?;
+    let spec = env.spec().clone();
+    env.reset(0)?;
+    let start_state = env.physics_state();
+    let physics = env.physics().context("this task exposes no physics to benchmark")?;
+    let model = physics.model().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let actions: Vec<Vec<f64>> = (0..args.steps)
+        .map(|_| spec.action_low.iter().zip(&spec.action_high).map(|(&l, &h)| rng.gen_range(l..=h)).collect())
+        .collect();
+    let n_sub = spec.substeps;
+    println!(
+        "s2v bench env: task {} ({} physics steps per env step, {} env steps per run, best of {})",
+        spec.id, n_sub, args.steps, args.repeats
+    );
+
+    // Raw MuJoCo: the same actions and episode restarts, nothing but ctrl writes and mj_step.
+    let mut data = Data::new(model.clone());
+    let restore = |data: &mut Data| {
+        data.qpos_mut().copy_from_slice(&start_state.qpos);
+        data.qvel_mut().copy_from_slice(&start_state.qvel);
+        data.act_mut().copy_from_slice(&start_state.act);
+        data.set_time(start_state.time);
+        data.forward();
+    };
+    let raw = best_rate(args.repeats, || {
+        restore(&mut data);
+        let t = Instant::now();
+        for (i, a) in actions.iter().enumerate() {
+            if i > 0 && i % spec.episode_len == 0 {
+                restore(&mut data);
+            }
+            data.ctrl_mut().copy_from_slice(a);
+            for _ in 0..n_sub {
+                data.step();
+            }
+        }
+        Ok((args.steps * n_sub) as f64 / t.elapsed().as_secs_f64())
+    })?;
+
+    let stepped = best_rate(args.repeats, || {
+        env.reset(0)?;
+        let t = Instant::now();
+        for a in &actions {
+            if env.step(a)?.done() {
+                env.reset(0)?;
+            }
+        }
+        Ok(args.steps as f64 / t.elapsed().as_secs_f64())
+    })?;
+    let env_physics = stepped * n_sub as f64;
+    println!("  raw mj_step                    {:>12.0} physics steps/s", raw);
+    println!(
+        "  s2v env, state only            {:>12.0} env steps/s = {:.0} physics steps/s",
+        stepped, env_physics
+    );
+    println!(
+        "  env / raw                      {:>12.3}   (overhead {:+.1}%)",
+        env_physics / raw,
+        (raw / env_physics - 1.0) * 100.0
+    );
+
+    for preset in [VisualPreset::Fast, VisualPreset::Reference] {
+        let cfg = PixelConfig { width: 84, height: 84, cameras: vec![], depth: false, preset };
+        let mut penv = s2v_envs::make_with(&args.task, &EnvOptions { pixels: Some(cfg), ..Default::default() })?;
+        penv.reset(0)?;
+        for a in actions.iter().take(20) {
+            penv.step_state_only(a)?;
+        }
+        let fps = best_rate(args.repeats, || {
+            let t = Instant::now();
+            for _ in 0..args.frames {
+                penv.render()?;
+            }
+            Ok(args.frames as f64 / t.elapsed().as_secs_f64())
+        })?;
+        println!("  render 84x84 {:<10}        {:>12.1} frames/s", preset.as_str(), fps);
+    }
+
+    let num_envs = 4;
+    for (label, pixels) in [
+        ("state", None),
+        ("pixels 84x84 fast", Some(PixelConfig { width: 84, height: 84, cameras: vec![], depth: false, preset: VisualPreset::Fast })),
+    ] {
+        for threads in [1, 2] {
+            let task = args.task.clone();
+            let options = EnvOptions { pixels: pixels.clone(), ..Default::default() };
+            let factory: EnvFactory = Arc::new(move |_| s2v_envs::make_with(&task, &options));
+            let mut venv = VecEnv::new(factory, num_envs, threads, 0)?;
+            venv.reset()?;
+            let batches = if pixels.is_some() { (args.frames / num_envs).max(10) } else { args.steps / num_envs };
+            let rate = best_rate(args.repeats, || {
+                let t = Instant::now();
+                for b in 0..batches {
+                    let batch: Vec<f64> = (0..num_envs).flat_map(|i| actions[(b * num_envs + i) % actions.len()].clone()).collect();
+                    venv.step(&batch)?;
+                }
+                Ok((batches * num_envs) as f64 / t.elapsed().as_secs_f64())
+            })?;
+            println!("  VecEnv {num_envs} envs, {threads} thread(s), {label:<18} {rate:>10.0} env steps/s");
+        }
+    }
+    Ok(())
 }
