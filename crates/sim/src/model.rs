@@ -348,6 +348,9 @@ impl Model {
         sensor_dim, sensor_dim_mut: i32 = sensor_dim[nsensor * 1];
         qpos0, qpos0_mut: f64 = qpos0[nq * 1];
         mat_rgba, mat_rgba_mut: f32 = mat_rgba[nmat * 4];
+        light_pos, light_pos_mut: f64 = light_pos[nlight * 3];
+        light_bodyid, light_bodyid_mut: i32 = light_bodyid[nlight * 1];
+        dof_damping, dof_damping_mut: f64 = dof_damping[nv * 1];
     }
 }
 

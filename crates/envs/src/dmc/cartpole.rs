@@ -1,13 +1,13 @@
 //! `dm_control/suite/cartpole.py`: a cart on a rail with one hinged pole.
 //!
 //! Observation (5): `position` = [cart x, pole zz, pole xz] (cosine and sine of the pole angle,
-//! read from the pole's rotation matrix), then `velocity` = qvel [cart, hinge].
+//! read from the pole's rotation matrix, row-major: zz = [8], xz = [2]), then `velocity` = qvel [cart, hinge].
 
 use rand_distr::{Distribution, StandardNormal, Uniform};
 use s2v_sim::{Data, Model, ObjKind, SimError};
 
 use super::rewards::{tol, Sigmoid, DEFAULT_VALUE_AT_MARGIN};
-use super::{DmcTask, ModelSource};
+use super::{DmcTask, EpisodeInit, ModelSource};
 use crate::TaskRng;
 
 /// `swingup` starts hanging down; `balance` starts near upright.
@@ -76,7 +76,8 @@ impl DmcTask for Cartpole {
         self.pole_body = model.require_id(ObjKind::Body, "pole_1")?;
         Ok(())
     }
-    fn initialize_episode(&mut self, data: &mut Data, rng: &mut TaskRng) {
+    fn initialize_episode(&mut self, init: &mut EpisodeInit<'_>, rng: &mut TaskRng) {
+        let data = &mut *init.data;
         let nv = data.model().nv();
         if self.swing_up {
             data.qpos_mut()[self.slider_qpos] = 0.01 * randn(rng);
@@ -94,7 +95,7 @@ impl DmcTask for Cartpole {
     }
     fn observation(&self, data: &Data, out: &mut Vec<f64>) {
         let xmat = data.body_xmat(self.pole_body);
-        out.extend_from_slice(&[self.cart_position(data), xmat[8], xmat[6]]);
+        out.extend_from_slice(&[self.cart_position(data), xmat[8], xmat[2]]);
         out.extend_from_slice(data.qvel());
     }
     fn reward(&self, data: &Data) -> f64 {

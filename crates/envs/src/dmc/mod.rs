@@ -11,10 +11,31 @@
 //!   without actuation; the first observation carries no reward;
 //! * episodes of `time_limit / control_timestep` steps (1000 for every suite task) that end in
 //!   truncation, never termination (the last step has discount 1);
-//! * the agent's actions live in [−1, 1] and map linearly onto the actuators' control range.
+//! * the agent's actions live in [−1, 1] and map linearly onto the actuators' control range
+//!   (every suite task already uses [−1, 1], so dm_control gets the same numbers).
+//!
+//! Pixel defaults (84x84 RGB, camera 0, frame stack 3) and the action repeat per task follow
+//! the visual-RL literature, so results compare with published curves: cartpole 8 (PlaNet,
+//! DrQ); reacher, cheetah, ball_in_cup 4 (PlaNet, DrQ); finger and walker 2 (PlaNet, DrQ);
+//! every other task 2 (DrQ-v2's uniform choice).
+//!
+//! Episode randomness beyond qpos/qvel (targets, cheetah's settled warm start) is reported by
+//! `task_state()` and can be loaded back with [`DmcEnv::set_task_state`], so a state copied
+//! from dm_control (or to it, see `tools/dmc/replay_trace.py`) replays step for step.
 
+pub mod acrobot;
+pub mod ball_in_cup;
 pub mod cartpole;
+pub mod cheetah;
+pub mod finger;
+pub mod hopper;
+pub mod humanoid;
+pub mod pendulum;
+pub mod point_mass;
+pub mod reacher;
 pub mod rewards;
+pub mod swimmer;
+pub mod walker;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,23 +48,171 @@ use crate::{
     validate_action, CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig,
     PixelRenderer, Pixels, TaskRng, TaskSpec, TimeStep,
 };
+use rand_distr::{Distribution, Uniform};
 
-fn entry<T: DmcTask>(task: T, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError> {
+/// A DMC environment whose state can be loaded from a reference (alignment tests, trace
+/// replays): the [`Env`] plus [`DmcEnv`]'s state setters, behind one object type.
+pub trait DmcReplay: Env {
+    fn set_physics_state(&mut self, state: &PhysicsState) -> Result<Observation, EnvError>;
+    fn set_task_state(&mut self, state: &serde_json::Value) -> Result<Observation, EnvError>;
+    fn data(&self) -> &Data;
+}
+
+impl<T: DmcTask> DmcReplay for DmcEnv<T> {
+    fn set_physics_state(&mut self, state: &PhysicsState) -> Result<Observation, EnvError> {
+        DmcEnv::set_physics_state(self, state)
+    }
+    fn set_task_state(&mut self, state: &serde_json::Value) -> Result<Observation, EnvError> {
+        DmcEnv::set_task_state(self, state)
+    }
+    fn data(&self) -> &Data {
+        DmcEnv::data(self)
+    }
+}
+
+fn boxed<T: DmcTask>(task: T, pixels: Option<PixelConfig>) -> Result<Box<dyn DmcReplay>, EnvError> {
     Ok(Box::new(DmcEnv::new(task, pixels)?))
 }
 
-/// The DMC tasks s2v provides, as `dmc/<domain>-<task>`.
-pub fn tasks() -> Vec<TaskEntry> {
-    vec![
-        TaskEntry {
-            id: "dmc/cartpole-balance",
-            build: |p| entry(cartpole::Cartpole::new(false, false), p),
-        },
-        TaskEntry {
-            id: "dmc/cartpole-swingup",
-            build: |p| entry(cartpole::Cartpole::new(true, false), p),
-        },
-    ]
+macro_rules! dmc_tasks {
+    ($($id:literal => $task:expr,)*) => {
+        /// The DMC tasks s2v provides, as `dmc/<domain>-<task>`.
+        pub fn tasks() -> Vec<TaskEntry> {
+            vec![$(TaskEntry {
+                id: $id,
+                build: |p| Ok(boxed($task, p)? as Box<dyn Env>),
+            },)*]
+        }
+
+        /// Builds DMC task `id` with its state setters exposed.
+        pub fn make_replayable(
+            id: &str,
+            pixels: Option<PixelConfig>,
+        ) -> Result<Box<dyn DmcReplay>, EnvError> {
+            match id {
+                $($id => boxed($task, pixels),)*
+                _ => Err(EnvError::UnknownTask {
+                    id: id.to_string(),
+                    known: [$($id),*].join(", "),
+                }),
+            }
+        }
+    };
+}
+
+dmc_tasks! {
+    "dmc/acrobot-swingup" => acrobot::Acrobot::new(false),
+    "dmc/ball_in_cup-catch" => ball_in_cup::BallInCup::new(),
+    "dmc/cartpole-balance" => cartpole::Cartpole::new(false, false),
+    "dmc/cartpole-swingup" => cartpole::Cartpole::new(true, false),
+    "dmc/cheetah-run" => cheetah::Cheetah::new(),
+    "dmc/finger-spin" => finger::FingerSpin::new(),
+    "dmc/hopper-hop" => hopper::Hopper::new(true),
+    "dmc/hopper-stand" => hopper::Hopper::new(false),
+    "dmc/humanoid-walk" => humanoid::Humanoid::new(humanoid::WALK_SPEED),
+    "dmc/pendulum-swingup" => pendulum::Pendulum::new(),
+    "dmc/point_mass-easy" => point_mass::PointMass::new(),
+    "dmc/reacher-easy" => reacher::Reacher::new(reacher::BIG_TARGET),
+    "dmc/reacher-hard" => reacher::Reacher::new(reacher::SMALL_TARGET),
+    "dmc/swimmer-swimmer6" => swimmer::Swimmer::new(6),
+    "dmc/walker-run" => walker::Walker::new(walker::RUN_SPEED),
+    "dmc/walker-stand" => walker::Walker::new(0.0),
+    "dmc/walker-walk" => walker::Walker::new(walker::WALK_SPEED),
+}
+
+/// What an episode's initialisation may touch: the data, and dm_control's `after_reset`
+/// (a forward pass without actuation), which some tasks call while re-sampling.
+pub struct EpisodeInit<'a> {
+    pub data: &'a mut Data,
+    unactuated: &'a Model,
+}
+
+impl EpisodeInit<'_> {
+    /// dm_control's `physics.after_reset()`.
+    pub fn after_reset(&mut self) {
+        self.data.forward_with(self.unactuated);
+    }
+}
+
+/// dm_control's `randomize_limited_and_rotational_joints`: limited hinges and slides uniform in
+/// their range, unlimited hinges uniform in [−π, π], free-joint quaternions from four uniform
+/// numbers in [0, 1), normalised; ball joints are not used by the suite tasks here.
+pub fn randomize_limited_and_rotational_joints(data: &mut Data, rng: &mut TaskRng) {
+    let model = data.model().clone();
+    let unit = Uniform::new(0.0, 1.0);
+    for j in 0..model.njnt() {
+        let adr = model.jnt_qposadr()[j] as usize;
+        let (lo, hi) = (model.jnt_range()[2 * j], model.jnt_range()[2 * j + 1]);
+        let kind = model.jnt_type()[j];
+        let limited = model.jnt_limited()[j];
+        match (kind, limited) {
+            (JOINT_HINGE | JOINT_SLIDE, true) => {
+                data.qpos_mut()[adr] = uniform(rng, lo, hi);
+            }
+            (JOINT_HINGE, false) => {
+                data.qpos_mut()[adr] = uniform(rng, -std::f64::consts::PI, std::f64::consts::PI);
+            }
+            (JOINT_FREE, false) => {
+                let q: [f64; 4] = std::array::from_fn(|_| unit.sample(rng));
+                let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+                for (dst, x) in data.qpos_mut()[adr + 3..adr + 7].iter_mut().zip(q) {
+                    *dst = x / norm;
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// numpy's `uniform(lo, hi)`: `lo + (hi − lo)·u` with `u` in [0, 1).
+pub fn uniform(rng: &mut TaskRng, lo: f64, hi: f64) -> f64 {
+    let u: f64 = Uniform::new(0.0, 1.0).sample(rng);
+    lo + (hi - lo) * u
+}
+
+const JOINT_FREE: i32 = 0;
+const JOINT_SLIDE: i32 = 2;
+const JOINT_HINGE: i32 = 3;
+
+/// A per-episode change to the model (dm_control moves target geoms and lights this way).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ModelEdit {
+    GeomPos { geom: usize, pos: [f64; 3] },
+    LightPos { light: usize, pos: [f64; 3] },
+}
+
+impl ModelEdit {
+    fn apply(&self, model: &mut Model) {
+        match *self {
+            ModelEdit::GeomPos { geom, pos } => {
+                model.geom_pos_mut()[3 * geom..3 * geom + 3].copy_from_slice(&pos)
+            }
+            ModelEdit::LightPos { light, pos } => {
+                model.light_pos_mut()[3 * light..3 * light + 3].copy_from_slice(&pos)
+            }
+        }
+    }
+}
+
+/// Reads `key` of a task-state object as `N` numbers, naming what is wrong otherwise.
+pub fn json_array<const N: usize>(
+    state: &serde_json::Value,
+    key: &str,
+) -> Result<[f64; N], String> {
+    let values = state
+        .get(key)
+        .and_then(|v| v.as_array())
+        .ok_or_else(|| format!("task state needs an array `{key}`, got {state}"))?;
+    if values.len() != N {
+        return Err(format!("`{key}` needs {N} numbers, got {}", values.len()));
+    }
+    let mut out = [0.0; N];
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = v
+            .as_f64()
+            .ok_or_else(|| format!("`{key}` holds a non-number {v}"))?;
+    }
+    Ok(out)
 }
 
 /// Where a domain's MJCF comes from.
@@ -76,8 +245,27 @@ pub trait DmcTask: Send + 'static {
     }
     /// Looks up ids once the model is compiled.
     fn bind(&mut self, model: &Model) -> Result<(), SimError>;
+    /// Fixed model changes dm_control makes in every `initialize_episode` (applied once,
+    /// before the model is shared).
+    fn configure_model(&self, _model: &mut Model) {}
     /// Randomises the episode (dm_control's `initialize_episode`), after `mj_resetData`.
-    fn initialize_episode(&mut self, data: &mut Data, rng: &mut TaskRng);
+    fn initialize_episode(&mut self, init: &mut EpisodeInit<'_>, rng: &mut TaskRng);
+    /// Model changes for this episode (moved targets), applied before the final forward pass.
+    fn episode_model_edits(&self) -> Vec<ModelEdit> {
+        Vec::new()
+    }
+    /// Loads what [`DmcTask::task_state`] reported (e.g. a reference's target).
+    fn set_task_state(
+        &mut self,
+        _data: &mut Data,
+        state: &serde_json::Value,
+    ) -> Result<(), String> {
+        if state.is_null() || state.as_object().is_some_and(|o| o.is_empty()) {
+            Ok(())
+        } else {
+            Err(format!("this task has no task state, got {state}"))
+        }
+    }
     /// Appends the flattened observation, in dm_control's dict order.
     fn observation(&self, data: &Data, out: &mut Vec<f64>);
     fn reward(&self, data: &Data) -> f64;
@@ -118,7 +306,9 @@ impl<T: DmcTask> DmcEnv<T> {
             }
         }
         .map_err(sim)?;
+        let mut model = model;
         task.bind(&model).map_err(sim)?;
+        task.configure_model(&mut model);
         let model = Arc::new(model);
         let unactuated = model.without_actuation();
         let physics_dt = model.timestep();
@@ -183,8 +373,10 @@ impl<T: DmcTask> DmcEnv<T> {
             reports_success: false,
             description: format!("DeepMind Control Suite {} (dm_control 1.0.50)", task.name()),
         };
+        // The renderer gets its own copy so the data stays the model's sole owner and can take
+        // per-episode edits; it draws poses from the data.
         let pixels = pixels
-            .map(|cfg| PixelRenderer::new(&spec, model.clone(), cfg))
+            .map(|cfg| PixelRenderer::new(&spec, Arc::new(model.try_clone()), cfg))
             .transpose()?;
         Ok(Self {
             task,
@@ -212,8 +404,9 @@ impl<T: DmcTask> DmcEnv<T> {
         self.n_sub_steps
     }
 
-    /// Overwrites the physics state (qpos, qvel, act, time) and recomputes derived quantities
-    /// without actuation. Alignment tests use it to start from the reference's exact state.
+    /// Overwrites the physics state (qpos, qvel, act, time), clears the solver warm start (as
+    /// `mj_resetData` does at every episode start) and recomputes derived quantities without
+    /// actuation. Alignment tests use it to start from the reference's exact state.
     pub fn set_physics_state(&mut self, state: &PhysicsState) -> Result<Observation, EnvError> {
         let check = |what: &str, got: usize, want: usize| {
             if got == want {
@@ -233,6 +426,7 @@ impl<T: DmcTask> DmcEnv<T> {
         self.data.qvel_mut().copy_from_slice(&state.qvel);
         self.data.act_mut().copy_from_slice(&state.act);
         self.data.set_time(state.time);
+        self.data.qacc_warmstart_mut().fill(0.0);
         self.data.forward_with(&self.unactuated);
         self.steps = 0;
         self.needs_reset = false;
@@ -242,6 +436,39 @@ impl<T: DmcTask> DmcEnv<T> {
     /// Mutable access to the task, e.g. to set a target read from a reference trace.
     pub fn task_mut(&mut self) -> &mut T {
         &mut self.task
+    }
+
+    /// Loads task randomness reported by `task_state()` (ours or a reference's), applies its
+    /// model edits and recomputes derived quantities; call after [`Self::set_physics_state`].
+    pub fn set_task_state(&mut self, state: &serde_json::Value) -> Result<Observation, EnvError> {
+        self.task
+            .set_task_state(&mut self.data, state)
+            .map_err(|reason| EnvError::BadOption {
+                task: self.spec.id.clone(),
+                reason,
+            })?;
+        self.apply_episode_edits()?;
+        self.data.forward_with(&self.unactuated);
+        Ok(self.observe(None))
+    }
+
+    fn apply_episode_edits(&mut self) -> Result<(), EnvError> {
+        let edits = self.task.episode_model_edits();
+        if edits.is_empty() {
+            return Ok(());
+        }
+        let task = self.spec.id.clone();
+        let model = self.data.model_mut().ok_or_else(|| EnvError::BadOption {
+            task,
+            reason: "the model is shared (a clone of physics().model() is alive), so this \
+                     episode's target cannot be placed"
+                .into(),
+        })?;
+        for edit in &edits {
+            edit.apply(model);
+            edit.apply(&mut self.unactuated);
+        }
+        Ok(())
     }
 
     fn observe(&mut self, pixels: Option<Pixels>) -> Observation {
@@ -289,7 +516,12 @@ impl<T: DmcTask> Env for DmcEnv<T> {
         let mut rng = task_rng(seed);
         self.data.reset();
         self.data.forward_with(&self.unactuated);
-        self.task.initialize_episode(&mut self.data, &mut rng);
+        let mut init = EpisodeInit {
+            data: &mut self.data,
+            unactuated: &self.unactuated,
+        };
+        self.task.initialize_episode(&mut init, &mut rng);
+        self.apply_episode_edits()?;
         self.data.forward_with(&self.unactuated);
         self.steps = 0;
         self.needs_reset = false;
@@ -345,4 +577,21 @@ impl<T: DmcTask> Env for DmcEnv<T> {
     fn physics(&self) -> Option<&Data> {
         Some(&self.data)
     }
+}
+
+/// Start of sensor `name`'s readings in `sensordata`.
+pub fn sensor_adr(model: &Model, name: &str) -> Result<usize, SimError> {
+    let id = model.require_id(s2v_sim::ObjKind::Sensor, name)?;
+    Ok(model.sensor_adr()[id] as usize)
+}
+
+/// dm_control's `tolerance(x, margin=1, value_at_margin=0, sigmoid='quadratic')` averaged
+/// over the controls: the "small control" term several tasks share.
+pub fn small_control_mean(ctrl: &[f64]) -> f64 {
+    use rewards::{tol, Sigmoid};
+    let sum: f64 = ctrl
+        .iter()
+        .map(|&c| tol(c, (0.0, 0.0), 1.0, Sigmoid::Quadratic, 0.0))
+        .sum();
+    sum / ctrl.len() as f64
 }
