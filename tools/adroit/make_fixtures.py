@@ -24,7 +24,10 @@ SplitMix64 stream (reproduced by the Rust test, so actions need no storage), dra
   observation first), then float64 rewards: dense v1 (the reference's), dense v2 (upstream's
   sign fix, Gymnasium-Robotics PR #220: the 0.1*|palm - x| term becomes -0.1*|palm - x|),
   and sparse (recorded from the reference's `Sparse` env run in lockstep);
-* `<task>_fixed.png`: the seed-0 reset state rendered 128x128 from camera `fixed`.
+* `<task>_fixed.png`: the seed-0 reset state rendered 128x128 from camera `fixed`;
+* `<task>_primed.*` (hammer, relocate, door): 60 steps from a seed-0 state set through the
+  reference's `initial_state_dict` at or near success (nail driven in, ball at the target,
+  door open), since random actions alone never succeed there.
 """
 
 import json
@@ -49,6 +52,8 @@ TASKS = {
 }
 SEEDS = [0, 1]
 STEPS = 200
+# Primed episodes only need to show success switching on and off.
+PRIMED_STEPS = 60
 ACTION_LIMIT = 1.2
 MASK64 = (1 << 64) - 1
 
@@ -124,14 +129,47 @@ def task_state(task, u):
     return {"door_body_pos": m.body_pos[names.body_name2id["frame"]].tolist()}
 
 
-def record(task, seed, out_dir):
+def primed_state(task, u):
+    """A reset state at or near success, through the reference's own `initial_state_dict`."""
+    names = u._model_names
+    state = {k: np.asarray(v, dtype=np.float64) for k, v in task_state(task, u).items()}
+    qpos = u.data.qpos.copy()
+    if task == "hammer":
+        # Nail driven almost fully in: its head 6 mm from the goal.
+        qpos[u.model.jnt_qposadr[names.joint_name2id["nail_dir"]]] = 0.085
+    elif task == "relocate":
+        # Ball released at the target: success until it falls away.
+        offset = state["target_pos"] - state["obj_pos"]
+        for axis, name in enumerate(["OBJTx", "OBJTy", "OBJTz"]):
+            qpos[u.model.jnt_qposadr[names.joint_name2id[name]]] = offset[axis]
+    elif task == "door":
+        # Door swung open past the success angle.
+        qpos[u.model.jnt_qposadr[names.joint_name2id["door_hinge"]]] = 1.4
+    else:
+        return None
+    state["qpos"] = qpos
+    state["qvel"] = u.data.qvel.copy()
+    return state
+
+
+def record(task, seed, out_dir, primed=False):
     stem, obs_dim, act_dim = TASKS[task]
-    render = seed == SEEDS[0]
+    render = seed == SEEDS[0] and not primed
     kwargs = dict(render_mode="rgb_array", width=128, height=128, camera_name="fixed") if render else {}
     env = gym.make(f"{stem}-v1", **kwargs)
     sparse_env = gym.make(f"{stem}Sparse-v1")
     obs, _ = env.reset(seed=seed)
     sparse_obs, _ = sparse_env.reset(seed=seed)
+    steps = STEPS
+    name = f"{task}_seed{seed}"
+    if primed:
+        options = {"initial_state_dict": primed_state(task, env.unwrapped)}
+        if options["initial_state_dict"] is None:
+            return
+        obs, _ = env.reset(seed=seed, options=options)
+        sparse_obs, _ = sparse_env.reset(seed=seed, options=options)
+        steps = PRIMED_STEPS
+        name = f"{task}_primed"
     assert np.array_equal(obs, sparse_obs), "dense and sparse envs start apart"
     u = env.unwrapped
     assert obs.shape == (obs_dim,) and u.model.nu == act_dim
@@ -149,7 +187,8 @@ def record(task, seed, out_dir):
         "gym_id": f"{stem}-v1",
         "task": task,
         "seed": seed,
-        "steps": STEPS,
+        "steps": steps,
+        "primed": primed,
         "obs_dim": obs_dim,
         "action_dim": act_dim,
         "action_limit": ACTION_LIMIT,
@@ -164,7 +203,7 @@ def record(task, seed, out_dir):
     dense_v1, dense_v2, sparse, success = [], [], [], []
     truncated_at = None
     actions = action_stream(seed, act_dim)
-    for t in range(STEPS):
+    for t in range(steps):
         a = next(actions)
         obs, reward, terminated, truncated, info = env.step(a)
         s_obs, s_reward, _, s_truncated, s_info = sparse_env.step(a)
@@ -180,15 +219,15 @@ def record(task, seed, out_dir):
             truncated_at = t + 1
     meta["success"] = "".join(success)
     meta["truncated_at"] = truncated_at
-    meta["bin"] = f"{task}_seed{seed}.bin"
+    meta["bin"] = f"{name}.bin"
     meta["bin_layout"] = "f32 obs[(steps+1)*obs_dim], f64 dense_v1[steps], f64 dense_v2[steps], f64 sparse[steps]"
     with open(os.path.join(out_dir, meta["bin"]), "wb") as f:
         f.write(np.stack(observations).astype("<f4").tobytes())
         for rewards in (dense_v1, dense_v2, sparse):
             f.write(np.asarray(rewards, dtype="<f8").tobytes())
-    with open(os.path.join(out_dir, f"{task}_seed{seed}.json"), "w") as f:
+    with open(os.path.join(out_dir, f"{name}.json"), "w") as f:
         json.dump(meta, f, indent=1)
-    print(task, seed, "successes", meta["success"].count("1"), "sum v1", sum(dense_v1))
+    print(name, "successes", meta["success"].count("1"), "sum v1", sum(dense_v1))
     env.close()
     sparse_env.close()
 
@@ -200,6 +239,7 @@ def main():
     for task in TASKS:
         for seed in SEEDS:
             record(task, seed, out_dir)
+        record(task, SEEDS[0], out_dir, primed=True)
 
 
 if __name__ == "__main__":

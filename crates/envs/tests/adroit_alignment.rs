@@ -1,6 +1,8 @@
 //! Replays episodes recorded from Gymnasium-Robotics (`tools/adroit/make_fixtures.py`) and
 //! checks that s2v's Adroit tasks match them step for step: observations within 1e-6,
-//! rewards within 1e-8 for the v1, v2 and sparse rewards, identical success flags.
+//! rewards within 1e-8 for the v1, v2 and sparse rewards, identical success flags. Each task
+//! has two whole seeded episodes; hammer, relocate and door also a short one started at or
+//! near success (random actions never succeed there), so success flags are checked both ways.
 
 use std::path::PathBuf;
 
@@ -167,8 +169,13 @@ fn replay<T: AdroitTask>(make: fn() -> T, name: &str) {
                 t + 1
             );
             assert!(!ts.terminated);
-            let truncated_at = meta["truncated_at"].as_u64().unwrap() as usize;
-            assert_eq!(ts.truncated, t + 1 == truncated_at, "{name} step {}", t + 1);
+            let truncated_at = meta["truncated_at"].as_u64().map(|n| n as usize);
+            assert_eq!(
+                ts.truncated,
+                Some(t + 1) == truncated_at,
+                "{name} step {}",
+                t + 1
+            );
         }
     }
 }
@@ -177,6 +184,7 @@ fn replay<T: AdroitTask>(make: fn() -> T, name: &str) {
 fn hammer_matches_gymnasium_robotics() {
     replay(Hammer::default, "hammer_seed0");
     replay(Hammer::default, "hammer_seed1");
+    replay(Hammer::default, "hammer_primed");
 }
 
 #[test]
@@ -189,10 +197,12 @@ fn pen_matches_gymnasium_robotics() {
 fn relocate_matches_gymnasium_robotics() {
     replay(Relocate::default, "relocate_seed0");
     replay(Relocate::default, "relocate_seed1");
+    replay(Relocate::default, "relocate_primed");
 }
 
 #[test]
 fn door_matches_gymnasium_robotics() {
     replay(Door::default, "door_seed0");
     replay(Door::default, "door_seed1");
+    replay(Door::default, "door_primed");
 }

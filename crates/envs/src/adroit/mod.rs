@@ -6,7 +6,9 @@
 //!
 //! * the model file with the wheel's `adroit_assets.xml` inlined minus `<option apirate>`, an
 //!   attribute MuJoCo 3 rejects and that never affected simulation (upstream dropped it too);
-//! * the actuator gain overrides (wrist gain 10, finger gain 1, matching bias terms);
+//! * the actuator gain overrides (wrist gain 10, finger gain 1, matching bias terms), applied
+//!   by every task, not only hammer; 1.2.3's XML already holds these values, so they only
+//!   guard against asset versions that differ;
 //! * actions clipped to [−1, 1] and mapped to `act_mean + a·act_rng` of the control ranges;
 //! * `do_simulation`: `frame_skip` (5) `mj_step` calls, no forward pass after them, so sites
 //!   and bodies in the observation lag the joint positions by one physics step, as upstream;
