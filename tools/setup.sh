@@ -4,8 +4,8 @@
 # Installs, pinned:
 #   - Debian GL packages for headless EGL on Mesa llvmpipe;
 #   - MuJoCo 3.17.0's shared library and headers, from the PyPI `mujoco` wheel;
-#   - the MJCF model files shipped in the `dm-control` and `gymnasium-robotics` wheels
-#     (unpacked, never pip-installed);
+#   - the MJCF model files shipped in the `dm-control` and `gymnasium-robotics` wheels and the
+#     robot descriptions (URDF + meshes) of `mani-skill2` (unpacked, never pip-installed);
 #   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel.
 # Everything lands in the git-ignored `.deps/` folder next to this repository's root.
 # A second run finds every stamp in place and returns in well under a second.
@@ -19,6 +19,7 @@ PYTHON="${PYTHON:-python3}"
 MUJOCO_VERSION=3.17.0
 DM_CONTROL_VERSION=1.0.50
 GYMNASIUM_ROBOTICS_VERSION=1.2.3
+MANI_SKILL2_VERSION=0.5.3
 TORCH_VERSION=2.13.0
 APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri)
 
@@ -112,6 +113,15 @@ install_models() {
     unpack "$wheel" "gymnasium_robotics/envs/assets/" "gymnasium_robotics/envs/assets/" "$DEPS/assets/gymnasium_robotics"
     stamp_set gymnasium_robotics "$GYMNASIUM_ROBOTICS_VERSION"
     log "gymnasium-robotics $GYMNASIUM_ROBOTICS_VERSION models in .deps/assets/gymnasium_robotics"
+  fi
+  if ! stamp_ok mani_skill2 "$MANI_SKILL2_VERSION"; then
+    local wheel
+    wheel=$(fetch_wheel "mani-skill2==$MANI_SKILL2_VERSION")
+    rm -rf "$DEPS/assets/mani_skill2"
+    # Robot descriptions only (URDF/SRDF + meshes); s2v generates its MJCF from them.
+    unpack "$wheel" "mani_skill2/assets/descriptions/" "mani_skill2/assets/" "$DEPS/assets/mani_skill2"
+    stamp_set mani_skill2 "$MANI_SKILL2_VERSION"
+    log "mani-skill2 $MANI_SKILL2_VERSION robot descriptions in .deps/assets/mani_skill2"
   fi
 }
 

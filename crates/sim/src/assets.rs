@@ -10,6 +10,9 @@ pub enum AssetSource {
     DmControl,
     /// `gymnasium_robotics/envs/assets/` of `gymnasium-robotics==1.2.3`.
     GymnasiumRobotics,
+    /// `mani_skill2/assets/descriptions/` of `mani-skill2==0.5.3` (URDF + meshes), as
+    /// `descriptions/...`.
+    ManiSkill2,
 }
 
 impl AssetSource {
@@ -17,6 +20,7 @@ impl AssetSource {
         match self {
             AssetSource::DmControl => "dm_control",
             AssetSource::GymnasiumRobotics => "gymnasium_robotics",
+            AssetSource::ManiSkill2 => "mani_skill2",
         }
     }
 

@@ -479,7 +479,10 @@ impl Data {
     pub fn jac_site(&self, site: usize, jacp: &mut [f64], jacr: &mut [f64]) {
         let n = 3 * self.model.nv();
         assert!(site < self.model.nsite(), "site {site} out of range");
-        assert!(jacp.len() == n && jacr.len() == n, "Jacobians must hold 3*nv numbers");
+        assert!(
+            jacp.len() == n && jacr.len() == n,
+            "Jacobians must hold 3*nv numbers"
+        );
         // SAFETY: valid ids and buffers of 3*nv numbers each.
         unsafe {
             ffi::mj_jacSite(

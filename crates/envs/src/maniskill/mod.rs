@@ -1,8 +1,608 @@
-//! MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from PhysX).
+//! MuJoCo ports of ManiSkill2 0.5.3 tasks (SAPIEN/PhysX in the original).
+//!
+//! Scenes, randomisation, observation layouts, rewards and success tests follow the
+//! `mani-skill2==0.5.3` sources; the robot is generated from the wheel's own Panda URDF. The
+//! physics engine differs (MuJoCo soft contacts instead of PhysX), so results are comparable
+//! in kind, not digit for digit.
+//!
+//! [`ManiSkillEnv`] supplies what the tasks share (`envs/sapien_env.py`): 25 substeps of
+//! 2 ms per 20 Hz control step, PD joint drives with gravity and Coriolis compensation of the
+//! robot, the controllers, episodes of 200 steps that *terminate* on success, and the
+//! `base_camera` + `hand_camera` RGB-D images.
+//!
+//! Task ids carry the reward version: `-v0` is ManiSkill2's own dense reward, `-v1` the
+//! ManiSkill_Baselines reward (`env_wrappers/better_rewards.py`) that the paper's teachers most
+//! likely used. Scene, observation and success are the same in both.
+
+pub mod controllers;
+pub mod math;
+pub mod pick_cube;
+pub mod robot;
+pub mod scene;
+pub mod scripted;
+
+use std::sync::Arc;
+
+use rand_distr::{Distribution, Normal};
+use s2v_sim::{AssetSource, Data, Model, ObjKind, SimError};
+use serde::{Deserialize, Serialize};
 
 use crate::registry::TaskEntry;
+use crate::rng::task_rng;
+use crate::{
+    validate_action, CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig,
+    PixelRenderer, Pixels, TaskRng, TaskSpec, TimeStep,
+};
+pub use controllers::ControlMode;
+use math::V3;
+use robot::{Panda, PandaVariant};
+use scene::TaskObjects;
 
-/// The tasks of this suite.
+/// Agent steps per episode (`max_episode_steps` of every task here).
+pub const EPISODE_STEPS: usize = 200;
+/// Physics substeps per control step (500 Hz sim, 20 Hz control).
+pub const SUBSTEPS: usize = 25;
+/// Noise added to the 7 arm joints of the initial pose (`robot_init_qpos_noise`).
+pub const INIT_QPOS_NOISE: f64 = 0.02;
+/// ManiSkill2's "rest" pose, fingers open.
+pub const REST_QPOS: [f64; 9] = [
+    0.0,
+    std::f64::consts::PI / 8.0,
+    0.0,
+    -5.0 * std::f64::consts::PI / 8.0,
+    0.0,
+    3.0 * std::f64::consts::PI / 4.0,
+    std::f64::consts::PI / 4.0,
+    0.04,
+    0.04,
+];
+
+/// Which reward the task computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RewardVersion {
+    /// ManiSkill2 0.5.3's own dense reward.
+    V0,
+    /// ManiSkill_Baselines' staged reward (`better_rewards.py`).
+    V1,
+}
+
+/// ManiSkill's `reward_mode`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardMode {
+    /// `float(success)`.
+    Sparse,
+    /// The dense reward (what the Baselines train on).
+    #[default]
+    Dense,
+    /// Dense divided by the task's v0 constant (the Baselines do not override it).
+    NormalizedDense,
+}
+
+/// What `evaluate()` reports.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Evaluation {
+    pub success: bool,
+    /// The intermediate checks, by ManiSkill's names.
+    pub checks: Vec<(&'static str, bool)>,
+}
+
+/// Read-only view of the simulation that observation, reward and success code use.
+pub struct Ctx<'a> {
+    pub data: &'a Data,
+    pub robot: &'a Panda,
+}
+
+/// The per-task part of a ManiSkill environment.
+pub trait ManiTask: Send + 'static {
+    /// Name within the suite, without version, e.g. `pick-cube`.
+    fn name(&self) -> &'static str;
+    /// The reference environment, e.g. `PickCube-v0`.
+    fn reference(&self) -> &'static str;
+    fn robot_variant(&self) -> PandaVariant {
+        PandaVariant::V2
+    }
+    /// The control mode the paper uses for this task.
+    fn default_control(&self) -> ControlMode;
+    /// `base_camera` eye and look-at target.
+    fn base_camera(&self) -> (V3, V3);
+    /// The task's bodies for the current configuration.
+    fn objects(&self) -> TaskObjects;
+    /// Draws per-episode model parameters (before any other draw); returns true when they
+    /// changed the model, which is then rebuilt.
+    fn reconfigure(&mut self, _rng: &mut TaskRng) -> bool {
+        false
+    }
+    fn bind(&mut self, model: &Model) -> Result<(), SimError>;
+    /// Robot joint positions before noise.
+    fn initial_qpos(&self) -> [f64; 9] {
+        REST_QPOS
+    }
+    /// Places the objects and draws the goal (robot already placed).
+    fn initialize_episode(&mut self, data: &mut Data, rng: &mut TaskRng);
+    /// Appends the task's `extra` observation: the state-mode one if `state_mode`, otherwise
+    /// the reduced one the `rgbd` mode keeps.
+    fn extra_obs(&self, ctx: &Ctx, state_mode: bool, out: &mut Vec<f64>);
+    fn evaluate(&self, ctx: &Ctx) -> Evaluation;
+    fn dense_reward(&self, ctx: &Ctx, eval: &Evaluation, version: RewardVersion) -> f64;
+    /// Divisor of `normalized_dense`.
+    fn reward_scale(&self) -> f64;
+    /// What the episode randomised, as JSON.
+    fn task_state(&self) -> serde_json::Value;
+}
+
+/// Options beyond the task id.
+#[derive(Clone, Debug, Default)]
+pub struct ManiSkillOptions {
+    /// `None`: the task's default mode.
+    pub control: Option<ControlMode>,
+    pub reward_mode: RewardMode,
+    pub pixels: Option<PixelConfig>,
+}
+
+struct Sim {
+    data: Data,
+    robot: Panda,
+    controller: controllers::Controller,
+    pixels: Option<PixelRenderer>,
+}
+
+/// A ManiSkill2 task on MuJoCo.
+pub struct ManiSkillEnv<T: ManiTask> {
+    task: T,
+    version: RewardVersion,
+    options: ManiSkillOptions,
+    control: ControlMode,
+    spec: TaskSpec,
+    sim: Sim,
+    steps: usize,
+    needs_reset: bool,
+    obs_buf: Vec<f64>,
+}
+
+fn build_sim<T: ManiTask>(
+    task: &mut T,
+    id: &str,
+    control: ControlMode,
+    spec: Option<&TaskSpec>,
+    pixels: Option<&PixelConfig>,
+) -> Result<Sim, EnvError> {
+    let sim_err = |e: SimError| EnvError::sim(id, e);
+    let xml = scene::scene_xml(
+        id,
+        task.robot_variant(),
+        task.base_camera(),
+        &task.objects(),
+    )
+    .map_err(sim_err)?;
+    let virtual_path = AssetSource::ManiSkill2
+        .path(format!("descriptions/s2v_{}.xml", task.name()))
+        .map_err(sim_err)?;
+    let model = Model::from_xml_string(&xml, virtual_path).map_err(sim_err)?;
+    task.bind(&model).map_err(sim_err)?;
+    let robot = Panda::bind(&model).map_err(sim_err)?;
+    let model = Arc::new(model);
+    let controller = controllers::Controller::new(control, model.clone());
+    let pixels = match (spec, pixels) {
+        (Some(spec), Some(cfg)) => Some(PixelRenderer::new(spec, model.clone(), cfg.clone())?),
+        _ => None,
+    };
+    let mut data = Data::new(model);
+    data.forward();
+    Ok(Sim {
+        data,
+        robot,
+        controller,
+        pixels,
+    })
+}
+
+impl<T: ManiTask> ManiSkillEnv<T> {
+    pub fn new(
+        mut task: T,
+        version: RewardVersion,
+        options: ManiSkillOptions,
+    ) -> Result<Self, EnvError> {
+        let id = format!(
+            "maniskill/{}-{}",
+            task.name(),
+            match version {
+                RewardVersion::V0 => "v0",
+                RewardVersion::V1 => "v1",
+            }
+        );
+        let control = options.control.unwrap_or(task.default_control());
+        let mut sim = build_sim(&mut task, &id, control, None, None)?;
+        let mut obs_buf = Vec::new();
+        observe_into(&task, &sim, true, &mut obs_buf);
+        let model = sim.data.model().clone();
+        let cameras = (0..model.ncam())
+            .map(|i| CameraInfo {
+                name: model.name_of(ObjKind::Camera, i),
+                index: i,
+            })
+            .collect();
+        let spec = TaskSpec {
+            id: id.clone(),
+            state_dim: obs_buf.len(),
+            action_dim: control.action_dim(),
+            action_low: vec![-1.0; control.action_dim()],
+            action_high: vec![1.0; control.action_dim()],
+            episode_len: EPISODE_STEPS,
+            control_timestep: SUBSTEPS as f64 * model.timestep(),
+            substeps: SUBSTEPS,
+            cameras,
+            default_image: ImageSpec {
+                width: 64,
+                height: 64,
+                cameras: vec!["base_camera".into(), "hand_camera".into()],
+                depth: true,
+                frame_stack: 1,
+                action_repeat: 1,
+            },
+            reports_success: true,
+            description: format!(
+                "MuJoCo port of ManiSkill2 {} ({} reward, {}); contact dynamics differ from PhysX",
+                task.reference(),
+                match version {
+                    RewardVersion::V0 => "ManiSkill2 v0",
+                    RewardVersion::V1 => "ManiSkill_Baselines v1",
+                },
+                control.as_str()
+            ),
+        };
+        if let Some(cfg) = &options.pixels {
+            sim.pixels = Some(PixelRenderer::new(&spec, model, cfg.clone())?);
+        }
+        Ok(Self {
+            task,
+            version,
+            options,
+            control,
+            spec,
+            sim,
+            steps: 0,
+            needs_reset: true,
+            obs_buf,
+        })
+    }
+
+    pub fn task(&self) -> &T {
+        &self.task
+    }
+    pub fn data(&self) -> &Data {
+        &self.sim.data
+    }
+    pub fn robot(&self) -> &Panda {
+        &self.sim.robot
+    }
+    pub fn control_mode(&self) -> ControlMode {
+        self.control
+    }
+    /// Whether the last end-effector action's IK converged.
+    pub fn last_ik_ok(&self) -> bool {
+        self.sim.controller.last_ik_ok
+    }
+
+    fn ctx(&self) -> Ctx<'_> {
+        Ctx {
+            data: &self.sim.data,
+            robot: &self.sim.robot,
+        }
+    }
+
+    /// The task's success test and intermediate checks for the current state.
+    pub fn evaluate(&self) -> Evaluation {
+        self.task.evaluate(&self.ctx())
+    }
+
+    /// The reward of the current state in the given mode and version.
+    pub fn reward_of(&self, mode: RewardMode, version: RewardVersion) -> f64 {
+        let ctx = self.ctx();
+        let eval = self.task.evaluate(&ctx);
+        match mode {
+            RewardMode::Sparse => f64::from(u8::from(eval.success)),
+            RewardMode::Dense => self.task.dense_reward(&ctx, &eval, version),
+            RewardMode::NormalizedDense => {
+                self.task.dense_reward(&ctx, &eval, version) / self.task.reward_scale()
+            }
+        }
+    }
+
+    /// The reduced state that ManiSkill's `rgbd` mode keeps beside the images
+    /// (agent + reduced extra), for students that take state and pixels.
+    pub fn rgbd_state(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        observe_into(&self.task, &self.sim, false, &mut out);
+        out
+    }
+
+    /// Overwrites positions and velocities (full model layout) and recomputes everything;
+    /// tests use it to build states by hand. Drive targets become the new robot pose.
+    pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Observation, EnvError> {
+        let m = self.sim.data.model().clone();
+        if qpos.len() != m.nq() || qvel.len() != m.nv() {
+            return Err(EnvError::BadOption {
+                task: self.spec.id.clone(),
+                reason: format!(
+                    "state has {} qpos and {} qvel entries, the model has {} and {}",
+                    qpos.len(),
+                    qvel.len(),
+                    m.nq(),
+                    m.nv()
+                ),
+            });
+        }
+        self.sim.data.qpos_mut().copy_from_slice(qpos);
+        self.sim.data.qvel_mut().copy_from_slice(qvel);
+        self.sim.controller.reset(&self.sim.robot, &self.sim.data);
+        self.sim
+            .controller
+            .apply(&self.sim.robot, &mut self.sim.data);
+        self.sim.data.forward();
+        self.needs_reset = false;
+        Ok(self.observe(None))
+    }
+
+    /// Runs `control_steps` control steps that keep the last drive targets (no new action),
+    /// e.g. to let the drives settle on an IK solution.
+    pub fn hold(&mut self, control_steps: usize) {
+        for _ in 0..control_steps {
+            self.simulate();
+        }
+    }
+
+    /// Mutable task access (tests set goals by hand).
+    pub fn task_mut(&mut self) -> &mut T {
+        &mut self.task
+    }
+
+    fn observe(&mut self, pixels: Option<Pixels>) -> Observation {
+        self.obs_buf.clear();
+        observe_into(&self.task, &self.sim, true, &mut self.obs_buf);
+        Observation {
+            state: self.obs_buf.clone(),
+            pixels,
+        }
+    }
+
+    fn simulate(&mut self) {
+        let sim = &mut self.sim;
+        for _ in 0..SUBSTEPS {
+            sim.data.step1();
+            // `compute_passive_force`: cancel gravity and Coriolis forces on the robot joints.
+            for &dof in &sim.robot.dofs {
+                let bias = sim.data.qfrc_bias()[dof];
+                sim.data.qfrc_applied_mut()[dof] = bias;
+            }
+            sim.data.step2();
+        }
+        // Positions, contacts and velocities of the new state, for observation and reward.
+        sim.data.forward();
+    }
+}
+
+fn observe_into<T: ManiTask>(task: &T, sim: &Sim, state_mode: bool, out: &mut Vec<f64>) {
+    let robot = &sim.robot;
+    out.extend_from_slice(&robot.qpos(&sim.data));
+    out.extend_from_slice(&robot.qvel(&sim.data));
+    out.extend_from_slice(&[robot::BASE_POS[0], robot::BASE_POS[1], robot::BASE_POS[2]]);
+    out.extend_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+    let ctx = Ctx {
+        data: &sim.data,
+        robot,
+    };
+    task.extra_obs(&ctx, state_mode, out);
+}
+
+impl<T: ManiTask> Env for ManiSkillEnv<T> {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<TimeStep, EnvError> {
+        let mut rng = task_rng(seed);
+        if self.task.reconfigure(&mut rng) {
+            self.sim = build_sim(
+                &mut self.task,
+                &self.spec.id,
+                self.control,
+                Some(&self.spec),
+                self.options.pixels.as_ref(),
+            )?;
+        }
+        let sim = &mut self.sim;
+        sim.data.reset();
+        let mut q = self.task.initial_qpos();
+        let noise = Normal::new(0.0, INIT_QPOS_NOISE).unwrap();
+        for v in &mut q[..7] {
+            *v += noise.sample(&mut rng);
+        }
+        sim.robot.set_qpos(&mut sim.data, &q);
+        self.task.initialize_episode(&mut sim.data, &mut rng);
+        sim.controller.reset(&sim.robot, &sim.data);
+        sim.controller.apply(&sim.robot, &mut sim.data);
+        sim.data.forward();
+        self.steps = 0;
+        self.needs_reset = false;
+        let pixels = self.render()?;
+        Ok(TimeStep {
+            obs: self.observe(pixels),
+            success: Some(false),
+            ..TimeStep::default()
+        })
+    }
+
+    fn step_state_only(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
+        if self.needs_reset {
+            return Err(EnvError::NotReset {
+                task: self.spec.id.clone(),
+            });
+        }
+        validate_action(&self.spec, action)?;
+        let sim = &mut self.sim;
+        sim.controller.set_action(&sim.robot, &sim.data, action);
+        sim.controller.apply(&sim.robot, &mut sim.data);
+        self.simulate();
+        self.steps += 1;
+        let ctx = self.ctx();
+        let eval = self.task.evaluate(&ctx);
+        let reward = match self.options.reward_mode {
+            RewardMode::Sparse => f64::from(u8::from(eval.success)),
+            RewardMode::Dense => self.task.dense_reward(&ctx, &eval, self.version),
+            RewardMode::NormalizedDense => {
+                self.task.dense_reward(&ctx, &eval, self.version) / self.task.reward_scale()
+            }
+        };
+        let terminated = eval.success;
+        let truncated = !terminated && self.steps >= EPISODE_STEPS;
+        self.needs_reset = terminated || truncated;
+        Ok(TimeStep {
+            obs: self.observe(None),
+            reward,
+            terminated,
+            truncated,
+            success: Some(eval.success),
+        })
+    }
+
+    fn render(&mut self) -> Result<Option<Pixels>, EnvError> {
+        match self.sim.pixels.as_mut() {
+            Some(p) => p.render(&mut self.sim.data).map(Some),
+            None => Ok(None),
+        }
+    }
+
+    fn physics_state(&self) -> PhysicsState {
+        let d = &self.sim.data;
+        PhysicsState {
+            time: d.time(),
+            qpos: d.qpos().to_vec(),
+            qvel: d.qvel().to_vec(),
+            act: d.act().to_vec(),
+        }
+    }
+
+    fn task_state(&self) -> serde_json::Value {
+        let mut state = self.task.task_state();
+        if let serde_json::Value::Object(map) = &mut state {
+            map.insert("rgbd_state".into(), self.rgbd_state().into());
+            map.insert("control_mode".into(), self.control.as_str().into());
+            map.insert("success".into(), self.evaluate().success.into());
+        }
+        state
+    }
+
+    fn physics(&self) -> Option<&Data> {
+        Some(&self.sim.data)
+    }
+}
+
+fn boxed<T: ManiTask>(
+    task: T,
+    version: RewardVersion,
+    options: ManiSkillOptions,
+) -> Result<Box<dyn Env>, EnvError> {
+    Ok(Box::new(ManiSkillEnv::new(task, version, options)?))
+}
+
+/// Builds `maniskill/<task>-v0|v1` with options beyond the registry's (control mode, reward
+/// mode).
+pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn Env>, EnvError> {
+    let unknown = || EnvError::UnknownTask {
+        id: id.to_string(),
+        known: tasks().iter().map(|t| t.id).collect::<Vec<_>>().join(", "),
+    };
+    let rest = id.strip_prefix("maniskill/").ok_or_else(unknown)?;
+    let (name, version) = if let Some(n) = rest.strip_suffix("-v0") {
+        (n, RewardVersion::V0)
+    } else if let Some(n) = rest.strip_suffix("-v1") {
+        (n, RewardVersion::V1)
+    } else {
+        return Err(unknown());
+    };
+    match name {
+        "pick-cube" => boxed(pick_cube::PickCube::new(), version, options),
+        _ => Err(unknown()),
+    }
+}
+
+fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError> {
+    make_with_options(
+        id,
+        ManiSkillOptions {
+            pixels,
+            ..ManiSkillOptions::default()
+        },
+    )
+}
+
+/// The tasks of this suite: MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from
+/// PhysX), each with its ManiSkill2 reward (`-v0`) and the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
-    Vec::new()
+    vec![
+        TaskEntry {
+            id: "maniskill/pick-cube-v0",
+            build: |p| entry("maniskill/pick-cube-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/pick-cube-v1",
+            build: |p| entry("maniskill/pick-cube-v1", p),
+        },
+    ]
+}
+
+/// Free-joint helpers for task objects.
+pub struct FreeBody {
+    pub body: usize,
+    pub qpos: usize,
+    pub dof: usize,
+}
+
+impl FreeBody {
+    pub fn bind(model: &Model, body_name: &str) -> Result<Self, SimError> {
+        let body = model.require_id(ObjKind::Body, body_name)?;
+        let joint = model.require_id(ObjKind::Joint, &format!("{body_name}_free"))?;
+        Ok(Self {
+            body,
+            qpos: model.jnt_qposadr()[joint] as usize,
+            dof: model.jnt_dofadr()[joint] as usize,
+        })
+    }
+    pub fn set_pose(&self, data: &mut Data, p: V3, q: [f64; 4]) {
+        let qpos = data.qpos_mut();
+        qpos[self.qpos..self.qpos + 3].copy_from_slice(&p);
+        qpos[self.qpos + 3..self.qpos + 7].copy_from_slice(&q);
+    }
+    pub fn pose(&self, data: &Data) -> math::Pose {
+        robot::body_pose(data, self.body)
+    }
+    /// World linear velocity of the body origin.
+    pub fn linvel(&self, data: &Data) -> V3 {
+        data.qvel()[self.dof..self.dof + 3].try_into().unwrap()
+    }
+    /// Angular velocity (its norm is frame-independent).
+    pub fn angvel(&self, data: &Data) -> V3 {
+        data.qvel()[self.dof + 3..self.dof + 6].try_into().unwrap()
+    }
+    /// `check_actor_static` with ManiSkill2's default thresholds.
+    pub fn is_static(&self, data: &Data, lin: f64, ang: f64) -> bool {
+        math::norm(self.linvel(data)) <= lin && math::norm(self.angvel(data)) <= ang
+    }
+}
+
+/// MJCF of a dynamic box with a free joint named `<name>_free`.
+pub fn free_box_xml(name: &str, half: V3, rgba: [f64; 4], density: f64) -> String {
+    format!(
+        r#"<body name="{name}" pos="0 0 {z}"><freejoint name="{name}_free"/><geom name="{name}" class="object" type="box" size="{} {} {}" rgba="{} {} {} {}" density="{density}"/></body>
+"#,
+        half[0],
+        half[1],
+        half[2],
+        rgba[0],
+        rgba[1],
+        rgba[2],
+        rgba[3],
+        z = half[2],
+    )
 }

@@ -1,0 +1,193 @@
+//! Scripted solutions from privileged state: proof that the ports are solvable and that their
+//! success checks fire. Each reads only the task's state observation (ManiSkill's layout),
+//! a few dozen lines per task.
+
+use serde::Serialize;
+
+use super::math::{self, V3};
+use super::{make_with_options, ControlMode, ManiSkillOptions};
+use crate::{Env, EnvError};
+
+/// A policy from state observations to actions.
+pub trait ScriptedPolicy {
+    fn reset(&mut self);
+    fn act(&mut self, state: &[f64]) -> Vec<f64>;
+}
+
+/// Index of the TCP pose in every stationary task's state (after the 25 agent numbers).
+const TCP: usize = 25;
+
+fn tcp_pose(state: &[f64]) -> math::Pose {
+    pose_at(state, TCP)
+}
+
+fn pose_at(state: &[f64], at: usize) -> math::Pose {
+    math::Pose::from_quat(
+        [state[at], state[at + 1], state[at + 2]],
+        [state[at + 3], state[at + 4], state[at + 5], state[at + 6]],
+    )
+}
+
+fn vec3(state: &[f64], at: usize) -> V3 {
+    [state[at], state[at + 1], state[at + 2]]
+}
+
+/// `pd_ee_delta_pose` action moving the TCP toward `target` (world) at most `speed` (in units
+/// of 10 cm) per step while turning it toward rotation `want`.
+fn servo(state: &[f64], target: V3, want: &math::M3, speed: f64, gripper: f64) -> Vec<f64> {
+    let tcp = tcp_pose(state);
+    let local = math::mat_t_vec(&tcp.r, math::sub(target, tcp.p));
+    let step = math::scale(local, 1.0 / 0.1);
+    let step = math::scale(step, (speed / math::norm(step).max(1e-9)).min(1.0));
+    let rot = math::scale(
+        math::rotvec(&math::mat_mul(&math::transpose(&tcp.r), want)),
+        1.0 / 0.1,
+    );
+    let n = math::norm(rot).max(1.0);
+    let mut a: Vec<f64> = step.iter().map(|d| d.clamp(-1.0, 1.0)).collect();
+    a.extend(rot.iter().map(|r| r / n));
+    a.push(gripper);
+    a
+}
+
+/// The TCP rotation turned by `yaw` about world z.
+fn turned(state: &[f64], yaw: f64) -> math::M3 {
+    math::mat_mul(&math::axis_angle([0.0, 0.0, yaw]), &tcp_pose(state).r)
+}
+
+const OPEN: f64 = 1.0;
+const CLOSE: f64 = -1.0;
+
+/// World-z rotation that brings the TCP x axis onto the nearest face axis of a box with
+/// rotation `object` (boxes are symmetric under quarter turns about z).
+fn yaw_to_box(state: &[f64], object: &math::M3) -> f64 {
+    let tcp_x = math::column(&tcp_pose(state).r, 0);
+    let box_x = math::column(object, 0);
+    let delta = box_x[1].atan2(box_x[0]) - tcp_x[1].atan2(tcp_x[0]);
+    let quarter = std::f64::consts::FRAC_PI_2;
+    delta - quarter * (delta / quarter).round()
+}
+
+/// PickCube: hover while turning to the cube's faces, descend, close, carry to the goal
+/// keeping the grasp orientation.
+#[derive(Default)]
+pub struct PickCubeScript {
+    phase: usize,
+    timer: usize,
+    hold: Option<math::M3>,
+}
+
+impl ScriptedPolicy for PickCubeScript {
+    fn reset(&mut self) {
+        *self = Self::default();
+    }
+    fn act(&mut self, s: &[f64]) -> Vec<f64> {
+        let tcp = vec3(s, TCP);
+        let goal = vec3(s, 32);
+        let cube = pose_at(s, 38);
+        let above = math::add(cube.p, [0.0, 0.0, 0.06]);
+        let yaw = yaw_to_box(s, &cube.r);
+        let aligned = turned(s, yaw);
+        self.timer += 1;
+        match self.phase {
+            0 => {
+                if math::norm(math::sub(above, tcp)) < 0.01 && yaw.abs() < 0.02 {
+                    self.phase = 1;
+                }
+                servo(s, above, &aligned, 1.0, OPEN)
+            }
+            1 => {
+                if math::norm(math::sub(cube.p, tcp)) < 0.005 {
+                    self.phase = 2;
+                    self.timer = 0;
+                    self.hold = Some(aligned);
+                }
+                servo(s, cube.p, &aligned, 1.0, OPEN)
+            }
+            2 => {
+                if self.timer >= 6 {
+                    self.phase = 3;
+                }
+                servo(s, tcp, &self.hold.unwrap(), 1.0, CLOSE)
+            }
+            // Bring the cube (not the TCP) to the goal: it may sit off-centre in the hand.
+            _ => servo(
+                s,
+                math::add(tcp, math::sub(goal, cube.p)),
+                &self.hold.unwrap(),
+                0.6,
+                CLOSE,
+            ),
+        }
+    }
+}
+
+/// The scripted solution of a task id (any reward version), if there is one. Every script
+/// drives the TCP with `pd_ee_delta_pose` (turning the hand to a cube's faces needs rotation).
+pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
+    let name = task_id.strip_prefix("maniskill/")?;
+    let name = name
+        .strip_suffix("-v0")
+        .or_else(|| name.strip_suffix("-v1"))?;
+    match name {
+        "pick-cube" => Some(Box::new(PickCubeScript::default())),
+        _ => None,
+    }
+}
+
+/// Scripted success over seeded episodes.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScriptedReport {
+    pub task: String,
+    pub episodes: usize,
+    pub successes: usize,
+    pub mean_steps_to_success: f64,
+    pub mean_return: f64,
+}
+
+impl ScriptedReport {
+    pub fn success_rate(&self) -> f64 {
+        self.successes as f64 / self.episodes.max(1) as f64
+    }
+}
+
+/// Runs the scripted policy of `task_id` for `episodes` episodes seeded `seed`, `seed + 1`, ...
+pub fn run_scripted(task_id: &str, episodes: usize, seed: u64) -> Result<ScriptedReport, EnvError> {
+    let mut env = make_with_options(
+        task_id,
+        ManiSkillOptions {
+            control: Some(ControlMode::PdEeDeltaPose),
+            ..ManiSkillOptions::default()
+        },
+    )?;
+    let mut policy = policy_for(task_id).ok_or_else(|| EnvError::BadOption {
+        task: task_id.to_string(),
+        reason: "no scripted solution for this task".into(),
+    })?;
+    let (mut successes, mut steps_sum, mut ret_sum) = (0, 0usize, 0.0);
+    for e in 0..episodes {
+        let mut ts = env.reset(seed + e as u64)?;
+        policy.reset();
+        let mut steps = 0;
+        loop {
+            let action = policy.act(&ts.obs.state);
+            ts = env.step_state_only(&action)?;
+            steps += 1;
+            ret_sum += ts.reward;
+            if ts.done() {
+                break;
+            }
+        }
+        if ts.success == Some(true) {
+            successes += 1;
+            steps_sum += steps;
+        }
+    }
+    Ok(ScriptedReport {
+        task: task_id.to_string(),
+        episodes,
+        successes,
+        mean_steps_to_success: steps_sum as f64 / successes.max(1) as f64,
+        mean_return: ret_sum / episodes.max(1) as f64,
+    })
+}
