@@ -18,7 +18,7 @@ pub fn run(args: Args) -> Result<()> {
         let env = (entry.build)(None)?;
         let spec = env.spec();
         if args.json {
-            println!("{}", serde_json::to_string(spec)?);
+            println!("{}", serde_json::json!({"id": entry.id, "spec": spec}));
             continue;
         }
         let img = &spec.default_image;
@@ -36,7 +36,7 @@ pub fn run(args: Args) -> Result<()> {
         );
         println!(
             "{:<30} {:>5} {:>6} {:>7} {:>9.4}  {:<22} {:>7}  {}",
-            spec.id,
+            entry.id,
             spec.state_dim,
             spec.action_dim,
             spec.episode_len,
