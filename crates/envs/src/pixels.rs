@@ -1,8 +1,21 @@
+use std::cell::Cell;
 use std::sync::Arc;
+use std::time::Instant;
 
 use s2v_sim::{Camera, Data, Model, Renderer};
 
 use crate::{EnvError, PixelConfig, Pixels, TaskSpec};
+
+thread_local! {
+    static RENDER_SECONDS: Cell<f64> = const { Cell::new(0.0) };
+}
+
+/// Seconds this thread has spent rendering so far. Environments live on one thread, so the
+/// difference across a step is that step's rendering time — how [`crate::VecEnv`] splits
+/// its step time into rendering and physics without any task reporting it.
+pub fn render_seconds_on_this_thread() -> f64 {
+    RENDER_SECONDS.with(Cell::get)
+}
 
 /// Renders a task's cameras into a [`Pixels`] observation.
 ///
@@ -66,6 +79,13 @@ impl PixelRenderer {
 
     /// Renders every configured camera of the current state.
     pub fn render(&mut self, data: &mut Data) -> Result<Pixels, EnvError> {
+        let start = Instant::now();
+        let result = self.render_untimed(data);
+        RENDER_SECONDS.with(|t| t.set(t.get() + start.elapsed().as_secs_f64()));
+        result
+    }
+
+    fn render_untimed(&mut self, data: &mut Data) -> Result<Pixels, EnvError> {
         let (w, h) = (self.config.width, self.config.height);
         if self.renderer.is_none() {
             let renderer = Renderer::new(self.model.clone(), self.config.preset)

@@ -7,7 +7,9 @@
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
+use std::time::Instant;
 
+use crate::pixels::render_seconds_on_this_thread;
 use crate::{episode_seed, Env, EnvError, Observation, Pixels, TaskSpec, TimeStep};
 
 /// Builds environment `i` of a vectorised set.
@@ -41,6 +43,11 @@ pub struct BatchStep {
     pub final_obs: Vec<Option<Observation>>,
     /// Episodes that ended at this step.
     pub episodes: Vec<EpisodeStats>,
+    /// Seconds spent inside the environments (summed over envs, so with several threads it
+    /// can exceed the wall-clock), and the part of it spent rendering. Trainers use the ratio
+    /// to split their collection time into physics and rendering.
+    pub env_seconds: f64,
+    pub render_seconds: f64,
 }
 
 struct Slot {
@@ -57,6 +64,8 @@ struct SlotStep {
     ts: TimeStep,
     final_obs: Option<Observation>,
     stats: Option<EpisodeStats>,
+    env_seconds: f64,
+    render_seconds: f64,
 }
 
 impl Slot {
@@ -69,6 +78,14 @@ impl Slot {
     }
 
     fn step(&mut self, action: &[f64]) -> Result<SlotStep, EnvError> {
+        let (start, render0) = (Instant::now(), render_seconds_on_this_thread());
+        let mut out = self.step_untimed(action)?;
+        out.env_seconds = start.elapsed().as_secs_f64();
+        out.render_seconds = render_seconds_on_this_thread() - render0;
+        Ok(out)
+    }
+
+    fn step_untimed(&mut self, action: &[f64]) -> Result<SlotStep, EnvError> {
         let mut ts = self.env.step(action)?;
         self.ret += ts.reward;
         self.len += 1;
@@ -78,6 +95,8 @@ impl Slot {
                 ts,
                 final_obs: None,
                 stats: None,
+                env_seconds: 0.0,
+                render_seconds: 0.0,
             });
         }
         let stats = EpisodeStats {
@@ -94,6 +113,8 @@ impl Slot {
             ts,
             final_obs: Some(final_obs),
             stats: Some(stats),
+            env_seconds: 0.0,
+            render_seconds: 0.0,
         })
     }
 }
@@ -277,6 +298,8 @@ impl VecEnv {
             success: Vec::with_capacity(n),
             final_obs: Vec::with_capacity(n),
             episodes: Vec::new(),
+            env_seconds: 0.0,
+            render_seconds: 0.0,
         };
         let mut pixels = Vec::new();
         for s in steps {
@@ -292,6 +315,8 @@ impl VecEnv {
             batch.success.push(s.ts.success);
             batch.final_obs.push(s.final_obs);
             batch.episodes.extend(s.stats);
+            batch.env_seconds += s.env_seconds;
+            batch.render_seconds += s.render_seconds;
         }
         if pixels.len() == n {
             batch.pixels = Some(pixels);
@@ -305,10 +330,14 @@ fn run_command(slots: &mut [Slot], cmd: Command) -> Reply {
         Command::Reset => slots
             .iter_mut()
             .map(|s| {
+                let (start, render0) = (Instant::now(), render_seconds_on_this_thread());
+                let ts = s.reset()?;
                 Ok(SlotStep {
-                    ts: s.reset()?,
+                    ts,
                     final_obs: None,
                     stats: None,
+                    env_seconds: start.elapsed().as_secs_f64(),
+                    render_seconds: render_seconds_on_this_thread() - render0,
                 })
             })
             .collect(),
