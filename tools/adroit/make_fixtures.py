@@ -13,6 +13,8 @@ gymnasium-robotics 1.2.3 (the paper's version) does not load under MuJoCo 3.17: 
 the old remote API and never affected simulation). This script loads a copy of the assets
 with that one attribute removed, which is exactly the asset change upstream shipped in
 1.4.x; nothing else is touched. gymnasium 0.29.1 is the MujocoEnv of 1.2.3's time.
+Cross-check (2026-12-12): gymnasium-robotics 1.4.2 with gymnasium 1.4.0 and numpy 2.4.6,
+whose assets load unmodified, produces byte-identical .bin and .png files.
 
 For each task and seed it records one whole episode (200 steps) driven by actions from a
 SplitMix64 stream (reproduced by the Rust test, so actions need no storage), drawn in
@@ -56,6 +58,7 @@ STEPS = 200
 PRIMED_STEPS = 60
 ACTION_LIMIT = 1.2
 MASK64 = (1 << 64) - 1
+ASSETS_NOTE = ""
 
 
 def splitmix64(state):
@@ -87,7 +90,8 @@ def patch_assets():
     with open(path) as f:
         text = f.read()
     patched = text.replace(' apirate="200"', "")
-    assert patched != text, "apirate not found: assets differ from 1.2.3"
+    if patched == text:
+        return False  # 1.4.x ships the assets without it
     with open(path, "w") as f:
         f.write(patched)
     original = mujoco_env.MujocoEnv._initialize_simulation
@@ -99,6 +103,7 @@ def patch_assets():
         return original(self)
 
     mujoco_env.MujocoEnv._initialize_simulation = initialize
+    return True
 
 
 def palm_distance(task, u):
@@ -181,7 +186,7 @@ def record(task, seed, out_dir, primed=False):
         iio.imwrite(os.path.join(out_dir, f"{task}_fixed.png"), frame)
     meta = {
         "reference": (
-            f"gymnasium-robotics {gymnasium_robotics.__version__} (apirate removed), "
+            f"gymnasium-robotics {gymnasium_robotics.__version__}{ASSETS_NOTE}, "
             f"gymnasium {gym.__version__}, mujoco {mujoco.__version__}, numpy {np.__version__}"
         ),
         "gym_id": f"{stem}-v1",
@@ -235,7 +240,8 @@ def record(task, seed, out_dir, primed=False):
 def main():
     out_dir = sys.argv[1] if len(sys.argv) > 1 else "crates/envs/fixtures/adroit"
     os.makedirs(out_dir, exist_ok=True)
-    patch_assets()
+    global ASSETS_NOTE
+    ASSETS_NOTE = " (apirate removed)" if patch_assets() else ""
     for task in TASKS:
         for seed in SEEDS:
             record(task, seed, out_dir)

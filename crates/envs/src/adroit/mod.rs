@@ -281,6 +281,7 @@ impl<T: AdroitTask> AdroitEnv<T> {
                 task.name(),
                 match version {
                     RewardVersion::DenseV1 => "dense v1",
+                    RewardVersion::DenseV2 if task.name() == "pen" => "dense v2, same as v1",
                     RewardVersion::DenseV2 => "dense v2, sign-fixed",
                     RewardVersion::Sparse => "sparse",
                 }
@@ -381,9 +382,11 @@ impl<T: AdroitTask> Env for AdroitEnv<T> {
         let (qpos, qvel) = (self.init_qpos.clone(), self.init_qvel.clone());
         self.set_state(&qpos, &qvel);
         let pixels = self.render()?;
+        // The reference reports no success at reset; the state's own flag is the honest value.
+        let (_, success) = self.task.dense_reward(&self.data, RewardVersion::DenseV1);
         Ok(TimeStep {
             obs: self.observe(pixels),
-            success: Some(false),
+            success: Some(success),
             ..TimeStep::default()
         })
     }
