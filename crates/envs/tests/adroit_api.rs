@@ -51,9 +51,12 @@ fn registry_lists_every_task_and_variant_with_reference_sizes() {
     }
 }
 
+/// (task, task-state key, per-axis bounds).
+type RangeCheck = (&'static str, &'static str, &'static [(f64, f64)]);
+
 #[test]
 fn reset_randomises_within_the_reference_ranges_and_repeats_per_seed() {
-    let ranges: [(&str, &str, &[(f64, f64)]); 4] = [
+    let ranges: [RangeCheck; 4] = [
         (
             "hammer",
             "board_pos",
