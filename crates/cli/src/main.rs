@@ -6,6 +6,7 @@
 mod cmd_bench;
 mod cmd_envs;
 mod cmd_rollout;
+mod cmd_scripted;
 mod media;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +30,8 @@ enum Command {
     Rollout(cmd_rollout::Args),
     /// Throughput benchmarks.
     Bench(cmd_bench::Args),
+    /// Success rates of the scripted (privileged-state) task solutions.
+    Scripted(cmd_scripted::Args),
     /// The README's main job: a small built-in run that writes frames and a summary.
     Demo(cmd_rollout::DemoArgs),
 }
@@ -47,5 +50,6 @@ fn main() -> anyhow::Result<()> {
         Command::Rollout(a) => cmd_rollout::run(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_rollout::demo(a),
+        Command::Scripted(a) => cmd_scripted::run(a),
     }
 }

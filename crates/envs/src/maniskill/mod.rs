@@ -20,6 +20,7 @@ pub mod pick_cube;
 pub mod robot;
 pub mod scene;
 pub mod scripted;
+pub mod stack_cube;
 
 use std::sync::Arc;
 
@@ -523,6 +524,7 @@ pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn 
     };
     match name {
         "pick-cube" => boxed(pick_cube::PickCube::new(), version, options),
+        "stack-cube" => boxed(stack_cube::StackCube::new(), version, options),
         _ => Err(unknown()),
     }
 }
@@ -548,6 +550,14 @@ pub fn tasks() -> Vec<TaskEntry> {
         TaskEntry {
             id: "maniskill/pick-cube-v1",
             build: |p| entry("maniskill/pick-cube-v1", p),
+        },
+        TaskEntry {
+            id: "maniskill/stack-cube-v0",
+            build: |p| entry("maniskill/stack-cube-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/stack-cube-v1",
+            build: |p| entry("maniskill/stack-cube-v1", p),
         },
     ]
 }

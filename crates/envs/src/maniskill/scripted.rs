@@ -12,6 +12,8 @@ use crate::{Env, EnvError};
 pub trait ScriptedPolicy {
     fn reset(&mut self);
     fn act(&mut self, state: &[f64]) -> Vec<f64>;
+    /// Per-episode privileged facts (`Env::task_state`, e.g. object extents), after reset.
+    fn observe_task(&mut self, _task_state: &serde_json::Value) {}
 }
 
 /// Index of the TCP pose in every stationary task's state (after the 25 agent numbers).
@@ -21,20 +23,26 @@ fn tcp_pose(state: &[f64]) -> math::Pose {
     pose_at(state, TCP)
 }
 
-fn pose_at(state: &[f64], at: usize) -> math::Pose {
+pub(crate) fn pose_at(state: &[f64], at: usize) -> math::Pose {
     math::Pose::from_quat(
         [state[at], state[at + 1], state[at + 2]],
         [state[at + 3], state[at + 4], state[at + 5], state[at + 6]],
     )
 }
 
-fn vec3(state: &[f64], at: usize) -> V3 {
+pub(crate) fn vec3(state: &[f64], at: usize) -> V3 {
     [state[at], state[at + 1], state[at + 2]]
 }
 
 /// `pd_ee_delta_pose` action moving the TCP toward `target` (world) at most `speed` (in units
 /// of 10 cm) per step while turning it toward rotation `want`.
-fn servo(state: &[f64], target: V3, want: &math::M3, speed: f64, gripper: f64) -> Vec<f64> {
+pub(crate) fn servo(
+    state: &[f64],
+    target: V3,
+    want: &math::M3,
+    speed: f64,
+    gripper: f64,
+) -> Vec<f64> {
     let tcp = tcp_pose(state);
     let local = math::mat_t_vec(&tcp.r, math::sub(target, tcp.p));
     let step = math::scale(local, 1.0 / 0.1);
@@ -51,12 +59,12 @@ fn servo(state: &[f64], target: V3, want: &math::M3, speed: f64, gripper: f64) -
 }
 
 /// The TCP rotation turned by `yaw` about world z.
-fn turned(state: &[f64], yaw: f64) -> math::M3 {
+pub(crate) fn turned(state: &[f64], yaw: f64) -> math::M3 {
     math::mat_mul(&math::axis_angle([0.0, 0.0, yaw]), &tcp_pose(state).r)
 }
 
-const OPEN: f64 = 1.0;
-const CLOSE: f64 = -1.0;
+pub(crate) const OPEN: f64 = 1.0;
+pub(crate) const CLOSE: f64 = -1.0;
 
 /// World-z rotation that brings the TCP x axis onto the nearest face axis of a box with
 /// rotation `object` (boxes are symmetric under quarter turns about z).
@@ -122,6 +130,59 @@ impl ScriptedPolicy for PickCubeScript {
     }
 }
 
+/// StackCube: pick A as in PickCube, carry it 2 cm above B, lower it onto B, let go and
+/// back off upwards.
+#[derive(Default)]
+pub struct StackCubeScript {
+    pick: PickCubeScript,
+    phase: usize,
+    timer: usize,
+}
+
+impl ScriptedPolicy for StackCubeScript {
+    fn reset(&mut self) {
+        *self = Self::default();
+    }
+    fn act(&mut self, s: &[f64]) -> Vec<f64> {
+        let tcp = vec3(s, TCP);
+        let a = pose_at(s, 32);
+        let b = vec3(s, 39);
+        let on_b = math::add(b, [0.0, 0.0, 2.0 * 0.02 + 0.002]);
+        let above_b = math::add(on_b, [0.0, 0.0, 0.03]);
+        // Phases 0–2 of PickCube grasp cube A (its pose sits where PickCube's cube does).
+        if self.pick.phase < 3 {
+            let mut view = s.to_vec();
+            view[38..45].copy_from_slice(&s[32..39]);
+            return self.pick.act(&view);
+        }
+        let hold = self.pick.hold.unwrap();
+        let carry = |target: V3| math::add(tcp, math::sub(target, a.p));
+        self.timer += 1;
+        match self.phase {
+            0 => {
+                if math::norm(math::sub(above_b, a.p)) < 0.008 {
+                    self.phase = 1;
+                }
+                servo(s, carry(above_b), &hold, 0.6, CLOSE)
+            }
+            1 => {
+                if math::norm(math::sub(on_b, a.p)) < 0.004 {
+                    self.phase = 2;
+                    self.timer = 0;
+                }
+                servo(s, carry(on_b), &hold, 0.2, CLOSE)
+            }
+            2 => {
+                if self.timer >= 5 {
+                    self.phase = 3;
+                }
+                servo(s, tcp, &hold, 1.0, OPEN)
+            }
+            _ => servo(s, math::add(a.p, [0.0, 0.0, 0.08]), &hold, 0.3, OPEN),
+        }
+    }
+}
+
 /// The scripted solution of a task id (any reward version), if there is one. Every script
 /// drives the TCP with `pd_ee_delta_pose` (turning the hand to a cube's faces needs rotation).
 pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
@@ -131,6 +192,7 @@ pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
         .or_else(|| name.strip_suffix("-v1"))?;
     match name {
         "pick-cube" => Some(Box::new(PickCubeScript::default())),
+        "stack-cube" => Some(Box::new(StackCubeScript::default())),
         _ => None,
     }
 }
@@ -168,6 +230,7 @@ pub fn run_scripted(task_id: &str, episodes: usize, seed: u64) -> Result<Scripte
     for e in 0..episodes {
         let mut ts = env.reset(seed + e as u64)?;
         policy.reset();
+        policy.observe_task(&env.task_state());
         let mut steps = 0;
         loop {
             let action = policy.act(&ts.obs.state);
