@@ -132,6 +132,13 @@ fn task_state_round_trips_and_environments_do_not_share_models() {
     assert_eq!(replayed, first.obs);
     let action = vec![0.3; 26];
     assert_eq!(a.step(&action).unwrap(), b.step(&action).unwrap());
+
+    // Someone else holding the model (as `s2v bench env` does) must not see it change.
+    let held = a.physics().unwrap().model().clone();
+    let before = held.body_pos().to_vec();
+    a.reset(5).unwrap();
+    assert_eq!(held.body_pos(), &before[..]);
+    assert_ne!(a.task_state(), state);
 }
 
 #[test]

@@ -19,7 +19,8 @@
 //! Reset randomises *model* fields (`body_pos`, `body_quat`, `site_pos`). A model shared across
 //! threads must not change, and none of these edits has an exact equivalent in `mjData` (the
 //! hammer board and the door frame have no joints), so every environment compiles and owns
-//! its model; its renderer draws from a copy that differs only in those poses.
+//! its model (moving to a private copy if someone else holds it); its renderer draws from a
+//! copy that differs only in those poses.
 //!
 //! Rewards: `-v1` is the reference's (the paper's numbers), whose hand-to-object term
 //! `+0.1·|palm − x|` has the wrong sign in hammer, relocate and door; `-v2` is upstream's fix
@@ -201,9 +202,15 @@ fn override_actuator_gains(model: &mut Model) -> Result<(), SimError> {
     Ok(())
 }
 
+/// The environment's own model for reset edits. If someone holds it (a benchmark building
+/// its own `Data` from [`Env::physics`]), the env moves to a private copy first, so their
+/// model never changes under them. The fresh data is in `mj_resetData`'s state.
 fn sole_model(data: &mut Data) -> &mut Model {
+    if data.model_mut().is_none() {
+        *data = Data::new(Arc::new(data.model().try_clone()));
+    }
     data.model_mut()
-        .expect("an Adroit environment is the sole owner of its model")
+        .expect("a freshly copied model has one owner")
 }
 
 /// An Adroit task with Gymnasium's `MujocoEnv` semantics.
