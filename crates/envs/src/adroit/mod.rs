@@ -558,3 +558,24 @@ pub(crate) mod util {
         ]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::remove_attribute;
+
+    #[test]
+    fn removes_the_attribute_in_either_quote_style_and_keeps_the_rest() {
+        assert_eq!(
+            remove_attribute(r#"<option apirate="200" iterations="20"/>"#, "apirate"),
+            r#"<option iterations="20"/>"#
+        );
+        assert_eq!(
+            remove_attribute("<option apirate='5'/><x apirate='6' a='1'/>", "apirate"),
+            "<option/><x a='1'/>"
+        );
+        assert_eq!(
+            remove_attribute(r#"<option xapirate="1"/>"#, "apirate"),
+            r#"<option xapirate="1"/>"#
+        );
+    }
+}
