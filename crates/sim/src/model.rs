@@ -328,6 +328,8 @@ impl Model {
         body_quat, body_quat_mut: f64 = body_quat[nbody * 4];
         body_mass, body_mass_mut: f64 = body_mass[nbody * 1];
         body_inertia, body_inertia_mut: f64 = body_inertia[nbody * 3];
+        body_ipos, body_ipos_mut: f64 = body_ipos[nbody * 3];
+        body_iquat, body_iquat_mut: f64 = body_iquat[nbody * 4];
         geom_size, geom_size_mut: f64 = geom_size[ngeom * 3];
         geom_pos, geom_pos_mut: f64 = geom_pos[ngeom * 3];
         geom_rgba, geom_rgba_mut: f32 = geom_rgba[ngeom * 4];
@@ -553,6 +555,7 @@ impl Data {
         xquat, xquat_mut: f64 = xquat[nbody * 4];
         xmat, xmat_mut: f64 = xmat[nbody * 9];
         xipos, xipos_mut: f64 = xipos[nbody * 3];
+        ximat, ximat_mut: f64 = ximat[nbody * 9];
         subtree_com, subtree_com_mut: f64 = subtree_com[nbody * 3];
         subtree_linvel, subtree_linvel_mut: f64 = subtree_linvel[nbody * 3];
         cvel, cvel_mut: f64 = cvel[nbody * 6];

@@ -14,13 +14,19 @@
 //! ManiSkill_Baselines reward (`env_wrappers/better_rewards.py`) that the paper's teachers most
 //! likely used. Scene, observation and success are the same in both.
 
+pub mod articulated;
 pub mod controllers;
 pub mod math;
+pub mod peg_insertion_side;
+pub mod objects;
 pub mod pick_cube;
+pub mod pick_single;
 pub mod robot;
 pub mod scene;
 pub mod scripted;
 pub mod stack_cube;
+pub mod stand_ins;
+pub mod turn_faucet;
 
 use std::sync::Arc;
 
@@ -404,13 +410,11 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
     fn reset(&mut self, seed: u64) -> Result<TimeStep, EnvError> {
         let mut rng = task_rng(seed);
         if self.task.reconfigure(&mut rng) {
-            self.sim = build_sim(
-                &mut self.task,
-                &self.spec.id,
-                self.control,
-                Some(&self.spec),
-                self.options.pixels.as_ref(),
-            )?;
+            // Same bodies and geoms, new sizes: the renderer (its GL context) carries over and
+            // draws the new model's geometry.
+            let pixels = self.sim.pixels.take();
+            self.sim = build_sim(&mut self.task, &self.spec.id, self.control, None, None)?;
+            self.sim.pixels = pixels;
         }
         let sim = &mut self.sim;
         sim.data.reset();
@@ -525,7 +529,12 @@ pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn 
     match name {
         "pick-cube" => boxed(pick_cube::PickCube::new(), version, options),
         "stack-cube" => boxed(stack_cube::StackCube::new(), version, options),
-        _ => Err(unknown()),
+        "peg-insertion-side" => boxed(
+            peg_insertion_side::PegInsertionSide::new(),
+            version,
+            options,
+        ),
+        other => stand_ins::build(other, version, options).unwrap_or_else(|| Err(unknown())),
     }
 }
 
@@ -542,7 +551,7 @@ fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError
 /// The tasks of this suite: MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from
 /// PhysX), each with its ManiSkill2 reward (`-v0`) and the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
-    vec![
+    let mut tasks = vec![
         TaskEntry {
             id: "maniskill/pick-cube-v0",
             build: |p| entry("maniskill/pick-cube-v0", p),
@@ -559,7 +568,17 @@ pub fn tasks() -> Vec<TaskEntry> {
             id: "maniskill/stack-cube-v1",
             build: |p| entry("maniskill/stack-cube-v1", p),
         },
-    ]
+        TaskEntry {
+            id: "maniskill/peg-insertion-side-v0",
+            build: |p| entry("maniskill/peg-insertion-side-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/peg-insertion-side-v1",
+            build: |p| entry("maniskill/peg-insertion-side-v1", p),
+        },
+    ];
+    tasks.extend(stand_ins::tasks());
+    tasks
 }
 
 /// Free-joint helpers for task objects.

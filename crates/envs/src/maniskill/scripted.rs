@@ -193,7 +193,7 @@ pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
     match name {
         "pick-cube" => Some(Box::new(PickCubeScript::default())),
         "stack-cube" => Some(Box::new(StackCubeScript::default())),
-        _ => None,
+        other => super::stand_ins::policy_for(other),
     }
 }
 

@@ -1,0 +1,371 @@
+//! Procedural graspable objects: stand-ins for the YCB models that PickSingleYCB and
+//! PickClutterYCB download at run time (not reachable here).
+//!
+//! Each object is one convex shape (box, cylinder, capsule, ellipsoid or the convex hull of
+//! random points) with YCB-like sizes (3–16 cm) and masses (20 g – 0.8 kg), drawn from a
+//! seeded RNG so an episode's object is reproducible. Every shape keeps its narrowest
+//! horizontal side at most 7 cm across so the 8 cm Panda gripper can close on it, as on the
+//! graspable YCB subset.
+//!
+//! Real models: when the environment variable [`YCB_DIR_ENV`] names a folder laid out as
+//! `<dir>/<model_id>/collision.stl` (or `.obj`; one convex part, metres, z up, resting on
+//! z = 0 after its own origin), those meshes are used instead, one uniformly per episode;
+//! masses then follow a density of 1000 kg/m³ as in ManiSkill's default.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use rand::Rng;
+use rand_distr::{Distribution, Uniform};
+
+use super::math::{self, V3};
+use crate::TaskRng;
+
+/// Folder of real object meshes (see the module documentation).
+pub const YCB_DIR_ENV: &str = "S2V_YCB_DIR";
+
+/// Full widths (m) the generator draws from.
+pub const MIN_SIZE: f64 = 0.03;
+pub const MAX_GRASP_WIDTH: f64 = 0.07;
+pub const MAX_LENGTH: f64 = 0.12;
+pub const MAX_HEIGHT: f64 = 0.16;
+/// Mass bounds (kg) and the density range (kg/m³) masses come from.
+pub const MIN_MASS: f64 = 0.02;
+pub const MAX_MASS: f64 = 0.8;
+const DENSITY: (f64, f64) = (250.0, 1000.0);
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub enum Shape {
+    Box {
+        half: V3,
+    },
+    /// Upright along z.
+    Cylinder {
+        radius: f64,
+        half_height: f64,
+    },
+    /// Upright along z; `half_height` excludes the caps.
+    Capsule {
+        radius: f64,
+        half_height: f64,
+    },
+    Ellipsoid {
+        half: V3,
+    },
+    /// Convex hull of these body-frame points.
+    Hull {
+        points: Vec<V3>,
+    },
+    /// A mesh file loaded from disk (real assets).
+    Mesh {
+        file: PathBuf,
+        points: Vec<V3>,
+    },
+}
+
+/// One graspable object: shape in its body frame, mass and colour.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct GraspObject {
+    pub model_id: String,
+    pub shape: Shape,
+    pub mass: f64,
+    pub rgba: [f64; 4],
+}
+
+fn ellipsoid_volume(h: V3) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * h[0] * h[1] * h[2]
+}
+
+impl GraspObject {
+    /// A random stand-in object.
+    pub fn random(rng: &mut TaskRng, model_id: &str) -> Self {
+        let width = Uniform::new(MIN_SIZE, MAX_GRASP_WIDTH);
+        let length = Uniform::new(MIN_SIZE, MAX_LENGTH);
+        let height = Uniform::new(MIN_SIZE, MAX_HEIGHT);
+        let kind = rng.gen_range(0..5);
+        let (w, l, h) = {
+            let a = width.sample(rng);
+            let b = length.sample(rng).max(a);
+            (a / 2.0, b / 2.0, height.sample(rng) / 2.0)
+        };
+        let shape = match kind {
+            0 => Shape::Box { half: [w, l, h] },
+            1 => Shape::Cylinder {
+                radius: w,
+                half_height: h.max(w * 0.6),
+            },
+            2 => Shape::Capsule {
+                radius: w,
+                half_height: (h - w).max(0.005),
+            },
+            3 => Shape::Ellipsoid {
+                // A flat-bottomed-enough ellipsoid rests upright: height at most its length.
+                half: [w, l, h.min(l).max(w)],
+            },
+            _ => {
+                let n = rng.gen_range(10..=20);
+                let mut points = Vec::with_capacity(n + 4);
+                // Four points on the base plane keep the hull standing on a facet.
+                for k in 0..4 {
+                    let angle = std::f64::consts::FRAC_PI_2 * k as f64 + rng.gen_range(-0.3..0.3);
+                    points.push([0.9 * w * angle.cos(), 0.9 * l * angle.sin(), -h]);
+                }
+                for _ in 0..n {
+                    let theta = rng.gen_range(0.0..std::f64::consts::TAU);
+                    let z: f64 = rng.gen_range(-1.0..1.0);
+                    let ring = (1.0 - z * z).sqrt() * rng.gen_range(0.7..1.0);
+                    points.push([w * ring * theta.cos(), l * ring * theta.sin(), h * z]);
+                }
+                Shape::Hull { points }
+            }
+        };
+        let density = Uniform::new(DENSITY.0, DENSITY.1).sample(rng);
+        let mut object = Self {
+            model_id: model_id.to_string(),
+            shape,
+            mass: 0.0,
+            rgba: [
+                rng.gen_range(0.2..1.0),
+                rng.gen_range(0.2..1.0),
+                rng.gen_range(0.2..1.0),
+                1.0,
+            ],
+        };
+        object.mass = (density * object.volume_estimate()).clamp(MIN_MASS, MAX_MASS);
+        object
+    }
+
+    /// Volume (m³), exact for primitives, the bounding ellipsoid's for point clouds.
+    pub fn volume_estimate(&self) -> f64 {
+        use std::f64::consts::PI;
+        match &self.shape {
+            Shape::Box { half } => 8.0 * half[0] * half[1] * half[2],
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => PI * radius * radius * 2.0 * half_height,
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => PI * radius * radius * (2.0 * half_height + 4.0 / 3.0 * radius),
+            Shape::Ellipsoid { half } => ellipsoid_volume(*half),
+            Shape::Hull { .. } | Shape::Mesh { .. } => {
+                let (lo, hi) = self.local_aabb();
+                0.5 * ellipsoid_volume(math::scale(math::sub(hi, lo), 0.5))
+            }
+        }
+    }
+
+    /// Points on the surface (or hull vertices) in the body frame; extents and reward
+    /// distances use them.
+    pub fn surface_points(&self) -> Vec<V3> {
+        let ring = |r: f64, z: f64, out: &mut Vec<V3>| {
+            for k in 0..16 {
+                let a = std::f64::consts::TAU * k as f64 / 16.0;
+                out.push([r * a.cos(), r * a.sin(), z]);
+            }
+        };
+        let mut out = Vec::new();
+        match &self.shape {
+            Shape::Box { half } => {
+                for sx in [-1.0, 1.0] {
+                    for sy in [-1.0, 1.0] {
+                        for sz in [-1.0, 1.0] {
+                            out.push([sx * half[0], sy * half[1], sz * half[2]]);
+                        }
+                    }
+                }
+            }
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => {
+                ring(*radius, -half_height, &mut out);
+                ring(*radius, *half_height, &mut out);
+            }
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => {
+                ring(*radius, -half_height, &mut out);
+                ring(*radius, *half_height, &mut out);
+                out.push([0.0, 0.0, half_height + radius]);
+                out.push([0.0, 0.0, -half_height - radius]);
+                for k in 0..16 {
+                    let a = std::f64::consts::TAU * k as f64 / 16.0;
+                    let r = radius * std::f64::consts::FRAC_1_SQRT_2;
+                    out.push([r * a.cos(), r * a.sin(), half_height + r]);
+                    out.push([r * a.cos(), r * a.sin(), -half_height - r]);
+                }
+            }
+            Shape::Ellipsoid { half } => {
+                for i in 0..8 {
+                    let z = -1.0 + 2.0 * i as f64 / 7.0;
+                    let r = (1.0 - z * z).max(0.0).sqrt();
+                    for k in 0..12 {
+                        let a = std::f64::consts::TAU * k as f64 / 12.0;
+                        out.push([half[0] * r * a.cos(), half[1] * r * a.sin(), half[2] * z]);
+                    }
+                }
+            }
+            Shape::Hull { points } | Shape::Mesh { points, .. } => out.extend_from_slice(points),
+        }
+        out
+    }
+
+    /// Axis-aligned bounds in the body frame.
+    pub fn local_aabb(&self) -> (V3, V3) {
+        let points = match &self.shape {
+            Shape::Hull { points } | Shape::Mesh { points, .. } => points.clone(),
+            _ => self.surface_points(),
+        };
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in points {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// ManiSkill's `bbox_size` (full extents of the model bounds).
+    pub fn bbox_size(&self) -> V3 {
+        let (lo, hi) = self.local_aabb();
+        math::sub(hi, lo)
+    }
+
+    /// Height of the body origin above the ground when resting upright.
+    pub fn rest_height(&self) -> f64 {
+        -self.local_aabb().0[2]
+    }
+
+    /// MJCF assets this object needs (a mesh for hulls).
+    pub fn asset_xml(&self, body: &str) -> String {
+        match &self.shape {
+            Shape::Hull { points } => {
+                let mut v = String::new();
+                for p in points {
+                    let _ = write!(v, "{} {} {} ", p[0], p[1], p[2]);
+                }
+                format!("<mesh name=\"{body}_mesh\" vertex=\"{}\"/>\n", v.trim_end())
+            }
+            Shape::Mesh { file, .. } => {
+                format!("<mesh name=\"{body}_mesh\" file=\"{}\"/>\n", file.display())
+            }
+            _ => String::new(),
+        }
+    }
+
+    /// MJCF body with a free joint `<body>_free`, linear/angular damping as in ManiSkill
+    /// (0.1) approximated by joint damping.
+    pub fn body_xml(&self, body: &str, pos: V3) -> String {
+        let geom = match &self.shape {
+            Shape::Box { half } => {
+                format!(r#"type="box" size="{} {} {}""#, half[0], half[1], half[2])
+            }
+            Shape::Cylinder {
+                radius,
+                half_height,
+            } => format!(r#"type="cylinder" size="{radius} {half_height}""#),
+            Shape::Capsule {
+                radius,
+                half_height,
+            } => format!(r#"type="capsule" size="{radius} {half_height}""#),
+            Shape::Ellipsoid { half } => format!(
+                r#"type="ellipsoid" size="{} {} {}""#,
+                half[0], half[1], half[2]
+            ),
+            Shape::Hull { .. } | Shape::Mesh { .. } => format!(r#"type="mesh" mesh="{body}_mesh""#),
+        };
+        let c = self.rgba;
+        format!(
+            r#"<body name="{body}" pos="{} {} {}"><freejoint name="{body}_free"/><geom name="{body}" class="object" {geom} mass="{}" rgba="{} {} {} {}"/></body>
+"#,
+            pos[0], pos[1], pos[2], self.mass, c[0], c[1], c[2], c[3]
+        )
+    }
+}
+
+/// Loads the real models under `dir` (`<model_id>/collision.stl|obj`), sorted by id.
+pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
+    let mut ids: Vec<_> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    ids.sort();
+    let mut out = Vec::new();
+    for id in ids {
+        let folder = dir.join(&id);
+        let file = ["collision.stl", "collision.obj"]
+            .iter()
+            .map(|f| folder.join(f))
+            .find(|f| f.is_file());
+        let Some(file) = file else { continue };
+        let points = mesh_vertices(&file)?;
+        let mut object = GraspObject {
+            model_id: id,
+            shape: Shape::Mesh { file, points },
+            mass: 0.0,
+            rgba: [0.7, 0.6, 0.5, 1.0],
+        };
+        object.mass = (1000.0 * object.volume_estimate()).clamp(MIN_MASS, 2.0);
+        out.push(object);
+    }
+    if out.is_empty() {
+        return Err(format!(
+            "{} has no <model_id>/collision.stl or collision.obj",
+            dir.display()
+        ));
+    }
+    Ok(out)
+}
+
+/// Vertices of an OBJ (`v x y z` lines) or binary STL file.
+fn mesh_vertices(file: &Path) -> Result<Vec<V3>, String> {
+    let bytes = std::fs::read(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let bad = |why: &str| format!("{}: {why}", file.display());
+    if file.extension().is_some_and(|e| e == "obj") {
+        let text = String::from_utf8_lossy(&bytes);
+        let mut out = Vec::new();
+        for line in text.lines().filter(|l| l.starts_with("v ")) {
+            let v: Vec<f64> = line[2..]
+                .split_whitespace()
+                .take(3)
+                .map(|t| t.parse().map_err(|_| bad("bad vertex line")))
+                .collect::<Result<_, _>>()?;
+            out.push([v[0], v[1], v[2]]);
+        }
+        return Ok(out);
+    }
+    if bytes.len() < 84 {
+        return Err(bad("too short for a binary STL"));
+    }
+    let n = u32::from_le_bytes(bytes[80..84].try_into().unwrap()) as usize;
+    if bytes.len() < 84 + 50 * n {
+        return Err(bad("truncated binary STL (ASCII STL is not supported)"));
+    }
+    let f = |at: usize| f32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as f64;
+    let mut out = Vec::with_capacity(3 * n);
+    for t in 0..n {
+        for v in 0..3 {
+            let at = 84 + 50 * t + 12 + 12 * v;
+            out.push([f(at), f(at + 4), f(at + 8)]);
+        }
+    }
+    Ok(out)
+}
+
+/// The objects an episode draws: real models from [`YCB_DIR_ENV`] if set, else stand-ins.
+pub fn draw_object(rng: &mut TaskRng, model_id: &str) -> Result<GraspObject, String> {
+    match std::env::var_os(YCB_DIR_ENV) {
+        Some(dir) => {
+            let models = real_models(Path::new(&dir))?;
+            Ok(models[rng.gen_range(0..models.len())].clone())
+        }
+        None => Ok(GraspObject::random(rng, model_id)),
+    }
+}

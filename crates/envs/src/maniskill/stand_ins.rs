@@ -1,0 +1,51 @@
+//! The tasks whose ManiSkill2 assets are downloaded at run time (YCB objects, PartNet-Mobility
+//! faucets, cabinets, buckets): here they run on procedural stand-ins, named as such in the
+//! registry. Registry entries, builders and scripted solutions of those tasks.
+
+use super::scripted::ScriptedPolicy;
+use super::{boxed, entry, ManiSkillOptions, RewardVersion};
+use crate::registry::TaskEntry;
+use crate::{Env, EnvError};
+
+/// Builds a stand-in task by name (no `maniskill/` prefix, no version suffix).
+pub fn build(
+    name: &str,
+    version: RewardVersion,
+    options: ManiSkillOptions,
+) -> Option<Result<Box<dyn Env>, EnvError>> {
+    Some(match name {
+        "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
+        // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
+        "turn-faucet" if version == RewardVersion::V0 => {
+            boxed(super::turn_faucet::TurnFaucet::new(), version, options)
+        }
+        _ => return None,
+    })
+}
+
+/// Registry entries of the stand-in tasks.
+pub fn tasks() -> Vec<TaskEntry> {
+    vec![
+        TaskEntry {
+            id: "maniskill/pick-single-v0",
+            build: |p| entry("maniskill/pick-single-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/pick-single-v1",
+            build: |p| entry("maniskill/pick-single-v1", p),
+        },
+        TaskEntry {
+            id: "maniskill/turn-faucet-v0",
+            build: |p| entry("maniskill/turn-faucet-v0", p),
+        },
+    ]
+}
+
+/// The script for a task name without its `maniskill/` prefix and version suffix.
+pub fn policy_for(name: &str) -> Option<Box<dyn ScriptedPolicy>> {
+    match name {
+        "pick-single" => Some(Box::new(super::pick_single::PickSingleScript::new(38))),
+        "turn-faucet" => Some(Box::new(super::turn_faucet::TurnFaucetScript::default())),
+        _ => None,
+    }
+}
