@@ -138,11 +138,32 @@ install_torch() {
   log "libtorch $TORCH_VERSION in .deps/torch"
 }
 
+# libtorch_cpu.so itself needs libcudart and libcupti at load time (the wheel is a CUDA build);
+# the two small nvidia wheels that ship them are enough for the CPU path. The CUDA path also
+# needs the rest of torch's nvidia-* dependencies (cuBLAS, cuDNN, ...), which are not installed.
+CUDA_RUNTIME_VERSION=13.0.96
+CUDA_CUPTI_VERSION=13.0.85
+install_torch_cuda_runtime() {
+  local stamp="$CUDA_RUNTIME_VERSION/$CUDA_CUPTI_VERSION"
+  stamp_ok torch_cuda_runtime "$stamp" && [[ -f "$DEPS/torch/lib/libcudart.so.13" ]] \
+    && [[ -f "$DEPS/torch/lib/libcupti.so.13" ]] && return
+  local platforms=(--platform manylinux_2_28_x86_64 --platform manylinux_2_25_x86_64
+    --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64
+    --python-version 3.11 --implementation cp --abi cp311)
+  local runtime cupti
+  runtime=$(fetch_wheel "nvidia-cuda-runtime==$CUDA_RUNTIME_VERSION" "${platforms[@]}")
+  cupti=$(fetch_wheel "nvidia-cuda-cupti==$CUDA_CUPTI_VERSION" "${platforms[@]}")
+  unpack "$runtime" "nvidia/cu13/lib/libcudart.so.13" "nvidia/cu13/" "$DEPS/torch"
+  unpack "$cupti" "nvidia/cu13/lib/libcupti.so.13" "nvidia/cu13/" "$DEPS/torch"
+  stamp_set torch_cuda_runtime "$stamp"
+  log "CUDA runtime $CUDA_RUNTIME_VERSION and CUPTI $CUDA_CUPTI_VERSION in .deps/torch/lib"
+}
+
 main() {
   install_apt
   install_mujoco
   install_models
-  if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; fi
+  if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; install_torch_cuda_runtime; fi
 }
 
 main "$@"

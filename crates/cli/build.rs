@@ -1,3 +1,3 @@
 fn main() {
-    s2v_build::link_runtime_libraries(false);
+    s2v_build::link_runtime_libraries(true);
 }

@@ -4,9 +4,12 @@
 //! lives in its own module.
 
 mod cmd_bench;
+mod cmd_bench_sac;
 mod cmd_envs;
+mod cmd_eval;
 mod cmd_rollout;
 mod cmd_scripted;
+mod cmd_train;
 mod media;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +31,10 @@ enum Command {
     Envs(cmd_envs::Args),
     /// Roll out random actions; write a JSONL trace (and frames with --pixels).
     Rollout(cmd_rollout::Args),
+    /// Train a policy (stage 1: `s2v train sac --task T`).
+    Train(cmd_train::Args),
+    /// Evaluate a checkpoint's deterministic policy (optionally writing a GIF).
+    Eval(cmd_eval::Args),
     /// Throughput benchmarks.
     Bench(cmd_bench::Args),
     /// Success rates of the scripted (privileged-state) task solutions.
@@ -37,6 +44,7 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
+    s2v_learn::runtime::ensure_passive_omp();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("S2V_LOG")
@@ -48,6 +56,8 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Envs(a) => cmd_envs::run(a),
         Command::Rollout(a) => cmd_rollout::run(a),
+        Command::Train(a) => cmd_train::run(a),
+        Command::Eval(a) => cmd_eval::run(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_rollout::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),

@@ -1,1 +1,3 @@
-//! placeholder
+//! Experiments: benchmark presets (and, later, multi-seed comparisons and reports).
+
+pub mod presets;

@@ -1,0 +1,3 @@
+fn main() {
+    s2v_build::link_runtime_libraries(true);
+}

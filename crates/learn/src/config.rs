@@ -1,0 +1,332 @@
+//! Every hyperparameter of a SAC run, as one typed TOML document. Presets per benchmark live
+//! in `s2v-exp`; a file (`--config`) and `--set key=value` overrides are applied on top.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::nets::{Activation, MlpConfig};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("reading config {path}: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+    #[error("invalid config: {0}")]
+    Invalid(String),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SacConfig {
+    /// Task id, e.g. `dmc/cartpole-swingup`.
+    pub task: String,
+    pub run: RunConfig,
+    pub env: EnvConfig,
+    pub sac: SacParams,
+    pub network: NetworkConfig,
+    pub eval: EvalConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    pub seed: u64,
+    /// Environment (agent) steps summed over all training envs.
+    pub total_env_steps: u64,
+    /// `cpu`, `cuda` or `cuda:N`; CUDA falls back to the CPU with a message when absent.
+    pub device: String,
+    /// libtorch intra-op threads; 0 = all cores.
+    pub threads: usize,
+    /// Threads stepping the training envs; 0 = one per core not used by torch (at least 1).
+    pub env_threads: usize,
+    /// Metrics line every this many env steps (plus one at every evaluation).
+    pub log_every: u64,
+    /// Checkpoint every this many env steps (and at the end); 0 = only at the end.
+    /// Training envs are rebuilt after each checkpoint (see `train`), so a multiple of
+    /// `num_envs * episode_len` cuts no episode short.
+    pub checkpoint_every: u64,
+    /// Save the replay buffer with each checkpoint so `--resume` continues exactly.
+    pub save_buffer: bool,
+    /// Progress bar on the terminal.
+    pub progress: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Parallel training environments.
+    pub num_envs: usize,
+    /// Agent action repeat (1 = the suite's own control step).
+    pub action_repeat: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SacParams {
+    pub gamma: f64,
+    /// Polyak rate of the target critics.
+    pub tau: f64,
+    pub batch_size: usize,
+    pub buffer_size: usize,
+    pub lr_actor: f64,
+    pub lr_critic: f64,
+    pub lr_alpha: f64,
+    /// Rewards are multiplied by this before entering the critic target.
+    pub reward_scale: f64,
+    /// Env steps of uniform random actions before any update.
+    pub learning_starts: u64,
+    /// Env steps (summed over envs) between update bursts.
+    pub training_freq: u64,
+    /// Updates per env step: a burst is `round(training_freq * utd)` updates.
+    pub utd: f64,
+    /// Learn the temperature toward `target_entropy`.
+    pub autotune: bool,
+    pub init_alpha: f64,
+    /// Target entropy; absent = -|A|.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_entropy: Option<f64>,
+    /// Actor and temperature updates every this many critic updates.
+    pub actor_update_every: u64,
+    /// Polyak updates every this many critic updates.
+    pub target_update_every: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    pub actor: MlpConfig,
+    pub critic: MlpConfig,
+    pub log_std_min: f64,
+    pub log_std_max: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Evaluate every this many env steps (and at the end); 0 = only at the end.
+    pub every: u64,
+    pub episodes: usize,
+    /// Eval envs are seeded from `run.seed + seed_offset`, apart from the training envs.
+    pub seed_offset: u64,
+}
+
+impl SacConfig {
+    /// Generic defaults (the released Adroit code's SAC) for a task; presets refine them.
+    pub fn defaults(task: &str) -> Self {
+        let mlp = MlpConfig {
+            hidden: vec![256, 256, 256],
+            activation: Activation::Relu,
+            layer_norm: false,
+        };
+        Self {
+            task: task.to_string(),
+            run: RunConfig {
+                seed: 0,
+                total_env_steps: 1_000_000,
+                device: "cpu".into(),
+                threads: 0,
+                env_threads: 0,
+                log_every: 5_000,
+                checkpoint_every: 100_000,
+                save_buffer: true,
+                progress: true,
+            },
+            env: EnvConfig {
+                num_envs: 16,
+                action_repeat: 1,
+            },
+            sac: SacParams {
+                gamma: 0.95,
+                tau: 0.01,
+                batch_size: 1024,
+                buffer_size: 1_000_000,
+                lr_actor: 3e-4,
+                lr_critic: 3e-4,
+                lr_alpha: 3e-4,
+                reward_scale: 0.1,
+                learning_starts: 4_000,
+                training_freq: 64,
+                utd: 0.25,
+                autotune: true,
+                init_alpha: 1.0,
+                target_entropy: None,
+                actor_update_every: 1,
+                target_update_every: 1,
+            },
+            network: NetworkConfig {
+                actor: mlp.clone(),
+                critic: mlp,
+                log_std_min: -5.0,
+                log_std_max: 2.0,
+            },
+            eval: EvalConfig {
+                every: 20_000,
+                episodes: 10,
+                seed_offset: 1_000_000,
+            },
+        }
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a config always serialises")
+    }
+
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Merges a TOML file over this config: keys in the file replace ours, the rest stay.
+    pub fn merge_file(&self, path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let origin = path.display().to_string();
+        let overlay: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            origin: origin.clone(),
+            message: e.to_string(),
+        })?;
+        let mut base = toml::Table::try_from(self).expect("serialisable");
+        merge_tables(&mut base, overlay, "").map_err(|message| ConfigError::Parse {
+            origin: origin.clone(),
+            message,
+        })?;
+        let merged: Self = toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin,
+                message: e.to_string(),
+            })?;
+        merged.validate()?;
+        Ok(merged)
+    }
+
+    /// Applies `key.path=value`; the value is read as TOML (`0.5`, `true`, `[256, 256]`)
+    /// or else as a plain string.
+    pub fn set(&self, assignment: &str) -> Result<Self, ConfigError> {
+        let err = |message: String| ConfigError::Override {
+            assignment: assignment.to_string(),
+            message,
+        };
+        let (key, raw) = assignment
+            .split_once('=')
+            .ok_or_else(|| err("expected key=value, e.g. sac.gamma=0.99".into()))?;
+        let (key, raw) = (key.trim(), raw.trim());
+        let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+        let mut root = toml::Value::Table(toml::Table::try_from(self).expect("serialisable"));
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut node = &mut root;
+        for (depth, part) in parts.iter().enumerate() {
+            let table = node
+                .as_table_mut()
+                .ok_or_else(|| err(format!("'{}' is not a section", parts[..depth].join("."))))?;
+            let last = depth + 1 == parts.len();
+            if !table.contains_key(*part) {
+                let optional = last && *part == "target_entropy";
+                if !optional {
+                    let known: Vec<&String> = table.keys().collect();
+                    return Err(err(format!("unknown key '{part}'; known here: {known:?}")));
+                }
+                table.insert(part.to_string(), value.clone());
+                node = table.get_mut(*part).unwrap();
+                continue;
+            }
+            node = table.get_mut(*part).unwrap();
+            if last {
+                // An integer where a float is expected is fine (`sac.gamma=1`).
+                if node.is_float() {
+                    if let toml::Value::Integer(i) = value {
+                        *node = toml::Value::Float(i as f64);
+                        break;
+                    }
+                }
+                *node = value.clone();
+            }
+        }
+        let cfg: Self = root
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
+        let s = &self.sac;
+        if self.env.num_envs == 0 {
+            return bad("env.num_envs must be at least 1");
+        }
+        if self.env.action_repeat == 0 {
+            return bad("env.action_repeat must be at least 1");
+        }
+        if !(0.0..=1.0).contains(&s.gamma) {
+            return bad("sac.gamma must be in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&s.tau) {
+            return bad("sac.tau must be in [0, 1]");
+        }
+        if s.batch_size == 0 || s.buffer_size == 0 {
+            return bad("sac.batch_size and sac.buffer_size must be positive");
+        }
+        if s.training_freq == 0 {
+            return bad("sac.training_freq must be at least 1 env step");
+        }
+        if s.utd <= 0.0 || !s.utd.is_finite() {
+            return bad("sac.utd must be positive");
+        }
+        if s.actor_update_every == 0 || s.target_update_every == 0 {
+            return bad("sac.actor_update_every and sac.target_update_every must be at least 1");
+        }
+        if s.init_alpha < 0.0 {
+            return bad("sac.init_alpha must be non-negative");
+        }
+        if self.network.log_std_min >= self.network.log_std_max {
+            return bad("network.log_std_min must be below network.log_std_max");
+        }
+        if self.eval.episodes == 0 {
+            return bad("eval.episodes must be at least 1");
+        }
+        crate::runtime::parse_device(&self.run.device).map_err(ConfigError::Invalid)?;
+        Ok(())
+    }
+
+    /// Updates in one burst.
+    pub fn updates_per_burst(&self) -> u64 {
+        ((self.sac.training_freq as f64 * self.sac.utd).round() as u64).max(1)
+    }
+}
+
+fn merge_tables(base: &mut toml::Table, overlay: toml::Table, path: &str) -> Result<(), String> {
+    for (k, v) in overlay {
+        let full = if path.is_empty() {
+            k.clone()
+        } else {
+            format!("{path}.{k}")
+        };
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o, &full)?,
+            (Some(slot), v) => *slot = v,
+            (None, v) if k == "target_entropy" => {
+                base.insert(k, v);
+            }
+            (None, _) => return Err(format!("unknown key '{full}'")),
+        }
+    }
+    Ok(())
+}

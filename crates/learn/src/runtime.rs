@@ -1,0 +1,142 @@
+//! Where and how tensors run: device selection with a clear CPU fallback, the intra-op thread
+//! count, and the library versions recorded in every run and checkpoint.
+
+use serde::{Deserialize, Serialize};
+use tch::Device;
+
+/// Versions written into `meta.json` and checkpoint sidecars.
+pub struct Versions {
+    pub s2v: &'static str,
+    pub tch: &'static str,
+    pub libtorch: &'static str,
+}
+
+pub const VERSIONS: Versions = Versions {
+    s2v: env!("CARGO_PKG_VERSION"),
+    tch: "0.26.0",
+    libtorch: "2.13.0",
+};
+
+impl Versions {
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({"s2v": self.s2v, "tch": self.tch, "libtorch": self.libtorch})
+    }
+}
+
+/// The device and threads a run actually got.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Runtime {
+    /// What the config asked for (`cpu`, `cuda`, `cuda:N`).
+    pub requested: String,
+    /// What is used, after any fallback.
+    pub device: String,
+    pub threads: usize,
+    /// Why the requested device was not used, if it was not.
+    pub fallback: Option<String>,
+    #[serde(skip, default = "cpu")]
+    pub torch_device: Device,
+}
+
+fn cpu() -> Device {
+    Device::Cpu
+}
+
+/// Cores this process may use.
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+/// Parses a device name; `Err` names the accepted forms.
+pub fn parse_device(name: &str) -> Result<DeviceRequest, String> {
+    let name = name.trim();
+    match name {
+        "cpu" => Ok(DeviceRequest::Cpu),
+        "cuda" => Ok(DeviceRequest::Cuda(0)),
+        _ => match name.strip_prefix("cuda:").map(str::parse::<usize>) {
+            Some(Ok(n)) => Ok(DeviceRequest::Cuda(n)),
+            _ => Err(format!("unknown device '{name}'; use cpu, cuda or cuda:N")),
+        },
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DeviceRequest {
+    Cpu,
+    Cuda(usize),
+}
+
+/// Selects the device and sets libtorch's intra-op thread count (`threads == 0`: all cores).
+/// A CUDA request without a usable GPU falls back to the CPU and says why.
+pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
+    let threads = if threads == 0 {
+        available_cores()
+    } else {
+        threads
+    };
+    tch::set_num_threads(threads as i32);
+    let (torch_device, fallback) = match parse_device(device)? {
+        DeviceRequest::Cpu => (Device::Cpu, None),
+        DeviceRequest::Cuda(n) => {
+            let count = tch::Cuda::device_count();
+            if tch::Cuda::is_available() && (n as i64) < count {
+                (Device::Cuda(n), None)
+            } else if count == 0 {
+                (
+                    Device::Cpu,
+                    Some(format!(
+                        "device {device} requested but libtorch sees no CUDA GPU (driver or \
+                         CUDA libraries missing); running on the CPU"
+                    )),
+                )
+            } else {
+                (
+                    Device::Cpu,
+                    Some(format!(
+                        "device {device} requested but only {count} CUDA device(s) exist; \
+                         running on the CPU"
+                    )),
+                )
+            }
+        }
+    };
+    let name = match torch_device {
+        Device::Cuda(n) => format!("cuda:{n}"),
+        _ => "cpu".to_string(),
+    };
+    Ok(Runtime {
+        requested: device.to_string(),
+        device: name,
+        threads,
+        fallback,
+        torch_device,
+    })
+}
+
+/// libgomp reads `OMP_WAIT_POLICY` when it is loaded, before `main`; spinning OpenMP threads
+/// collapse throughput when another process holds a core. If the variable is unset, this
+/// re-executes the current program with `OMP_WAIT_POLICY=PASSIVE` (once; the user's value
+/// always wins). Returns only when no re-exec was needed or it failed.
+pub fn ensure_passive_omp() {
+    use std::os::unix::process::CommandExt;
+    if std::env::var_os("OMP_WAIT_POLICY").is_some() {
+        return;
+    }
+    let Ok(exe) = std::env::current_exe() else {
+        return;
+    };
+    let args: Vec<_> = std::env::args_os().skip(1).collect();
+    let err = std::process::Command::new(exe)
+        .args(args)
+        .env("OMP_WAIT_POLICY", "PASSIVE")
+        .exec();
+    eprintln!("warning: could not re-execute with OMP_WAIT_POLICY=PASSIVE: {err}");
+}
+
+/// Seeds libtorch's generator (all devices) for one phase of the run, so that resumed runs
+/// draw the same noise: the seed depends only on the run seed, the phase and its counter.
+pub fn seed_torch(run_seed: u64, phase: u64, counter: u64) {
+    let s = s2v_envs::episode_seed(run_seed ^ 0x5AC0_5AC0, phase as usize, counter);
+    tch::manual_seed((s >> 1) as i64);
+}
