@@ -17,6 +17,10 @@ pub const FAUCET_DENSITY: f64 = 8000.0;
 /// Switch joint friction and damping (`turn_faucet.py`).
 pub const SWITCH_FRICTION: f64 = 0.1;
 pub const SWITCH_DAMPING: f64 = 2.0;
+/// The switch sits this far above the pillar so no lever shape touches it at rest (a fixed
+/// base is welded to the world, so MuJoCo does not filter its contacts with the switch).
+const PIVOT_CLEARANCE: f64 = 0.02;
+const PADDLE_HALF_HEIGHT: f64 = 0.014;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum LeverShape {
@@ -68,7 +72,7 @@ impl Faucet {
 
     /// Height of the switch pivot (lever centre line) above the faucet origin.
     pub fn pivot_height(&self) -> f64 {
-        self.pillar_height + 0.012
+        self.pillar_height + PIVOT_CLEARANCE
     }
 
     /// Joint axis and the lever's direction at angle 0, in the faucet frame.
@@ -128,7 +132,7 @@ impl Faucet {
                 let c = math::scale(d, l / 2.0);
                 let _ = write!(
                     out,
-                    r#"<geom name="faucet_lever" class="object" type="box" size="{w} {} 0.016" pos="{}" density="{FAUCET_DENSITY}" rgba="0.75 0.75 0.78 1"/>"#,
+                    r#"<geom name="faucet_lever" class="object" type="box" size="{w} {} {PADDLE_HALF_HEIGHT}" pos="{}" density="{FAUCET_DENSITY}" rgba="0.75 0.75 0.78 1"/>"#,
                     l / 2.0,
                     f3(c)
                 );
@@ -172,7 +176,7 @@ impl Faucet {
         for i in 0..=12 {
             let t = self.lever_length * i as f64 / 12.0;
             let half_h = if self.lever == LeverShape::Paddle {
-                0.016
+                PADDLE_HALF_HEIGHT
             } else {
                 w
             };

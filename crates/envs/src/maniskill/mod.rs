@@ -413,8 +413,23 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
             // Same bodies and geoms, new sizes: the renderer (its GL context) carries over and
             // draws the new model's geometry.
             let pixels = self.sim.pixels.take();
+            let old = self.sim.data.model().clone();
             self.sim = build_sim(&mut self.task, &self.spec.id, self.control, None, None)?;
-            self.sim.pixels = pixels;
+            // Stand-in objects change geom and mesh counts between episodes: those need a
+            // renderer for the new model.
+            let new = self.sim.data.model().clone();
+            let (a, b) = (old.raw(), new.raw());
+            let same_geometry = a.ngeom == b.ngeom
+                && a.nmesh == b.nmesh
+                && a.nmeshvert == b.nmeshvert
+                && a.nmeshface == b.nmeshface
+                && a.nbuffer == b.nbuffer;
+            self.sim.pixels = match pixels {
+                Some(p) if !same_geometry => {
+                    Some(PixelRenderer::new(&self.spec, new, p.config().clone())?)
+                }
+                other => other,
+            };
         }
         let sim = &mut self.sim;
         sim.data.reset();
