@@ -14,19 +14,14 @@
 //! ManiSkill_Baselines reward (`env_wrappers/better_rewards.py`) that the paper's teachers most
 //! likely used. Scene, observation and success are the same in both.
 
-pub mod articulated;
 pub mod controllers;
 pub mod math;
 pub mod peg_insertion_side;
-pub mod objects;
 pub mod pick_cube;
-pub mod pick_single;
 pub mod robot;
 pub mod scene;
 pub mod scripted;
 pub mod stack_cube;
-pub mod stand_ins;
-pub mod turn_faucet;
 
 use std::sync::Arc;
 
@@ -549,7 +544,7 @@ pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn 
             version,
             options,
         ),
-        other => stand_ins::build(other, version, options).unwrap_or_else(|| Err(unknown())),
+        _ => Err(unknown()),
     }
 }
 
@@ -566,7 +561,7 @@ fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError
 /// The tasks of this suite: MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from
 /// PhysX), each with its ManiSkill2 reward (`-v0`) and the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
-    let mut tasks = vec![
+    vec![
         TaskEntry {
             id: "maniskill/pick-cube-v0",
             build: |p| entry("maniskill/pick-cube-v0", p),
@@ -591,9 +586,7 @@ pub fn tasks() -> Vec<TaskEntry> {
             id: "maniskill/peg-insertion-side-v1",
             build: |p| entry("maniskill/peg-insertion-side-v1", p),
         },
-    ];
-    tasks.extend(stand_ins::tasks());
-    tasks
+    ]
 }
 
 /// Free-joint helpers for task objects.

@@ -183,6 +183,100 @@ impl ScriptedPolicy for StackCubeScript {
     }
 }
 
+/// PegInsertionSide: turn the hand across the peg, grasp it behind its centre, lift it in
+/// front of the hole with the hole's orientation, then push it in along the hole axis. Every
+/// target is recomputed from the peg's current pose in the hand.
+#[derive(Default)]
+pub struct PegInsertionScript {
+    phase: usize,
+    timer: usize,
+    /// Integral of the TCP position error: the peg's weight makes the PD drives sag.
+    sag: V3,
+    lifted: bool,
+}
+
+impl ScriptedPolicy for PegInsertionScript {
+    fn reset(&mut self) {
+        *self = Self::default();
+    }
+    fn act(&mut self, s: &[f64]) -> Vec<f64> {
+        let tcp = tcp_pose(s);
+        let peg = pose_at(s, 32);
+        let (l, r) = (s[39], s[40]);
+        let hole = pose_at(s, 42);
+        // Grasp behind the centre so the head and the fingers stay clear of the box.
+        let grasp = peg.to_world([-(l - 0.015), 0.0, 0.0]);
+        // TCP x along the peg axis (fingers close across it), the closer of the two signs.
+        let yaw = {
+            let (px, tx) = (math::column(&peg.r, 0), math::column(&tcp.r, 0));
+            let d = px[1].atan2(px[0]) - tx[1].atan2(tx[0]);
+            d - std::f64::consts::PI * (d / std::f64::consts::PI).round()
+        };
+        let aligned = turned(s, yaw);
+        self.timer += 1;
+        match self.phase {
+            0 => {
+                let above = math::add(grasp, [0.0, 0.0, 0.06]);
+                if math::norm(math::sub(above, tcp.p)) < 0.01 && yaw.abs() < 0.02 {
+                    self.phase = 1;
+                }
+                servo(s, above, &aligned, 1.0, OPEN)
+            }
+            1 => {
+                if math::norm(math::sub(grasp, tcp.p)) < 0.004 {
+                    self.phase = 2;
+                    self.timer = 0;
+                }
+                servo(s, grasp, &aligned, 0.5, OPEN)
+            }
+            2 => {
+                if self.timer >= 6 {
+                    self.phase = 3;
+                }
+                servo(s, tcp.p, &tcp.r, 1.0, CLOSE)
+            }
+            _ => {
+                // Where the TCP must be for the peg to sit at `depth` along the hole axis
+                // (head at the hole centre for depth 0), keeping the grip as it is now.
+                let in_hand = peg.inverse().compose(&tcp);
+                let tcp_for = |depth: f64| {
+                    hole.compose(&math::Pose::translation([depth - l, 0.0, 0.0]))
+                        .compose(&in_hand)
+                };
+                let head_in_hole = hole.to_local(peg.to_world([l, 0.0, 0.0]));
+                let off_axis = (head_in_hole[1].powi(2) + head_in_hole[2].powi(2)).sqrt();
+                let tail_in_hole = hole.to_local(peg.to_world([-l, 0.0, 0.0]));
+                let tail_off = (tail_in_hole[1].powi(2) + tail_in_hole[2].powi(2)).sqrt();
+                let _ = r;
+                let lined_up = off_axis < 0.002 && tail_off < 0.002;
+                let (target, speed) = if self.phase == 3 {
+                    let pre = tcp_for(-l - 0.04);
+                    if lined_up && math::norm(math::sub(pre.p, tcp.p)) < 0.01 {
+                        self.phase = 4;
+                    }
+                    // Lift straight up first: the peg must clear the ground before it turns.
+                    self.lifted |= tcp.p[2] >= 0.1;
+                    if !self.lifted {
+                        let up = math::Pose::new(math::add(tcp.p, [0.0, 0.0, 0.05]), tcp.r);
+                        return servo(s, up.p, &up.r, 0.3, CLOSE);
+                    }
+                    (pre, 0.5)
+                } else {
+                    // Advance 1 cm past the head's current depth once lined up; otherwise hold
+                    // the depth and correct sideways.
+                    let advance = if lined_up { 0.01 } else { 0.0 };
+                    (tcp_for((head_in_hole[0] + advance).min(0.02)), 1.0)
+                };
+                let error = math::sub(target.p, tcp.p);
+                if math::norm(error) < 0.02 {
+                    self.sag = math::add(self.sag, math::scale(error, 0.5));
+                }
+                servo(s, math::add(target.p, self.sag), &target.r, speed, CLOSE)
+            }
+        }
+    }
+}
+
 /// The scripted solution of a task id (any reward version), if there is one. Every script
 /// drives the TCP with `pd_ee_delta_pose` (turning the hand to a cube's faces needs rotation).
 pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
@@ -193,7 +287,8 @@ pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
     match name {
         "pick-cube" => Some(Box::new(PickCubeScript::default())),
         "stack-cube" => Some(Box::new(StackCubeScript::default())),
-        other => super::stand_ins::policy_for(other),
+        "peg-insertion-side" => Some(Box::new(PegInsertionScript::default())),
+        _ => None,
     }
 }
 
