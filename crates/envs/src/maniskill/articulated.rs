@@ -112,7 +112,7 @@ impl Faucet {
         let _ = writeln!(
             out,
             r#"<body name="faucet_switch" pos="0 0 {}">
-<joint name="faucet_switch_joint" type="hinge" axis="{}" range="0 {}" damping="{SWITCH_DAMPING}" frictionloss="{SWITCH_FRICTION}"/>
+<joint name="faucet_switch_joint" type="hinge" axis="{}" range="0 {}" damping="{SWITCH_DAMPING}" frictionloss="{SWITCH_FRICTION}" solreflimit="0.004 1" solimplimit="0.95 0.99 0.001"/>
 <geom name="faucet_hub" class="object" type="cylinder" size="0.018 0.012" density="{FAUCET_DENSITY}" {grey}/>"#,
             self.pivot_height(),
             f3(self.axis()),

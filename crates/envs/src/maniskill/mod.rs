@@ -14,14 +14,20 @@
 //! ManiSkill_Baselines reward (`env_wrappers/better_rewards.py`) that the paper's teachers most
 //! likely used. Scene, observation and success are the same in both.
 
+pub mod articulated;
 pub mod controllers;
 pub mod math;
+pub mod objects;
 pub mod peg_insertion_side;
+pub mod pick_clutter;
 pub mod pick_cube;
+pub mod pick_single;
 pub mod robot;
 pub mod scene;
 pub mod scripted;
 pub mod stack_cube;
+pub mod stand_ins;
+pub mod turn_faucet;
 
 use std::sync::Arc;
 
@@ -544,7 +550,7 @@ pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn 
             version,
             options,
         ),
-        _ => Err(unknown()),
+        other => stand_ins::build(other, version, options).unwrap_or_else(|| Err(unknown())),
     }
 }
 
@@ -561,7 +567,7 @@ fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError
 /// The tasks of this suite: MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from
 /// PhysX), each with its ManiSkill2 reward (`-v0`) and the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
-    vec![
+    let mut tasks = vec![
         TaskEntry {
             id: "maniskill/pick-cube-v0",
             build: |p| entry("maniskill/pick-cube-v0", p),
@@ -586,7 +592,9 @@ pub fn tasks() -> Vec<TaskEntry> {
             id: "maniskill/peg-insertion-side-v1",
             build: |p| entry("maniskill/peg-insertion-side-v1", p),
         },
-    ]
+    ];
+    tasks.extend(stand_ins::tasks());
+    tasks
 }
 
 /// Free-joint helpers for task objects.

@@ -15,6 +15,7 @@ pub fn build(
 ) -> Option<Result<Box<dyn Env>, EnvError>> {
     Some(match name {
         "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
+        "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
         "turn-faucet" if version == RewardVersion::V0 => {
             boxed(super::turn_faucet::TurnFaucet::new(), version, options)
@@ -35,6 +36,14 @@ pub fn tasks() -> Vec<TaskEntry> {
             build: |p| entry("maniskill/pick-single-v1", p),
         },
         TaskEntry {
+            id: "maniskill/pick-clutter-v0",
+            build: |p| entry("maniskill/pick-clutter-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/pick-clutter-v1",
+            build: |p| entry("maniskill/pick-clutter-v1", p),
+        },
+        TaskEntry {
             id: "maniskill/turn-faucet-v0",
             build: |p| entry("maniskill/turn-faucet-v0", p),
         },
@@ -45,6 +54,7 @@ pub fn tasks() -> Vec<TaskEntry> {
 pub fn policy_for(name: &str) -> Option<Box<dyn ScriptedPolicy>> {
     match name {
         "pick-single" => Some(Box::new(super::pick_single::PickSingleScript::new(38))),
+        "pick-clutter" => Some(Box::new(super::pick_single::PickSingleScript::new(41))),
         "turn-faucet" => Some(Box::new(super::turn_faucet::TurnFaucetScript::default())),
         _ => None,
     }

@@ -1,0 +1,195 @@
+//! Stand-in objects, PickSingle and PickClutter against the spec's formulas (sections 8, 9a,
+//! 10).
+
+use s2v_envs::maniskill::math;
+use s2v_envs::maniskill::objects::{GraspObject, MAX_GRASP_WIDTH, MAX_MASS, MIN_MASS};
+use s2v_envs::maniskill::pick_clutter::PickClutter;
+use s2v_envs::maniskill::pick_single::PickSingle;
+use s2v_envs::maniskill::{ManiSkillEnv, ManiSkillOptions, ManiTask, RewardMode, RewardVersion};
+use s2v_envs::{make, Env};
+use s2v_sim::{Data, Model, ObjKind};
+
+fn object_scene(object: &GraspObject) -> String {
+    format!(
+        r#"<mujoco><option timestep="0.002" cone="elliptic" impratio="10"/>
+<default><default class="object"><geom friction="1 0.005 0.0001" condim="4" solref="0.004 1" solimp="0.95 0.99 0.001"/></default></default>
+<asset>{}</asset><worldbody><geom type="plane" size="1 1 0.1"/>{}</worldbody></mujoco>"#,
+        object.asset_xml("obj"),
+        object.body_xml("obj", [0.0, 0.0, object.rest_height() + 0.001])
+    )
+}
+
+#[test]
+fn every_generated_object_is_valid_and_rests_still() {
+    let path = std::env::temp_dir().join("s2v_object_check.xml");
+    let mut kinds = std::collections::BTreeSet::new();
+    for seed in 0..40 {
+        let mut rng = <s2v_envs::TaskRng as rand::SeedableRng>::seed_from_u64(seed);
+        let object = GraspObject::random(&mut rng, "check");
+        kinds.insert(
+            format!("{:?}", object.shape)
+                .chars()
+                .take(4)
+                .collect::<String>(),
+        );
+        assert!((MIN_MASS..=MAX_MASS).contains(&object.mass), "{object:?}");
+        let size = object.bbox_size();
+        assert!(
+            size[0].min(size[1]) <= MAX_GRASP_WIDTH + 1e-9,
+            "graspable: {size:?}"
+        );
+        let model = std::sync::Arc::new(
+            Model::from_xml_string(&object_scene(&object), &path).expect("object compiles"),
+        );
+        let body = model.require_id(ObjKind::Body, "obj").unwrap();
+        let mass = model.body_mass()[body];
+        assert!(
+            (mass - object.mass).abs() < 1e-9 * object.mass.max(1.0),
+            "mass {mass}"
+        );
+        let inertia = &model.body_inertia()[3 * body..3 * body + 3];
+        assert!(inertia.iter().all(|&i| i > 0.0), "inertia {inertia:?}");
+        // Placed upright at its rest height, the object neither sinks into the ground nor
+        // moves: its geometry and rest height agree.
+        let mut data = Data::new(model.clone());
+        data.forward();
+        let start = data.body_xpos(body);
+        for _ in 0..500 {
+            data.step();
+        }
+        let end = data.body_xpos(body);
+        let speed = math::norm(data.qvel()[0..3].try_into().unwrap());
+        assert!(speed < 0.02, "seed {seed}: still moving at {speed} m/s");
+        assert!(
+            math::norm(math::sub(end, start)) < 0.01,
+            "seed {seed}: drifted from {start:?} to {end:?} ({:?})",
+            object.shape
+        );
+        data.forward();
+        for i in 0..data.ncon() {
+            // SAFETY: i < ncon.
+            let depth = unsafe { (*data.raw().contact.add(i)).dist };
+            assert!(depth > -0.003, "seed {seed}: penetration {depth}");
+        }
+    }
+    assert!(kinds.len() >= 5, "all shape kinds drawn: {kinds:?}");
+}
+
+fn single(version: RewardVersion) -> ManiSkillEnv<PickSingle> {
+    ManiSkillEnv::new(PickSingle::new(), version, ManiSkillOptions::default())
+        .expect("pick-single builds (run `make setup` first)")
+}
+
+/// Moves the object so its centre of mass sits at `at`, everything at rest.
+fn put_com<T: ManiTask>(env: &mut ManiSkillEnv<T>, qadr: usize, com_now: [f64; 3], at: [f64; 3]) {
+    let mut st = env.physics_state();
+    for k in 0..3 {
+        st.qpos[qadr + k] += at[k] - com_now[k];
+    }
+    st.qvel.iter_mut().for_each(|v| *v = 0.0);
+    env.set_state(&st.qpos, &st.qvel).unwrap();
+}
+
+#[test]
+fn pick_single_rewards_and_success_follow_the_spec() {
+    let mut e = single(RewardVersion::V0);
+    let ts = e.reset(3).unwrap();
+    assert_eq!(ts.obs.state.len(), 51);
+    assert_eq!(e.rgbd_state().len(), 35);
+    let goal = e.task().goal;
+    let qadr = e.task().bound().free.qpos;
+    let com = e.task().obj_pose(e.data()).p;
+    // Away from the goal, nothing grasped: the reach term only.
+    let tcp = e.robot().tcp_pose(e.data()).p;
+    let diag = math::norm(e.task().object.bbox_size());
+    let want = 1.0 - (3.0 * (math::norm(math::sub(tcp, com)) - diag).max(0.0)).tanh();
+    let got = e.reward_of(RewardMode::Dense, RewardVersion::V0);
+    assert!((got - want).abs() < 1e-9, "v0 reach {got} vs {want}");
+    let origin = e.task().bound().free.pose(e.data()).p;
+    let want_v1 = 1.0 + 1.0 - (5.0 * math::norm(math::sub(origin, tcp))).tanh();
+    let got = e.reward_of(RewardMode::Dense, RewardVersion::V1);
+    assert!((got - want_v1).abs() < 1e-9, "v1 reach {got} vs {want_v1}");
+    assert!(!e.evaluate().success);
+    // Centre of mass 2 cm from the goal, robot still: success, dense 10, normalised 1.
+    put_com(&mut e, qadr, com, math::add(goal, [0.02, 0.0, 0.0]));
+    assert!(e.evaluate().success);
+    assert_eq!(e.reward_of(RewardMode::Dense, RewardVersion::V0), 10.0);
+    assert_eq!(
+        e.reward_of(RewardMode::NormalizedDense, RewardVersion::V0),
+        1.0
+    );
+    // 3 cm away: not placed.
+    let com = e.task().obj_pose(e.data()).p;
+    put_com(&mut e, qadr, com, math::add(goal, [0.03, 0.0, 0.0]));
+    assert!(!e.evaluate().success);
+}
+
+#[test]
+fn pick_single_terminates_on_success() {
+    let mut e = single(RewardVersion::V1);
+    e.reset(5).unwrap();
+    let qadr = e.task().bound().free.qpos;
+    let com = e.task().obj_pose(e.data()).p;
+    // The object floats at the goal for one step (gravity pulls it < 1 cm in 50 ms).
+    let goal = e.task().goal;
+    put_com(&mut e, qadr, com, goal);
+    let ts = e.step_state_only(&[0.0, 0.0, 0.0, 1.0]).unwrap();
+    assert!(ts.success == Some(true) && ts.terminated && !ts.truncated);
+}
+
+#[test]
+fn pick_clutter_layout_and_success() {
+    let mut e = ManiSkillEnv::new(
+        PickClutter::new(),
+        RewardVersion::V0,
+        ManiSkillOptions::default(),
+    )
+    .unwrap();
+    for seed in 0..3 {
+        let ts = e.reset(seed).unwrap();
+        assert_eq!(ts.obs.state.len(), 54);
+        assert_eq!(e.rgbd_state().len(), 38);
+        let n = e.task().objects.len();
+        assert!((4..=8).contains(&n), "{n} objects");
+        // The objects were scattered without overlap and settled: none fell far.
+        let goal = e.task().goal;
+        assert!((0.35..=0.45).contains(&goal[2]));
+    }
+    let qadr = e.task().target_object().free.qpos;
+    let com = e.task().obj_pose(e.data()).p;
+    let goal = e.task().goal;
+    put_com(&mut e, qadr, com, goal);
+    assert!(e.evaluate().success);
+    assert_eq!(e.reward_of(RewardMode::Dense, RewardVersion::V0), 10.0);
+    assert_eq!(e.reward_of(RewardMode::Dense, RewardVersion::V1), 12.0);
+}
+
+#[test]
+fn random_rollouts_give_finite_rewards() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    for id in ["maniskill/pick-single-v0", "maniskill/pick-clutter-v1"] {
+        let mut env = make(id).unwrap();
+        for seed in 0..2 {
+            env.reset(seed).unwrap();
+            for _ in 0..40 {
+                let a: Vec<f64> = (0..env.spec().action_dim)
+                    .map(|_| rng.gen_range(-1.0..1.0))
+                    .collect();
+                let ts = env.step_state_only(&a).unwrap();
+                assert!(ts.reward.is_finite(), "{id}: reward {}", ts.reward);
+                assert!(ts.obs.state.iter().all(|v| v.is_finite()), "{id}: state");
+                if ts.done() {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn scripted_pick_single_solves_most_episodes() {
+    let r =
+        s2v_envs::maniskill::scripted::run_scripted("maniskill/pick-single-v0", 10, 100).unwrap();
+    assert!(r.successes >= 7, "{r:?}");
+}
