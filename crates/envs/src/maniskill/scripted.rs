@@ -288,7 +288,7 @@ pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
         "pick-cube" => Some(Box::new(PickCubeScript::default())),
         "stack-cube" => Some(Box::new(StackCubeScript::default())),
         "peg-insertion-side" => Some(Box::new(PegInsertionScript::default())),
-        _ => None,
+        other => super::stand_ins::policy_for(other),
     }
 }
 
