@@ -30,16 +30,11 @@ pub fn to_image(p: &Pixels, cameras: usize) -> RgbImage {
     img
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so an interrupted write
-/// never leaves a truncated file behind.
+/// Writes `bytes` to `path` through a temporary file and a rename (one implementation, in
+/// s2v-learn, shared with checkpoints).
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension(format!(
-        "{}.part",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("tmp")
-    ));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    s2v_learn::fsutil::atomic_write(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 pub fn write_png(path: &Path, img: &RgbImage) -> Result<()> {

@@ -79,15 +79,29 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
     let (torch_device, fallback) = match parse_device(device)? {
         DeviceRequest::Cpu => (Device::Cpu, None),
         DeviceRequest::Cuda(n) => {
-            let count = tch::Cuda::device_count();
+            let loaded = load_torch_cuda();
+            let count = if loaded.is_ok() {
+                tch::Cuda::device_count()
+            } else {
+                0
+            };
             if tch::Cuda::is_available() && (n as i64) < count {
                 (Device::Cuda(n), None)
+            } else if let Err(why) = loaded {
+                (
+                    Device::Cpu,
+                    Some(format!(
+                        "device {device} requested but libtorch's CUDA part does not load \
+                         ({why}); install torch's nvidia-* libraries to use a GPU; running on \
+                         the CPU"
+                    )),
+                )
             } else if count == 0 {
                 (
                     Device::Cpu,
                     Some(format!(
-                        "device {device} requested but libtorch sees no CUDA GPU (driver or \
-                         CUDA libraries missing); running on the CPU"
+                        "device {device} requested but libtorch sees no CUDA GPU; running on \
+                         the CPU"
                     )),
                 )
             } else {
@@ -112,6 +126,26 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
         fallback,
         torch_device,
     })
+}
+
+/// The binaries link only `libtorch_cpu` (the linker drops the unused `libtorch_cuda`), so the
+/// CPU path loads without the CUDA libraries; the CUDA part is loaded on demand here.
+fn load_torch_cuda() -> Result<(), String> {
+    let name = std::ffi::CString::new("libtorch_cuda.so").expect("no NUL");
+    // SAFETY: dlopen/dlerror with a valid C string; the handle is kept for the process.
+    unsafe {
+        let handle = libc::dlopen(name.as_ptr(), libc::RTLD_NOW | libc::RTLD_GLOBAL);
+        if handle.is_null() {
+            let err = libc::dlerror();
+            let msg = if err.is_null() {
+                "unknown dlopen error".to_string()
+            } else {
+                std::ffi::CStr::from_ptr(err).to_string_lossy().into_owned()
+            };
+            return Err(msg);
+        }
+    }
+    Ok(())
 }
 
 /// libgomp reads `OMP_WAIT_POLICY` when it is loaded, before `main`; spinning OpenMP threads
