@@ -260,7 +260,18 @@ impl ScriptedPolicy for PegInsertionScript {
                         let up = math::Pose::new(math::add(tcp.p, [0.0, 0.0, 0.05]), tcp.r);
                         return servo(s, up.p, &up.r, 0.3, CLOSE);
                     }
-                    (pre, 0.5)
+                    // Turn at half rate while swinging over: a fast swing shakes the peg loose.
+                    let half = math::scale(
+                        math::rotvec(&math::mat_mul(&math::transpose(&tcp.r), &pre.r)),
+                        0.5,
+                    );
+                    let gentle =
+                        math::Pose::new(pre.p, math::mat_mul(&tcp.r, &math::axis_angle(half)));
+                    if math::norm(half) > 0.05 {
+                        (gentle, 0.3)
+                    } else {
+                        (pre, 0.5)
+                    }
                 } else {
                     // Advance 1 cm past the head's current depth once lined up; otherwise hold
                     // the depth and correct sideways.
