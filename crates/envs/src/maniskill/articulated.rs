@@ -201,3 +201,268 @@ impl Faucet {
 fn f3(v: V3) -> String {
     format!("{} {} {}", v[0], v[1], v[2])
 }
+
+/// Panel thickness of the stand-in cabinets.
+pub const PANEL: f64 = 0.015;
+const CLEARANCE: f64 = 0.004;
+
+/// A drawer cabinet in its own frame: bottom on z = 0, front face toward −x (the robot),
+/// drawers stacked and sliding along −x, each with a bar handle on standoffs.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Cabinet {
+    pub depth: f64,
+    pub width: f64,
+    pub height: f64,
+    pub drawers: Vec<Drawer>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Drawer {
+    /// Centre height of the drawer front.
+    pub z: f64,
+    pub half_height: f64,
+    /// Travel (m) of the prismatic joint; the lower limit is 0.
+    pub travel: f64,
+    /// The handle bar is horizontal (along y) when true, vertical otherwise.
+    pub horizontal: bool,
+    pub handle_length: f64,
+    pub handle_radius: f64,
+    /// Distance of the bar's axis in front of the drawer face.
+    pub handle_standoff: f64,
+}
+
+impl Cabinet {
+    pub fn random(rng: &mut TaskRng) -> Self {
+        let depth = rng.gen_range(0.35..0.5);
+        let width = rng.gen_range(0.4..0.8);
+        let height = rng.gen_range(0.3..0.8);
+        let count = rng
+            .gen_range(1..=3usize)
+            .min(((height - 2.0 * PANEL) / 0.12) as usize)
+            .max(1);
+        let slot = (height - 2.0 * PANEL) / count as f64;
+        let drawers = (0..count)
+            .map(|k| {
+                let half_height = slot / 2.0 - CLEARANCE;
+                let horizontal = rng.gen_bool(0.6);
+                let handle_length = if horizontal {
+                    rng.gen_range(0.08..(0.3f64).min(width - 0.1))
+                } else {
+                    rng.gen_range(0.06..(0.2f64).min(2.0 * half_height - 0.03).max(0.061))
+                };
+                Drawer {
+                    z: PANEL + slot * (k as f64 + 0.5),
+                    half_height,
+                    travel: rng.gen_range(0.6..0.85) * (depth - 2.0 * PANEL),
+                    horizontal,
+                    handle_length,
+                    handle_radius: rng.gen_range(0.007..0.011),
+                    handle_standoff: rng.gen_range(0.035..0.05),
+                }
+            })
+            .collect();
+        Self {
+            depth,
+            width,
+            height,
+            drawers,
+        }
+    }
+
+    /// x of the carcass front.
+    pub fn front_x(&self) -> f64 {
+        -self.depth / 2.0
+    }
+
+    /// Bodies `cabinet` (fixed) and `drawer_k` (slide joints `drawer_k_joint`) and their
+    /// contact exclusions.
+    pub fn xml(&self, joint_friction: f64, joint_damping: f64) -> (String, String) {
+        let (d, w, h, t) = (self.depth, self.width, self.height, PANEL);
+        let wood = r#"rgba="0.55 0.42 0.3 1""#;
+        let mut out = String::new();
+        let _ = writeln!(out, r#"<body name="cabinet">"#);
+        let panel = |out: &mut String, name: &str, half: V3, pos: V3| {
+            let _ = writeln!(
+                out,
+                r#"<geom name="{name}" class="static" type="box" size="{}" pos="{}" {wood}/>"#,
+                f3(half),
+                f3(pos)
+            );
+        };
+        panel(
+            &mut out,
+            "cabinet_bottom",
+            [d / 2.0, w / 2.0, t / 2.0],
+            [0.0, 0.0, t / 2.0],
+        );
+        panel(
+            &mut out,
+            "cabinet_top",
+            [d / 2.0, w / 2.0, t / 2.0],
+            [0.0, 0.0, h - t / 2.0],
+        );
+        for (name, s) in [("cabinet_left", 1.0), ("cabinet_right", -1.0)] {
+            panel(
+                &mut out,
+                name,
+                [d / 2.0, t / 2.0, h / 2.0],
+                [0.0, s * (w / 2.0 - t / 2.0), h / 2.0],
+            );
+        }
+        panel(
+            &mut out,
+            "cabinet_back",
+            [t / 2.0, w / 2.0, h / 2.0],
+            [d / 2.0 - t / 2.0, 0.0, h / 2.0],
+        );
+        let mut exclude = String::new();
+        let inner_w = w / 2.0 - t - CLEARANCE;
+        let inner_d = d - 2.0 * t - CLEARANCE;
+        for (k, dr) in self.drawers.iter().enumerate() {
+            let front = self.front_x();
+            let _ = writeln!(
+                out,
+                r#"<body name="drawer_{k}" pos="{front} 0 {}">
+<joint name="drawer_{k}_joint" type="slide" axis="-1 0 0" range="0 {}" frictionloss="{joint_friction}" damping="{joint_damping}" solreflimit="0.004 1"/>"#,
+                dr.z, dr.travel
+            );
+            let hh = dr.half_height;
+            let geom = |out: &mut String, name: &str, half: V3, pos: V3, density: f64| {
+                let _ = writeln!(
+                    out,
+                    r#"<geom name="drawer_{k}_{name}" class="object" type="box" size="{}" pos="{}" density="{density}" rgba="0.7 0.55 0.4 1"/>"#,
+                    f3(half),
+                    f3(pos)
+                );
+            };
+            // Front panel outside the carcass, tray inside it.
+            geom(
+                &mut out,
+                "front",
+                [t / 2.0, w / 2.0 - CLEARANCE, hh],
+                [-t / 2.0, 0.0, 0.0],
+                500.0,
+            );
+            geom(
+                &mut out,
+                "floor",
+                [inner_d / 2.0, inner_w, t / 4.0],
+                [inner_d / 2.0, 0.0, -hh + t / 4.0],
+                500.0,
+            );
+            for (name, s) in [("side_l", 1.0), ("side_r", -1.0)] {
+                geom(
+                    &mut out,
+                    name,
+                    [inner_d / 2.0, t / 4.0, hh * 0.6],
+                    [inner_d / 2.0, s * (inner_w - t / 4.0), -hh * 0.4],
+                    500.0,
+                );
+            }
+            geom(
+                &mut out,
+                "rear",
+                [t / 4.0, inner_w, hh * 0.6],
+                [inner_d - t / 4.0, 0.0, -hh * 0.4],
+                500.0,
+            );
+            // Handle: a bar on two standoffs.
+            let (l, r, s) = (dr.handle_length, dr.handle_radius, dr.handle_standoff);
+            let along: V3 = if dr.horizontal {
+                [0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            let bar_c = [-t - s, 0.0, 0.0];
+            let _ = writeln!(
+                out,
+                r#"<geom name="drawer_{k}_handle" class="object" type="capsule" size="{r}" fromto="{} {}" density="2000" rgba="0.85 0.85 0.88 1"/>"#,
+                f3(math::add(bar_c, math::scale(along, -l / 2.0))),
+                f3(math::add(bar_c, math::scale(along, l / 2.0)))
+            );
+            for (name, sign) in [("post_a", 1.0), ("post_b", -1.0)] {
+                let c = math::add(
+                    [-t - s / 2.0, 0.0, 0.0],
+                    math::scale(along, sign * (l / 2.0 - r)),
+                );
+                let _ = writeln!(
+                    out,
+                    r#"<geom name="drawer_{k}_handle_{name}" class="object" type="box" size="{} {} {}" pos="{}" density="2000" rgba="0.85 0.85 0.88 1"/>"#,
+                    s / 2.0,
+                    0.6 * r,
+                    0.6 * r,
+                    f3(c)
+                );
+            }
+            out.push_str("</body>\n");
+            let _ = writeln!(exclude, r#"<exclude body1="cabinet" body2="drawer_{k}"/>"#);
+        }
+        out.push_str("</body>\n");
+        (out, exclude)
+    }
+}
+
+impl Drawer {
+    /// Corners of the handle's convex hull (bar and standoffs) in the drawer frame.
+    pub fn handle_box(&self) -> (V3, V3) {
+        let (l, r, s, t) = (
+            self.handle_length,
+            self.handle_radius,
+            self.handle_standoff,
+            PANEL,
+        );
+        let half_along = l / 2.0 + r;
+        if self.horizontal {
+            ([-t - s - r, -half_along, -r], [-t, half_along, r])
+        } else {
+            ([-t - s - r, -r, -half_along], [-t, r, half_along])
+        }
+    }
+
+    /// 100 points on the handle bar's surface, drawer frame.
+    pub fn handle_points(&self) -> Vec<V3> {
+        let (l, r, s, t) = (
+            self.handle_length,
+            self.handle_radius,
+            self.handle_standoff,
+            PANEL,
+        );
+        let mut out = Vec::with_capacity(100);
+        for i in 0..10 {
+            let u = -l / 2.0 + l * i as f64 / 9.0;
+            for k in 0..10 {
+                let a = std::f64::consts::TAU * k as f64 / 10.0;
+                let (c1, c2) = (r * a.cos(), r * a.sin());
+                out.push(if self.horizontal {
+                    [-t - s + c1, u, c2]
+                } else {
+                    [-t - s + c1, c2, u]
+                });
+            }
+        }
+        out
+    }
+
+    /// Centre of the handle bar, drawer frame.
+    pub fn handle_center(&self) -> V3 {
+        [-PANEL - self.handle_standoff, 0.0, 0.0]
+    }
+}
+
+/// Signed distance of `p` to an axis-aligned box, positive inside (trimesh's convention).
+pub fn box_signed_distance(lo: V3, hi: V3, p: V3) -> f64 {
+    let mut outside = [0.0; 3];
+    let mut inside = f64::INFINITY;
+    for k in 0..3 {
+        let below = lo[k] - p[k];
+        let above = p[k] - hi[k];
+        outside[k] = below.max(above).max(0.0);
+        inside = inside.min(-below).min(-above);
+    }
+    let out = math::norm(outside);
+    if out > 0.0 {
+        -out
+    } else {
+        inside
+    }
+}

@@ -17,7 +17,9 @@
 pub mod articulated;
 pub mod controllers;
 pub mod math;
+pub mod mobile;
 pub mod objects;
+pub mod open_cabinet_drawer;
 pub mod peg_insertion_side;
 pub mod pick_clutter;
 pub mod pick_cube;

@@ -324,7 +324,8 @@ pub fn run_scripted(task_id: &str, episodes: usize, seed: u64) -> Result<Scripte
     let mut env = make_with_options(
         task_id,
         ManiSkillOptions {
-            control: Some(ControlMode::PdEeDeltaPose),
+            // The mobile tasks have their own single control mode.
+            control: (!super::stand_ins::is_mobile(task_id)).then_some(ControlMode::PdEeDeltaPose),
             ..ManiSkillOptions::default()
         },
     )?;

@@ -13,7 +13,28 @@ pub fn build(
     version: RewardVersion,
     options: ManiSkillOptions,
 ) -> Option<Result<Box<dyn Env>, EnvError>> {
+    if MOBILE_TASKS.contains(&name) && options.control.is_some() {
+        return Some(Err(EnvError::BadOption {
+            task: format!("maniskill/{name}"),
+            reason: "mobile tasks have one control mode, base_pd_joint_vel_arm_pd_joint_vel".into(),
+        }));
+    }
+    let id = format!(
+        "maniskill/{name}-{}",
+        if version == RewardVersion::V0 {
+            "v0"
+        } else {
+            "v1"
+        }
+    );
     Some(match name {
+        "open-cabinet-drawer" => super::mobile::MobileEnv::new(
+            super::open_cabinet_drawer::OpenCabinetDrawer::new(version == RewardVersion::V1),
+            &id,
+            options.reward_mode,
+            options.pixels,
+        )
+        .map(|e| Box::new(e) as Box<dyn Env>),
         "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
         "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
@@ -22,6 +43,16 @@ pub fn build(
         }
         _ => return None,
     })
+}
+
+/// Tasks on the mobile Panda (their only control mode is the MS1 one).
+const MOBILE_TASKS: [&str; 2] = ["open-cabinet-drawer", "move-bucket"];
+
+/// Whether a task id names a mobile-Panda task.
+pub fn is_mobile(task_id: &str) -> bool {
+    MOBILE_TASKS
+        .iter()
+        .any(|t| task_id.starts_with(&format!("maniskill/{t}-")))
 }
 
 /// Registry entries of the stand-in tasks.
@@ -44,6 +75,14 @@ pub fn tasks() -> Vec<TaskEntry> {
             build: |p| entry("maniskill/pick-clutter-v1", p),
         },
         TaskEntry {
+            id: "maniskill/open-cabinet-drawer-v0",
+            build: |p| entry("maniskill/open-cabinet-drawer-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/open-cabinet-drawer-v1",
+            build: |p| entry("maniskill/open-cabinet-drawer-v1", p),
+        },
+        TaskEntry {
             id: "maniskill/turn-faucet-v0",
             build: |p| entry("maniskill/turn-faucet-v0", p),
         },
@@ -56,6 +95,9 @@ pub fn policy_for(name: &str) -> Option<Box<dyn ScriptedPolicy>> {
         "pick-single" => Some(Box::new(super::pick_single::PickSingleScript::new(38))),
         "pick-clutter" => Some(Box::new(super::pick_single::PickSingleScript::new(41))),
         "turn-faucet" => Some(Box::new(super::turn_faucet::TurnFaucetScript::default())),
+        "open-cabinet-drawer" => Some(Box::new(
+            super::open_cabinet_drawer::OpenDrawerScript::default(),
+        )),
         _ => None,
     }
 }
