@@ -466,3 +466,112 @@ pub fn box_signed_distance(lo: V3, hi: V3, p: V3) -> f64 {
         inside
     }
 }
+
+/// A bucket in its own frame (bottom centre at the origin, z up): a round wall of box
+/// staves on a disc, and a semicircular handle hinged at the rim about the bucket's y axis.
+/// Sizes follow the 0.3-scaled PartNet buckets.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Bucket {
+    pub radius: f64,
+    pub height: f64,
+    pub wall_half_thickness: f64,
+    pub staves: usize,
+    pub density: f64,
+}
+
+/// Joint range of the handle: ±π/2 shrunk by 10% of its span at each end.
+pub const BUCKET_HANDLE_RANGE: (f64, f64) =
+    (-0.4 * std::f64::consts::PI, 0.4 * std::f64::consts::PI);
+
+impl Bucket {
+    pub fn random(rng: &mut TaskRng) -> Self {
+        Self {
+            radius: rng.gen_range(0.11..0.16),
+            height: rng.gen_range(0.18..0.28),
+            wall_half_thickness: rng.gen_range(0.004..0.007),
+            staves: rng.gen_range(10..=16),
+            density: rng.gen_range(400.0..800.0),
+        }
+    }
+
+    /// Body `bucket` (free joint `bucket_free`) with child `bucket_handle`.
+    pub fn xml(&self, pos: V3) -> String {
+        let (r, h, t) = (self.radius, self.height, self.wall_half_thickness);
+        let colour = r#"rgba="0.3 0.5 0.75 1""#;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            r#"<body name="bucket" pos="{}"><freejoint name="bucket_free"/>
+<geom name="bucket_bottom" class="object" type="cylinder" size="{r} 0.008" pos="0 0 0.008" density="{d}" {colour}/>"#,
+            f3(pos),
+            d = self.density
+        );
+        let n = self.staves;
+        let half_w = r * (std::f64::consts::PI / n as f64).tan() + t;
+        for k in 0..n {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            let q = math::yaw_quat(a);
+            let _ = writeln!(
+                out,
+                r#"<geom name="bucket_wall_{k}" class="object" type="box" size="{t} {half_w} {hh}" pos="{} {} {hh}" quat="{} {} {} {}" density="{d}" {colour}/>"#,
+                r * a.cos(),
+                r * a.sin(),
+                q[0],
+                q[1],
+                q[2],
+                q[3],
+                hh = h / 2.0,
+                d = self.density
+            );
+        }
+        let _ = writeln!(
+            out,
+            r#"<body name="bucket_handle" pos="0 0 {h}">
+<joint name="bucket_handle_joint" type="hinge" axis="0 1 0" range="{} {}" damping="0.05" solreflimit="0.004 1"/>"#,
+            BUCKET_HANDLE_RANGE.0, BUCKET_HANDLE_RANGE.1
+        );
+        let segments = 8;
+        let hr = r + t + 0.006;
+        for k in 0..segments {
+            let p = |j: usize| {
+                let phi = std::f64::consts::PI * j as f64 / segments as f64;
+                [0.0, hr * phi.cos(), hr * phi.sin()]
+            };
+            let _ = writeln!(
+                out,
+                r#"<geom name="bucket_handle_{k}" class="object" type="capsule" size="0.005" fromto="{} {}" density="1500" rgba="0.7 0.7 0.72 1"/>"#,
+                f3(p(k)),
+                f3(p(k + 1))
+            );
+        }
+        out.push_str("</body>\n</body>\n");
+        out
+    }
+
+    /// Bounds of the body link in its frame (the ball must end up inside).
+    pub fn local_aabb(&self) -> (V3, V3) {
+        let r = self.radius + self.wall_half_thickness;
+        ([-r, -r, 0.0], [r, r, self.height])
+    }
+
+    /// Surface samples of the wall and rim (body frame) and of the handle (handle frame).
+    pub fn point_clouds(&self) -> (Vec<V3>, Vec<V3>) {
+        let (r, h) = (self.radius, self.height);
+        let mut body = Vec::new();
+        for i in 0..32 {
+            let a = std::f64::consts::TAU * i as f64 / 32.0;
+            for j in 0..16 {
+                let z = h * j as f64 / 15.0;
+                body.push([r * a.cos(), r * a.sin(), z]);
+            }
+        }
+        let hr = r + self.wall_half_thickness + 0.006;
+        let handle = (0..64)
+            .map(|i| {
+                let phi = std::f64::consts::PI * i as f64 / 63.0;
+                [0.0, hr * phi.cos(), hr * phi.sin()]
+            })
+            .collect();
+        (body, handle)
+    }
+}

@@ -18,6 +18,7 @@ pub mod articulated;
 pub mod controllers;
 pub mod math;
 pub mod mobile;
+pub mod move_bucket;
 pub mod objects;
 pub mod open_cabinet_drawer;
 pub mod peg_insertion_side;

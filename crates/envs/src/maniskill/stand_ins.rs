@@ -35,6 +35,13 @@ pub fn build(
             options.pixels,
         )
         .map(|e| Box::new(e) as Box<dyn Env>),
+        "move-bucket" => super::mobile::MobileEnv::new(
+            super::move_bucket::MoveBucket::new(version == RewardVersion::V1),
+            &id,
+            options.reward_mode,
+            options.pixels,
+        )
+        .map(|e| Box::new(e) as Box<dyn Env>),
         "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
         "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
@@ -81,6 +88,14 @@ pub fn tasks() -> Vec<TaskEntry> {
         TaskEntry {
             id: "maniskill/open-cabinet-drawer-v1",
             build: |p| entry("maniskill/open-cabinet-drawer-v1", p),
+        },
+        TaskEntry {
+            id: "maniskill/move-bucket-v0",
+            build: |p| entry("maniskill/move-bucket-v0", p),
+        },
+        TaskEntry {
+            id: "maniskill/move-bucket-v1",
+            build: |p| entry("maniskill/move-bucket-v1", p),
         },
         TaskEntry {
             id: "maniskill/turn-faucet-v0",
