@@ -1,5 +1,6 @@
 //! `s2v train sac ...`: resolves the config (preset, file, overrides) and runs the trainer.
 
+use s2v_learn::toml_config::TomlConfig;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};

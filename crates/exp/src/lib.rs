@@ -1,3 +1,9 @@
-//! Experiments: benchmark presets (and, later, multi-seed comparisons and reports).
+//! Experiments: benchmark presets, multi-seed comparisons, the paper's metrics, plots and
+//! reports.
 
+pub mod metrics;
+pub mod paper;
+pub mod plots;
 pub mod presets;
+pub mod report;
+pub mod runs;

@@ -1,11 +1,10 @@
 //! Every hyperparameter of a SAC run, as one typed TOML document. Presets per benchmark live
 //! in `s2v-exp`; a file (`--config`) and `--set key=value` overrides are applied on top.
 
-use std::path::Path;
-
 use serde::{Deserialize, Serialize};
 
 use crate::nets::{Activation, MlpConfig};
+use crate::toml_config::TomlConfig;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -175,98 +174,14 @@ impl SacConfig {
         }
     }
 
-    pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("a config always serialises")
+    /// Updates in one burst.
+    pub fn updates_per_burst(&self) -> u64 {
+        ((self.sac.training_freq as f64 * self.sac.utd).round() as u64).max(1)
     }
+}
 
-    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
-            origin: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
-    /// Merges a TOML file over this config: keys in the file replace ours, the rest stay.
-    pub fn merge_file(&self, path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let origin = path.display().to_string();
-        let overlay: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Parse {
-            origin: origin.clone(),
-            message: e.to_string(),
-        })?;
-        let mut base = toml::Table::try_from(self).expect("serialisable");
-        merge_tables(&mut base, overlay, "").map_err(|message| ConfigError::Parse {
-            origin: origin.clone(),
-            message,
-        })?;
-        let merged: Self = toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Parse {
-                origin,
-                message: e.to_string(),
-            })?;
-        merged.validate()?;
-        Ok(merged)
-    }
-
-    /// Applies `key.path=value`; the value is read as TOML (`0.5`, `true`, `[256, 256]`)
-    /// or else as a plain string.
-    pub fn set(&self, assignment: &str) -> Result<Self, ConfigError> {
-        let err = |message: String| ConfigError::Override {
-            assignment: assignment.to_string(),
-            message,
-        };
-        let (key, raw) = assignment
-            .split_once('=')
-            .ok_or_else(|| err("expected key=value, e.g. sac.gamma=0.99".into()))?;
-        let (key, raw) = (key.trim(), raw.trim());
-        let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(raw.to_string()));
-        let mut root = toml::Value::Table(toml::Table::try_from(self).expect("serialisable"));
-        let parts: Vec<&str> = key.split('.').collect();
-        let mut node = &mut root;
-        for (depth, part) in parts.iter().enumerate() {
-            let table = node
-                .as_table_mut()
-                .ok_or_else(|| err(format!("'{}' is not a section", parts[..depth].join("."))))?;
-            let last = depth + 1 == parts.len();
-            if !table.contains_key(*part) {
-                let optional = last && *part == "target_entropy";
-                if !optional {
-                    let known: Vec<&String> = table.keys().collect();
-                    return Err(err(format!("unknown key '{part}'; known here: {known:?}")));
-                }
-                table.insert(part.to_string(), value.clone());
-                node = table.get_mut(*part).unwrap();
-                continue;
-            }
-            node = table.get_mut(*part).unwrap();
-            if last {
-                // An integer where a float is expected is fine (`sac.gamma=1`).
-                if node.is_float() {
-                    if let toml::Value::Integer(i) = value {
-                        *node = toml::Value::Float(i as f64);
-                        break;
-                    }
-                }
-                *node = value.clone();
-            }
-        }
-        let cfg: Self = root
-            .try_into()
-            .map_err(|e: toml::de::Error| err(e.to_string()))?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
-    pub fn validate(&self) -> Result<(), ConfigError> {
+impl TomlConfig for SacConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
         if self.env.num_envs == 0 {
@@ -305,28 +220,4 @@ impl SacConfig {
         crate::runtime::parse_device(&self.run.device).map_err(ConfigError::Invalid)?;
         Ok(())
     }
-
-    /// Updates in one burst.
-    pub fn updates_per_burst(&self) -> u64 {
-        ((self.sac.training_freq as f64 * self.sac.utd).round() as u64).max(1)
-    }
-}
-
-fn merge_tables(base: &mut toml::Table, overlay: toml::Table, path: &str) -> Result<(), String> {
-    for (k, v) in overlay {
-        let full = if path.is_empty() {
-            k.clone()
-        } else {
-            format!("{path}.{k}")
-        };
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o, &full)?,
-            (Some(slot), v) => *slot = v,
-            (None, v) if k == "target_entropy" => {
-                base.insert(k, v);
-            }
-            (None, _) => return Err(format!("unknown key '{full}'")),
-        }
-    }
-    Ok(())
 }

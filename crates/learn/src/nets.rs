@@ -317,13 +317,13 @@ impl GaussianActor {
 }
 
 /// log N(x; mean, std) summed over the last dim, with `noise = (x - mean) / std`.
-fn gaussian_log_prob(noise: &Tensor, log_std: &Tensor) -> Tensor {
+pub(crate) fn gaussian_log_prob(noise: &Tensor, log_std: &Tensor) -> Tensor {
     let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
     (noise.square() * -0.5 - log_std - half_log_2pi).sum_dim_intlist(-1, false, Kind::Float)
 }
 
 /// sum log(1 - tanh(x)^2), computed stably as 2 (log 2 - x - softplus(-2x)).
-fn tanh_log_det(pre: &Tensor) -> Tensor {
+pub(crate) fn tanh_log_det(pre: &Tensor) -> Tensor {
     ((-pre - (pre * -2.0).softplus() + std::f64::consts::LN_2) * 2.0).sum_dim_intlist(
         -1,
         false,

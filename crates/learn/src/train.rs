@@ -11,6 +11,7 @@
 //! resumed run reproduce the uninterrupted run's metrics on the CPU. Without a saved buffer,
 //! a resumed run starts from an empty buffer (and differs).
 
+use crate::toml_config::TomlConfig;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -486,7 +487,7 @@ pub fn write_agent_checkpoint(
     checkpoint::write(dir, sidecar, &agent.state_tensors(), replay.as_deref())
 }
 
-fn progress_bar(enabled: bool, total: u64, at: u64) -> indicatif::ProgressBar {
+pub fn progress_bar(enabled: bool, total: u64, at: u64) -> indicatif::ProgressBar {
     if !enabled {
         return indicatif::ProgressBar::hidden();
     }

@@ -1,0 +1,376 @@
+//! Image encoders: the paper's four (plus the AAC ManiSkill variant) and a tiny one for tests
+//! and CPU demos. Every encoder maps `[B, C, H, W]` floats to `[B, 256]` features (the tiny one
+//! to `[B, 64]`).
+//!
+//! **Input scaling** (done by [`pixels_to_input`]): RGB bytes / 255 → [0, 1]; depth in metres
+//! is clipped to [0, `DEPTH_CLIP_M`] and divided by it, so RGBD inputs share the [0, 1] range.
+//! Channels are ordered as the replay stores them: all RGB channels (frames oldest first,
+//! cameras in order), then all depth channels.
+//!
+//! **Architectures** (the paper's appendix; conv 3x3 with ReLU after each unless noted):
+//! * `maniskill_rgbd64`: conv16 pad1 → pool2, then conv16/32/64/128 pad1 each → pool2 (five
+//!   pools, 64 → 2), conv1x1 128, flatten 128·2·2, linear 256, ReLU;
+//! * `maniskill_panoramic`: as above with four pools (50x125 → 3x7), flatten 128·3·7;
+//! * `dmc84`: conv32 stride 2, three conv32 stride 1 (84 → 35), flatten 32·35·35, linear 256,
+//!   LayerNorm (DrQ's trunk without its tanh);
+//! * `adroit128`: conv16/16/32/64/128 pad1 each → pool2 (128 → 4), conv1x1 128, flatten
+//!   128·4·4, linear 256, ReLU;
+//! * `aac_maniskill`: five stride-2 pad-1 convs 16-16-32-64-128, adaptive max-pool to 1x1,
+//!   linear 256, ReLU;
+//! * `tiny`: conv16 stride 2, conv16 stride 2 (pad 1), adaptive average-pool to 4x4,
+//!   linear 64, ReLU — a few thousand parameters, for tests and the CPU demo.
+//!
+//! Parameters are initialised like the MLPs in [`crate::nets`]: U(±1/√fan_in), PyTorch's
+//! `nn.Conv2d`/`nn.Linear` default.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use tch::{Device, Kind, Tensor};
+
+use crate::nets::{Linear, Params};
+
+/// Depth beyond this is clipped before scaling to [0, 1].
+pub const DEPTH_CLIP_M: f32 = 4.0;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderKind {
+    ManiskillRgbd64,
+    ManiskillPanoramic,
+    Dmc84,
+    Adroit128,
+    AacManiskill,
+    Tiny,
+}
+
+impl EncoderKind {
+    /// Feature width.
+    pub fn out_dim(self) -> usize {
+        match self {
+            EncoderKind::Tiny => 64,
+            _ => 256,
+        }
+    }
+}
+
+struct Conv {
+    weight: Tensor,
+    bias: Tensor,
+    stride: i64,
+    padding: i64,
+}
+
+impl Conv {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        params: &mut Params,
+        name: &str,
+        c_in: i64,
+        c_out: i64,
+        k: i64,
+        stride: i64,
+        padding: i64,
+        rng: &mut ChaCha8Rng,
+        device: Device,
+    ) -> Self {
+        let fan_in = (c_in * k * k) as f32;
+        let bound = 1.0 / fan_in.sqrt();
+        let mut draw =
+            |n: i64| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-bound..bound)).collect() };
+        let w = Tensor::from_slice(&draw(c_out * c_in * k * k))
+            .reshape([c_out, c_in, k, k])
+            .to_device(device)
+            .set_requires_grad(true);
+        let b = Tensor::from_slice(&draw(c_out))
+            .to_device(device)
+            .set_requires_grad(true);
+        Self {
+            weight: params.push(format!("{name}.weight"), w),
+            bias: params.push(format!("{name}.bias"), b),
+            stride,
+            padding,
+        }
+    }
+    fn forward(&self, x: &Tensor) -> Tensor {
+        x.conv2d(
+            &self.weight,
+            Some(&self.bias),
+            [self.stride],
+            [self.padding],
+            [1],
+            1,
+        )
+        .relu()
+    }
+}
+
+enum Stage {
+    Conv(Conv),
+    MaxPool2,
+    AdaptiveMax1,
+    AdaptiveAvg4,
+}
+
+/// A CNN trunk + linear projection.
+pub struct Encoder {
+    pub kind: EncoderKind,
+    stages: Vec<Stage>,
+    head: Linear,
+    norm: Option<(Tensor, Tensor)>,
+    pub in_channels: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("encoder {kind:?} expects {expected}, got {got}")]
+pub struct EncoderShapeError {
+    pub kind: EncoderKind,
+    pub expected: String,
+    pub got: String,
+}
+
+impl Encoder {
+    /// Builds an encoder for `[C, H, W]` inputs; the paper's encoders check their input size.
+    pub fn new(
+        params: &mut Params,
+        kind: EncoderKind,
+        (c, h, w): (usize, usize, usize),
+        rng: &mut ChaCha8Rng,
+        device: Device,
+    ) -> Result<Self, EncoderShapeError> {
+        let expect = |eh: usize, ew: usize| {
+            if (h, w) == (eh, ew) {
+                Ok(())
+            } else {
+                Err(EncoderShapeError {
+                    kind,
+                    expected: format!("{eh}x{ew} (HxW) images"),
+                    got: format!("{h}x{w}"),
+                })
+            }
+        };
+        let ci = c as i64;
+        let mut stages = Vec::new();
+        let conv = |params: &mut Params,
+                    i: usize,
+                    a: i64,
+                    b: i64,
+                    k: i64,
+                    s: i64,
+                    p: i64,
+                    rng: &mut ChaCha8Rng| {
+            Stage::Conv(Conv::new(
+                params,
+                &format!("encoder.conv{i}"),
+                a,
+                b,
+                k,
+                s,
+                p,
+                rng,
+                device,
+            ))
+        };
+        let flat = match kind {
+            EncoderKind::ManiskillRgbd64
+            | EncoderKind::Adroit128
+            | EncoderKind::ManiskillPanoramic => {
+                let pools = match kind {
+                    EncoderKind::ManiskillRgbd64 => {
+                        expect(64, 64)?;
+                        5
+                    }
+                    EncoderKind::Adroit128 => {
+                        expect(128, 128)?;
+                        5
+                    }
+                    _ => {
+                        expect(50, 125)?;
+                        4
+                    }
+                };
+                let widths = [16, 16, 32, 64, 128];
+                let mut prev = ci;
+                for (i, &wd) in widths.iter().enumerate() {
+                    stages.push(conv(params, i, prev, wd, 3, 1, 1, rng));
+                    if i < pools {
+                        stages.push(Stage::MaxPool2);
+                    }
+                    prev = wd;
+                }
+                stages.push(conv(params, 5, 128, 128, 1, 1, 0, rng));
+                let (mut fh, mut fw) = (h, w);
+                for _ in 0..pools {
+                    fh /= 2;
+                    fw /= 2;
+                }
+                128 * fh * fw
+            }
+            EncoderKind::Dmc84 => {
+                expect(84, 84)?;
+                stages.push(conv(params, 0, ci, 32, 3, 2, 0, rng));
+                for i in 1..4 {
+                    stages.push(conv(params, i, 32, 32, 3, 1, 0, rng));
+                }
+                32 * 35 * 35
+            }
+            EncoderKind::AacManiskill => {
+                let mut prev = ci;
+                for (i, &wd) in [16, 16, 32, 64, 128].iter().enumerate() {
+                    stages.push(conv(params, i, prev, wd, 3, 2, 1, rng));
+                    prev = wd;
+                }
+                stages.push(Stage::AdaptiveMax1);
+                128
+            }
+            EncoderKind::Tiny => {
+                stages.push(conv(params, 0, ci, 16, 3, 2, 1, rng));
+                stages.push(conv(params, 1, 16, 16, 3, 2, 1, rng));
+                stages.push(Stage::AdaptiveAvg4);
+                16 * 4 * 4
+            }
+        };
+        let head = Linear::new(params, "encoder.linear", flat, kind.out_dim(), rng, device);
+        let norm = (kind == EncoderKind::Dmc84).then(|| {
+            let g = Tensor::ones([256], (Kind::Float, device)).set_requires_grad(true);
+            let b = Tensor::zeros([256], (Kind::Float, device)).set_requires_grad(true);
+            (
+                params.push("encoder.norm.weight".into(), g),
+                params.push("encoder.norm.bias".into(), b),
+            )
+        });
+        Ok(Self {
+            kind,
+            stages,
+            head,
+            norm,
+            in_channels: c,
+            height: h,
+            width: w,
+        })
+    }
+
+    pub fn out_dim(&self) -> usize {
+        self.kind.out_dim()
+    }
+
+    /// `[B, C, H, W]` scaled floats → `[B, out_dim]`.
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        for s in &self.stages {
+            h = match s {
+                Stage::Conv(c) => c.forward(&h),
+                Stage::MaxPool2 => h.max_pool2d([2, 2], [2, 2], [0, 0], [1, 1], false),
+                Stage::AdaptiveMax1 => h.adaptive_max_pool2d([1, 1]).0,
+                Stage::AdaptiveAvg4 => h.adaptive_avg_pool2d([4, 4]),
+            };
+        }
+        let h = self.head.forward(&h.flatten(1, -1));
+        match &self.norm {
+            Some((g, b)) => h.layer_norm([256], Some(g), Some(b), 1e-5, false),
+            None => h.relu(),
+        }
+    }
+}
+
+/// Builds the network input `[B, C_rgb + C_depth, H, W]` from replay or env bytes.
+pub fn pixels_to_input(
+    rgb: &[u8],
+    depth_m: &[f32],
+    batch: usize,
+    height: usize,
+    width: usize,
+    device: Device,
+) -> Tensor {
+    let plane = (height * width) as i64;
+    let b = batch as i64;
+    let rgb_c = rgb.len() as i64 / (b * plane).max(1);
+    let x = Tensor::from_slice(rgb)
+        .to_device(device)
+        .to_kind(Kind::Float)
+        .reshape([b, rgb_c, height as i64, width as i64])
+        / 255.0;
+    if depth_m.is_empty() {
+        return x;
+    }
+    let depth_c = depth_m.len() as i64 / (b * plane).max(1);
+    let d = Tensor::from_slice(depth_m)
+        .to_device(device)
+        .reshape([b, depth_c, height as i64, width as i64])
+        .clamp(0.0, DEPTH_CLIP_M as f64)
+        / DEPTH_CLIP_M as f64;
+    Tensor::cat(&[x, d], 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nets::init_rng;
+
+    fn out_shape(kind: EncoderKind, c: usize, h: usize, w: usize) -> Vec<i64> {
+        let mut params = Params::default();
+        let enc = Encoder::new(
+            &mut params,
+            kind,
+            (c, h, w),
+            &mut init_rng(0, "enc"),
+            Device::Cpu,
+        )
+        .unwrap();
+        let x = Tensor::rand(
+            [2, c as i64, h as i64, w as i64],
+            (Kind::Float, Device::Cpu),
+        );
+        enc.forward(&x).size()
+    }
+
+    #[test]
+    fn every_encoder_gives_its_feature_width_on_its_input_size() {
+        assert_eq!(
+            out_shape(EncoderKind::ManiskillRgbd64, 8, 64, 64),
+            vec![2, 256]
+        );
+        assert_eq!(
+            out_shape(EncoderKind::ManiskillPanoramic, 12, 50, 125),
+            vec![2, 256]
+        );
+        assert_eq!(out_shape(EncoderKind::Dmc84, 9, 84, 84), vec![2, 256]);
+        assert_eq!(out_shape(EncoderKind::Adroit128, 3, 128, 128), vec![2, 256]);
+        assert_eq!(
+            out_shape(EncoderKind::AacManiskill, 8, 64, 64),
+            vec![2, 256]
+        );
+        assert_eq!(out_shape(EncoderKind::Tiny, 9, 32, 32), vec![2, 64]);
+        assert_eq!(out_shape(EncoderKind::Tiny, 3, 20, 28), vec![2, 64]);
+    }
+
+    #[test]
+    fn paper_encoders_refuse_other_sizes() {
+        let mut params = Params::default();
+        let err = Encoder::new(
+            &mut params,
+            EncoderKind::Dmc84,
+            (9, 64, 64),
+            &mut init_rng(0, "e"),
+            Device::Cpu,
+        )
+        .err()
+        .unwrap();
+        assert!(err.to_string().contains("84x84"), "{err}");
+    }
+
+    #[test]
+    fn input_scaling_maps_bytes_and_depth_to_unit_range() {
+        let rgb = vec![0u8, 255, 51, 102];
+        let depth = vec![0.0f32, 8.0, 2.0, 1.0];
+        let x = pixels_to_input(&rgb, &depth, 1, 2, 2, Device::Cpu);
+        assert_eq!(x.size(), vec![1, 2, 2, 2]);
+        let v: Vec<f32> = Vec::try_from(x.flatten(0, -1)).unwrap();
+        let expect = [0.0, 1.0, 0.2, 0.4, 0.0, 1.0, 0.5, 0.25];
+        for (a, b) in v.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-6, "{v:?}");
+        }
+    }
+}

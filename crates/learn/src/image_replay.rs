@@ -1,0 +1,595 @@
+//! Replay storage for image observations that keeps every rendered frame exactly once.
+//!
+//! A frame-stacked observation is a list of frame ids, not a copy of pixels (DrQ-style index
+//! stacking): a transition stores the `stack` ids of its observation, and its next
+//! observation is the same list shifted by one with the newest frame appended. Frames are u8
+//! RGB (CHW) plus, for RGBD, depth as u16 millimetres. State vectors (for the teacher or an
+//! asymmetric critic) are stored beside the frames.
+//!
+//! Frames live in their own ring, a little larger than the transition ring (each episode adds
+//! one reset frame). When a frame is overwritten, the transitions that still referred to it
+//! become invalid and are never sampled; in steady state that is only ever the oldest few.
+
+use rand::Rng;
+
+/// The shape of one rendered frame (all cameras of one step, no stacking).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameShape {
+    pub rgb_channels: usize,
+    pub depth_channels: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl FrameShape {
+    pub fn plane(&self) -> usize {
+        self.height * self.width
+    }
+    /// Bytes one stored frame takes (u8 RGB + u16 depth).
+    pub fn bytes(&self) -> u64 {
+        (self.plane() * (self.rgb_channels + 2 * self.depth_channels)) as u64
+    }
+}
+
+/// What to size the storage for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageReplayConfig {
+    /// Transitions kept.
+    pub capacity: usize,
+    /// Frames per observation.
+    pub stack: usize,
+    pub frame: FrameShape,
+    pub state_dim: usize,
+    pub action_dim: usize,
+    /// Environments pushing interleaved transitions.
+    pub num_envs: usize,
+    /// Typical episode length, to size the extra room for reset frames.
+    pub episode_len_hint: usize,
+}
+
+impl ImageReplayConfig {
+    fn frame_capacity(&self) -> usize {
+        self.capacity
+            + self.capacity.div_ceil(self.episode_len_hint.max(1))
+            + self.num_envs * (self.stack + 1)
+    }
+
+    /// Bytes the storage allocates for this configuration, computed before allocating.
+    pub fn required_bytes(&self) -> u64 {
+        let frames = self.frame_capacity() as u64 * self.frame.bytes();
+        let per_transition = 4 * (2 * self.state_dim + self.action_dim + 1) // f32 states, action, reward
+            + 1 // terminated
+            + 4 // round
+            + 8 * (self.stack + 1); // frame ids of obs + the next frame
+        frames + self.capacity as u64 * per_transition as u64
+    }
+
+    /// The largest capacity whose storage fits in `bytes`.
+    pub fn largest_capacity_within(&self, bytes: u64) -> usize {
+        let (mut lo, mut hi) = (0usize, self.capacity.max(1));
+        while (Self {
+            capacity: hi,
+            ..self.clone()
+        })
+        .required_bytes()
+            <= bytes
+        {
+            lo = hi;
+            hi = hi.saturating_mul(2);
+            if hi == lo {
+                return lo;
+            }
+        }
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if (Self {
+                capacity: mid,
+                ..self.clone()
+            })
+            .required_bytes()
+                <= bytes
+            {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ImageReplayError {
+    #[error(
+        "image replay of {capacity} transitions needs {need_gib:.2} GiB but only {avail_gib:.2} GiB \
+         of memory is available; the largest capacity that fits is {fits} (set the buffer size to at most that)"
+    )]
+    TooLarge {
+        capacity: usize,
+        need_gib: f64,
+        avail_gib: f64,
+        fits: usize,
+    },
+    #[error("frame has {got} bytes of pixels, expected {expected} ({what})")]
+    FrameShape {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("environment {0} pushed a transition before starting an episode")]
+    NoEpisode(usize),
+}
+
+/// A sampled minibatch, laid out `[batch, ...]`, ready to become tensors.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImageBatch {
+    /// `[B, stack * rgb_channels, H, W]` u8.
+    pub obs_rgb: Vec<u8>,
+    pub next_obs_rgb: Vec<u8>,
+    /// `[B, stack * depth_channels, H, W]` metres (empty without depth).
+    pub obs_depth_m: Vec<f32>,
+    pub next_obs_depth_m: Vec<f32>,
+    pub states: Vec<f32>,
+    pub next_states: Vec<f32>,
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub terminated: Vec<f32>,
+    /// Ring slots sampled (for tests and diagnostics).
+    pub slots: Vec<usize>,
+}
+
+/// Per-environment episode bookkeeping: the ids of the current observation's frames.
+#[derive(Clone, Debug)]
+struct Cursor {
+    stack_ids: Vec<u64>,
+    state: Vec<f32>,
+}
+
+pub struct ImageReplay {
+    cfg: ImageReplayConfig,
+    frame_capacity: usize,
+    rgb: Vec<u8>,
+    depth_mm: Vec<u16>,
+    frames_written: u64,
+    // Transition ring.
+    obs_ids: Vec<u64>,
+    next_ids: Vec<u64>,
+    states: Vec<f32>,
+    next_states: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<u8>,
+    rounds: Vec<u32>,
+    len: usize,
+    head: usize,
+    cursors: Vec<Option<Cursor>>,
+}
+
+/// Bytes of memory the OS reports as available (Linux `MemAvailable`), if known.
+pub fn available_memory_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+impl ImageReplay {
+    /// Allocates the storage, refusing before allocation if it would not fit in `available`
+    /// bytes (pass [`available_memory_bytes`] in real runs).
+    pub fn new(cfg: ImageReplayConfig, available: Option<u64>) -> Result<Self, ImageReplayError> {
+        let need = cfg.required_bytes();
+        if let Some(avail) = available {
+            if need > avail {
+                return Err(ImageReplayError::TooLarge {
+                    capacity: cfg.capacity,
+                    need_gib: need as f64 / (1u64 << 30) as f64,
+                    avail_gib: avail as f64 / (1u64 << 30) as f64,
+                    fits: cfg.largest_capacity_within(avail),
+                });
+            }
+        }
+        let fc = cfg.frame_capacity();
+        let plane = cfg.frame.plane();
+        let c = cfg.capacity;
+        Ok(Self {
+            rgb: vec![0; fc * cfg.frame.rgb_channels * plane],
+            depth_mm: vec![0; fc * cfg.frame.depth_channels * plane],
+            frames_written: 0,
+            obs_ids: vec![0; c * cfg.stack],
+            next_ids: vec![0; c],
+            states: vec![0.0; c * cfg.state_dim],
+            next_states: vec![0.0; c * cfg.state_dim],
+            actions: vec![0.0; c * cfg.action_dim],
+            rewards: vec![0.0; c],
+            terminated: vec![0; c],
+            rounds: vec![0; c],
+            len: 0,
+            head: 0,
+            cursors: vec![None; cfg.num_envs],
+            frame_capacity: fc,
+            cfg,
+        })
+    }
+
+    /// Bytes actually allocated (equals [`ImageReplayConfig::required_bytes`]).
+    pub fn allocated_bytes(&self) -> u64 {
+        (self.rgb.len()
+            + 2 * self.depth_mm.len()
+            + 8 * (self.obs_ids.len() + self.next_ids.len())
+            + 4 * (self.states.len()
+                + self.next_states.len()
+                + self.actions.len()
+                + self.rewards.len())
+            + self.terminated.len()
+            + 4 * self.rounds.len()) as u64
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    pub fn config(&self) -> &ImageReplayConfig {
+        &self.cfg
+    }
+    /// Frames stored in total (each rendered frame once).
+    pub fn frames_written(&self) -> u64 {
+        self.frames_written
+    }
+
+    /// Stores the newest frame of a (possibly stacked) observation and returns its id.
+    fn write_frame(&mut self, rgb: &[u8], depth_m: &[f32]) -> Result<u64, ImageReplayError> {
+        let f = self.cfg.frame;
+        let (rgb_len, depth_len) = (f.rgb_channels * f.plane(), f.depth_channels * f.plane());
+        if rgb.len() < rgb_len || rgb.len() % rgb_len != 0 {
+            return Err(ImageReplayError::FrameShape {
+                what: "rgb",
+                expected: rgb_len,
+                got: rgb.len(),
+            });
+        }
+        if depth_len > 0 && (depth_m.len() < depth_len || depth_m.len() % depth_len != 0) {
+            return Err(ImageReplayError::FrameShape {
+                what: "depth",
+                expected: depth_len,
+                got: depth_m.len(),
+            });
+        }
+        let id = self.frames_written;
+        let slot = (id % self.frame_capacity as u64) as usize;
+        self.rgb[slot * rgb_len..(slot + 1) * rgb_len].copy_from_slice(&rgb[rgb.len() - rgb_len..]);
+        if depth_len > 0 {
+            let newest = &depth_m[depth_m.len() - depth_len..];
+            for (o, &d) in self.depth_mm[slot * depth_len..(slot + 1) * depth_len]
+                .iter_mut()
+                .zip(newest)
+            {
+                *o = (d * 1000.0).round().clamp(0.0, u16::MAX as f32) as u16;
+            }
+        }
+        self.frames_written += 1;
+        Ok(id)
+    }
+
+    /// Begins an episode of environment `env` from its first observation.
+    pub fn start_episode(
+        &mut self,
+        env: usize,
+        rgb: &[u8],
+        depth_m: &[f32],
+        state: &[f32],
+    ) -> Result<(), ImageReplayError> {
+        let id = self.write_frame(rgb, depth_m)?;
+        self.cursors[env] = Some(Cursor {
+            stack_ids: vec![id; self.cfg.stack],
+            state: state.to_vec(),
+        });
+        Ok(())
+    }
+
+    /// Adds the transition of environment `env` into the observation `next_*`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        env: usize,
+        action: &[f32],
+        reward: f32,
+        terminated: bool,
+        next_rgb: &[u8],
+        next_depth_m: &[f32],
+        next_state: &[f32],
+        round: u32,
+    ) -> Result<(), ImageReplayError> {
+        if self.cursors[env].is_none() {
+            return Err(ImageReplayError::NoEpisode(env));
+        }
+        let next_id = self.write_frame(next_rgb, next_depth_m)?;
+        let cursor = self.cursors[env].as_mut().unwrap();
+        let (s, sd, ad) = (self.head, self.cfg.state_dim, self.cfg.action_dim);
+        self.obs_ids[s * self.cfg.stack..(s + 1) * self.cfg.stack]
+            .copy_from_slice(&cursor.stack_ids);
+        self.next_ids[s] = next_id;
+        self.states[s * sd..(s + 1) * sd].copy_from_slice(&cursor.state);
+        self.next_states[s * sd..(s + 1) * sd].copy_from_slice(next_state);
+        self.actions[s * ad..(s + 1) * ad].copy_from_slice(action);
+        self.rewards[s] = reward;
+        self.terminated[s] = terminated as u8;
+        self.rounds[s] = round;
+        cursor.stack_ids.remove(0);
+        cursor.stack_ids.push(next_id);
+        cursor.state.copy_from_slice(next_state);
+        self.head = (self.head + 1) % self.cfg.capacity;
+        self.len = (self.len + 1).min(self.cfg.capacity);
+        Ok(())
+    }
+
+    /// A transition is valid while every frame it refers to is still stored.
+    fn valid(&self, slot: usize) -> bool {
+        let oldest = self.obs_ids[slot * self.cfg.stack];
+        oldest + self.frame_capacity as u64 >= self.frames_written
+    }
+
+    /// Slots in insertion order, oldest first.
+    fn slot_of(&self, age_index: usize) -> usize {
+        let start = if self.len < self.cfg.capacity {
+            0
+        } else {
+            self.head
+        };
+        (start + age_index) % self.cfg.capacity
+    }
+
+    /// Samples `batch` valid transitions uniformly (with replacement).
+    pub fn sample<R: Rng>(&self, batch: usize, rng: &mut R) -> ImageBatch {
+        assert!(self.len > 0, "sampling from an empty replay");
+        let mut slots = Vec::with_capacity(batch);
+        while slots.len() < batch {
+            let s = self.slot_of(rng.gen_range(0..self.len));
+            if self.valid(s) {
+                slots.push(s);
+            }
+        }
+        self.gather(slots)
+    }
+
+    /// Samples only transitions pushed in `round` (DAgger's on-policy ablation).
+    pub fn sample_round<R: Rng>(&self, batch: usize, round: u32, rng: &mut R) -> ImageBatch {
+        let candidates: Vec<usize> = (0..self.len)
+            .map(|i| self.slot_of(i))
+            .filter(|&s| self.rounds[s] == round && self.valid(s))
+            .collect();
+        assert!(
+            !candidates.is_empty(),
+            "no stored transitions from round {round}"
+        );
+        let slots = (0..batch)
+            .map(|_| candidates[rng.gen_range(0..candidates.len())])
+            .collect();
+        self.gather(slots)
+    }
+
+    /// The round each sampled slot came from.
+    pub fn round_of(&self, slot: usize) -> u32 {
+        self.rounds[slot]
+    }
+
+    fn gather(&self, slots: Vec<usize>) -> ImageBatch {
+        let f = self.cfg.frame;
+        let (k, sd, ad) = (self.cfg.stack, self.cfg.state_dim, self.cfg.action_dim);
+        let (rgb_len, depth_len) = (f.rgb_channels * f.plane(), f.depth_channels * f.plane());
+        let b = slots.len();
+        let mut out = ImageBatch {
+            obs_rgb: Vec::with_capacity(b * k * rgb_len),
+            next_obs_rgb: Vec::with_capacity(b * k * rgb_len),
+            obs_depth_m: Vec::with_capacity(b * k * depth_len),
+            next_obs_depth_m: Vec::with_capacity(b * k * depth_len),
+            ..Default::default()
+        };
+        let frame = |id: u64| (id % self.frame_capacity as u64) as usize;
+        for &s in &slots {
+            let ids = &self.obs_ids[s * k..(s + 1) * k];
+            let next: Vec<u64> = ids[1..].iter().copied().chain([self.next_ids[s]]).collect();
+            for (dst_rgb, dst_depth, list) in [
+                (&mut out.obs_rgb, &mut out.obs_depth_m, ids),
+                (
+                    &mut out.next_obs_rgb,
+                    &mut out.next_obs_depth_m,
+                    next.as_slice(),
+                ),
+            ] {
+                for &id in list {
+                    let fs = frame(id);
+                    dst_rgb.extend_from_slice(&self.rgb[fs * rgb_len..(fs + 1) * rgb_len]);
+                    dst_depth.extend(
+                        self.depth_mm[fs * depth_len..(fs + 1) * depth_len]
+                            .iter()
+                            .map(|&d| d as f32 / 1000.0),
+                    );
+                }
+            }
+            out.states
+                .extend_from_slice(&self.states[s * sd..(s + 1) * sd]);
+            out.next_states
+                .extend_from_slice(&self.next_states[s * sd..(s + 1) * sd]);
+            out.actions
+                .extend_from_slice(&self.actions[s * ad..(s + 1) * ad]);
+            out.rewards.push(self.rewards[s]);
+            out.terminated.push(self.terminated[s] as f32);
+        }
+        out.slots = slots;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    const SHAPE: FrameShape = FrameShape {
+        rgb_channels: 3,
+        depth_channels: 1,
+        height: 2,
+        width: 2,
+    };
+
+    /// A frame whose every byte encodes (env, step) so stacks can be checked exactly.
+    fn frame(env: usize, t: usize) -> (Vec<u8>, Vec<f32>) {
+        (
+            vec![(env * 100 + t) as u8; 12],
+            vec![(env * 100 + t) as f32 * 0.01; 4],
+        )
+    }
+
+    fn cfg(capacity: usize, num_envs: usize) -> ImageReplayConfig {
+        ImageReplayConfig {
+            capacity,
+            stack: 3,
+            frame: SHAPE,
+            state_dim: 2,
+            action_dim: 1,
+            num_envs,
+            episode_len_hint: 5,
+        }
+    }
+
+    /// Expected stacked frame values for step `t` of an episode: t-2, t-1, t, clamped at 0.
+    fn stack_values(env: usize, t: usize) -> Vec<u8> {
+        (0..3)
+            .map(|k| (env * 100 + (t + k).saturating_sub(2)) as u8)
+            .collect()
+    }
+
+    #[test]
+    fn allocated_memory_equals_the_computed_figure() {
+        for (cap, envs) in [(10, 1), (1000, 4), (77, 3)] {
+            let c = cfg(cap, envs);
+            let r = ImageReplay::new(c.clone(), None).unwrap();
+            assert_eq!(r.allocated_bytes(), c.required_bytes());
+        }
+    }
+
+    #[test]
+    fn too_large_is_refused_with_the_capacity_that_fits() {
+        let c = cfg(10_000, 1);
+        let need = c.required_bytes();
+        let err = ImageReplay::new(c.clone(), Some(need / 3)).err().unwrap();
+        let ImageReplayError::TooLarge { fits, .. } = err else {
+            panic!("{err}")
+        };
+        assert!(
+            ImageReplayConfig {
+                capacity: fits,
+                ..c.clone()
+            }
+            .required_bytes()
+                <= need / 3
+        );
+        assert!(
+            ImageReplayConfig {
+                capacity: fits + 1,
+                ..c
+            }
+            .required_bytes()
+                > need / 3
+        );
+        assert!(err_text(10_000).contains("largest capacity that fits"));
+    }
+
+    fn err_text(cap: usize) -> String {
+        ImageReplay::new(cfg(cap, 1), Some(1000))
+            .err()
+            .unwrap()
+            .to_string()
+    }
+
+    #[test]
+    fn returns_exactly_the_observed_stacks_across_episodes_envs_and_wraparound() {
+        // Two envs, episodes of 5 steps, a ring that wraps several times.
+        let mut r = ImageReplay::new(cfg(12, 2), None).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let mut expected = std::collections::HashMap::new();
+        for ep in 0..6 {
+            for env in 0..2 {
+                let (rgb, d) = frame(env, 0);
+                r.start_episode(env, &rgb, &d, &[ep as f32, 0.0]).unwrap();
+            }
+            for t in 1..=5 {
+                for env in 0..2 {
+                    let (rgb, d) = frame(env, t);
+                    let a = (env * 10 + t) as f32;
+                    r.push(env, &[a], a, t == 5, &rgb, &d, &[ep as f32, t as f32], ep)
+                        .unwrap();
+                    expected.insert((ep, env, t), ());
+                }
+            }
+        }
+        assert_eq!(r.len(), 12);
+        let batch = r.sample(200, &mut rng);
+        let plane = 4;
+        for b in 0..200 {
+            let action = batch.actions[b] as usize;
+            let (env, t) = (action / 10, action % 10);
+            let obs = &batch.obs_rgb[b * 36..(b + 1) * 36];
+            let next = &batch.next_obs_rgb[b * 36..(b + 1) * 36];
+            let firsts: Vec<u8> = (0..3).map(|k| obs[k * 3 * plane]).collect();
+            let next_firsts: Vec<u8> = (0..3).map(|k| next[k * 3 * plane]).collect();
+            assert_eq!(
+                firsts,
+                stack_values(env, t - 1),
+                "obs stack of env {env} step {t}"
+            );
+            assert_eq!(
+                next_firsts,
+                stack_values(env, t),
+                "next stack of env {env} step {t}"
+            );
+            let depth = batch.next_obs_depth_m[b * 12 + 8];
+            assert!((depth - (env * 100 + t) as f32 * 0.01).abs() < 1e-3);
+            assert_eq!(batch.terminated[b], (t == 5) as u8 as f32);
+            assert_eq!(batch.next_states[b * 2 + 1], t as f32);
+            // The ring holds only the newest 12 transitions: episode 5 (both envs) and part of 4.
+            assert!(batch.states[b * 2] >= 4.0);
+        }
+        // Every frame was stored once: 6 episodes x 2 envs x (1 reset + 5 steps).
+        assert_eq!(r.frames_written(), 72);
+    }
+
+    #[test]
+    fn on_policy_sampling_never_returns_an_older_round() {
+        let mut r = ImageReplay::new(cfg(100, 1), None).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let (rgb, d) = frame(0, 0);
+        r.start_episode(0, &rgb, &d, &[0.0, 0.0]).unwrap();
+        for round in 0..4u32 {
+            for t in 0..7 {
+                let (rgb, d) = frame(0, t);
+                r.push(0, &[round as f32], 0.0, false, &rgb, &d, &[0.0, 0.0], round)
+                    .unwrap();
+            }
+        }
+        let batch = r.sample_round(500, 3, &mut rng);
+        assert!(batch.slots.iter().all(|&s| r.round_of(s) == 3));
+        assert!(batch.actions.iter().all(|&a| a == 3.0));
+        let all = r.sample(500, &mut rng);
+        assert!(
+            all.actions.contains(&0.0),
+            "off-policy sampling sees old rounds"
+        );
+    }
+
+    #[test]
+    fn pushing_before_an_episode_or_a_wrong_frame_is_an_error() {
+        let mut r = ImageReplay::new(cfg(10, 1), None).unwrap();
+        let (rgb, d) = frame(0, 0);
+        assert!(matches!(
+            r.push(0, &[0.0], 0.0, false, &rgb, &d, &[0.0, 0.0], 0),
+            Err(ImageReplayError::NoEpisode(0))
+        ));
+        assert!(matches!(
+            r.start_episode(0, &rgb[..5], &d, &[0.0, 0.0]),
+            Err(ImageReplayError::FrameShape { .. })
+        ));
+    }
+}

@@ -1,0 +1,118 @@
+//! What every typed run config can do: read and write TOML, merge a file over itself, take
+//! `--set key.path=value` overrides, validate. One implementation for SAC, DAgger and AAC.
+
+use std::path::Path;
+
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+use crate::config::ConfigError;
+
+/// Keys that may be absent from a serialised config (optional fields) yet set by the user.
+const OPTIONAL_KEYS: [&str; 1] = ["target_entropy"];
+
+pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
+    fn validate(&self) -> Result<(), ConfigError>;
+
+    fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("a config always serialises")
+    }
+
+    fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Merges a TOML file over this config: keys in the file replace ours, the rest stay.
+    fn merge_file(&self, path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let origin = path.display().to_string();
+        let parse = |message: String| ConfigError::Parse {
+            origin: origin.clone(),
+            message,
+        };
+        let overlay: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        let mut base = toml::Table::try_from(self).expect("serialisable");
+        merge_tables(&mut base, overlay, "").map_err(parse)?;
+        let merged: Self = toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        merged.validate()?;
+        Ok(merged)
+    }
+
+    /// Applies `key.path=value`; the value is read as TOML (`0.5`, `true`, `[256, 256]`) or
+    /// else as a plain string.
+    fn set(&self, assignment: &str) -> Result<Self, ConfigError> {
+        let err = |message: String| ConfigError::Override {
+            assignment: assignment.to_string(),
+            message,
+        };
+        let (key, raw) = assignment
+            .split_once('=')
+            .ok_or_else(|| err("expected key=value, e.g. run.seed=3".into()))?;
+        let (key, raw) = (key.trim(), raw.trim());
+        let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+        let mut root = toml::Value::Table(toml::Table::try_from(self).expect("serialisable"));
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut node = &mut root;
+        for (depth, part) in parts.iter().enumerate() {
+            let table = node
+                .as_table_mut()
+                .ok_or_else(|| err(format!("'{}' is not a section", parts[..depth].join("."))))?;
+            let last = depth + 1 == parts.len();
+            if !table.contains_key(*part) {
+                if !(last && OPTIONAL_KEYS.contains(part)) {
+                    let known: Vec<&String> = table.keys().collect();
+                    return Err(err(format!("unknown key '{part}'; known here: {known:?}")));
+                }
+                table.insert(part.to_string(), value.clone());
+                break;
+            }
+            node = table.get_mut(*part).unwrap();
+            if last {
+                // An integer where a float is expected is fine (`sac.gamma=1`).
+                *node = match (&*node, &value) {
+                    (toml::Value::Float(_), toml::Value::Integer(i)) => {
+                        toml::Value::Float(*i as f64)
+                    }
+                    _ => value.clone(),
+                };
+            }
+        }
+        let cfg: Self = root
+            .try_into()
+            .map_err(|e: toml::de::Error| err(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+fn merge_tables(base: &mut toml::Table, overlay: toml::Table, path: &str) -> Result<(), String> {
+    for (k, v) in overlay {
+        let full = if path.is_empty() {
+            k.clone()
+        } else {
+            format!("{path}.{k}")
+        };
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o, &full)?,
+            (Some(slot), v) => *slot = v,
+            (None, v) if OPTIONAL_KEYS.contains(&k.as_str()) => {
+                base.insert(k, v);
+            }
+            (None, _) => return Err(format!("unknown key '{full}'")),
+        }
+    }
+    Ok(())
+}
