@@ -34,15 +34,20 @@ use crate::{
 
 pub const EPISODE_STEPS: usize = 200;
 pub const SUBSTEPS: usize = 25;
-/// Base velocity bounds: ego-centric vx, vy (m/s), yaw rate (rad/s), torso (m/s).
+/// Base velocity bounds: ego-centric vx, vy (m/s), yaw rate (rad/s), torso (m/s). ManiSkill
+/// writes 3.14, not π.
+#[allow(clippy::approx_constant)]
 pub const BASE_VEL_BOUNDS: [f64; 4] = [0.5, 0.5, 3.14, 0.5];
+#[allow(clippy::approx_constant)]
 pub const ARM_VEL_BOUND: f64 = 3.14;
 pub const BASE_DAMPING: f64 = 1000.0;
 pub const BASE_FORCE_LIMIT: f64 = 500.0;
 pub const ARM_DAMPING: f64 = 100.0;
 pub const ARM_FORCE_LIMIT: f64 = 100.0;
-/// Mount of each arm's joint 1 on `body_link` (xyz, roll).
+/// Mount of each arm's joint 1 on `body_link` (xyz, roll), as the URDF writes them.
+#[allow(clippy::approx_constant)]
 const RIGHT_MOUNT: (V3, f64) = ([0.08083, -0.3012, 0.2885], 1.57079);
+#[allow(clippy::approx_constant)]
 const LEFT_MOUNT: (V3, f64) = ([0.08083, 0.3012, 0.2885], -1.57079);
 /// Overhead cameras (SAPIEN wxyz quaternions on `mobile_base`).
 const OVERHEAD_QUATS: [[f64; 4]; 3] = [

@@ -14,7 +14,9 @@ use s2v_sim::{Data, Model, ObjKind, SimError};
 
 use super::articulated::{box_signed_distance, Cabinet};
 use super::math::{self, Pose, V3};
-use super::mobile::{MobileCtx, MobileObjects, MobileRobot, MobileTask, StaticCheck};
+use super::mobile::{
+    MobileCtx, MobileObjects, MobileRobot, MobileTask, StaticCheck, ARM_VEL_BOUND, BASE_VEL_BOUNDS,
+};
 use super::Evaluation;
 use crate::TaskRng;
 
@@ -385,14 +387,14 @@ impl super::scripted::ScriptedPolicy for OpenDrawerScript {
         let (base_yaw, torso, q1, q7) = (s[22], s[0], s[1], s[7]);
         let mut a = vec![0.0; 12];
         let yaw_err = wrap(-(base_yaw + APPROACH_HEADING_OFFSET));
-        a[2] = (4.0 * yaw_err / 3.14).clamp(-1.0, 1.0);
+        a[2] = (4.0 * yaw_err / BASE_VEL_BOUNDS[2]).clamp(-1.0, 1.0);
         let wrist_target = if self.horizontal {
             0.78
         } else {
             0.78 + std::f64::consts::FRAC_PI_2
         };
         let wrist_err = wrist_target - q7;
-        a[10] = (3.0 * wrist_err / 3.14).clamp(-1.0, 1.0);
+        a[10] = (3.0 * wrist_err / ARM_VEL_BOUND).clamp(-1.0, 1.0);
         let drive_to = |a: &mut Vec<f64>, p: V3, gain: f64| {
             let e = math::sub(p, mid);
             let (c, sn) = (base_yaw.cos(), base_yaw.sin());
@@ -400,7 +402,7 @@ impl super::scripted::ScriptedPolicy for OpenDrawerScript {
             a[1] = (gain * (-sn * e[0] + c * e[1]) / 0.5).clamp(-1.0, 1.0);
             let ez = e[2];
             if q1 < -0.01 || (torso < 0.002 && ez < 0.0) {
-                a[4] = (3.0 * ez / 0.66 / 3.14).clamp(-1.0, 1.0);
+                a[4] = (3.0 * ez / 0.66 / ARM_VEL_BOUND).clamp(-1.0, 1.0);
             } else {
                 a[3] = (3.0 * ez / 0.5).clamp(-1.0, 1.0);
             }

@@ -321,8 +321,8 @@ impl super::scripted::ScriptedPolicy for PickSingleScript {
     }
     fn observe_task(&mut self, task_state: &serde_json::Value) {
         if let Some(e) = task_state["com_extents"].as_array() {
-            for k in 0..3 {
-                self.extents[k] = e[k].as_f64().unwrap_or(0.03);
+            for (x, v) in self.extents.iter_mut().zip(e) {
+                *x = v.as_f64().unwrap_or(0.03);
             }
         }
     }
