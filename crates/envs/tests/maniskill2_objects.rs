@@ -193,3 +193,42 @@ fn scripted_pick_single_solves_most_episodes() {
         s2v_envs::maniskill::scripted::run_scripted("maniskill/pick-single-v0", 10, 100).unwrap();
     assert!(r.successes >= 7, "{r:?}");
 }
+
+#[test]
+fn registry_lists_the_stand_in_tasks_as_stand_ins() {
+    let ids: Vec<&str> = s2v_envs::registry().iter().map(|e| e.id).collect();
+    for id in [
+        "maniskill/pick-single-v0",
+        "maniskill/pick-single-v1",
+        "maniskill/pick-clutter-v0",
+        "maniskill/pick-clutter-v1",
+        "maniskill/turn-faucet-v0",
+        "maniskill/open-cabinet-drawer-v0",
+        "maniskill/open-cabinet-drawer-v1",
+        "maniskill/move-bucket-v0",
+        "maniskill/move-bucket-v1",
+    ] {
+        assert!(ids.contains(&id), "{id} registered");
+        let env = make(id).unwrap();
+        let text = &env.spec().description;
+        assert!(
+            text.contains("stand-in") && text.contains("MuJoCo port"),
+            "{id}: {text}"
+        );
+    }
+    // Mobile tasks refuse Panda control modes by name.
+    let err = s2v_envs::maniskill::make_with_options(
+        "maniskill/move-bucket-v0",
+        ManiSkillOptions {
+            control: Some(s2v_envs::maniskill::ControlMode::PdEeDeltaPose),
+            ..ManiSkillOptions::default()
+        },
+    )
+    .err()
+    .expect("refused");
+    assert!(
+        err.to_string()
+            .contains("base_pd_joint_vel_arm_pd_joint_vel"),
+        "{err}"
+    );
+}
