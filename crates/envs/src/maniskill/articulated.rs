@@ -479,6 +479,8 @@ pub struct Bucket {
     pub density: f64,
 }
 
+/// Radius of the bucket handle's bar.
+pub const HANDLE_RADIUS: f64 = 0.008;
 /// Joint range of the handle: ±π/2 shrunk by 10% of its span at each end.
 pub const BUCKET_HANDLE_RANGE: (f64, f64) =
     (-0.4 * std::f64::consts::PI, 0.4 * std::f64::consts::PI);
@@ -539,7 +541,7 @@ impl Bucket {
             };
             let _ = writeln!(
                 out,
-                r#"<geom name="bucket_handle_{k}" class="object" type="capsule" size="0.005" fromto="{} {}" density="1500" rgba="0.7 0.7 0.72 1"/>"#,
+                r#"<geom name="bucket_handle_{k}" class="object" type="capsule" size="{HANDLE_RADIUS}" fromto="{} {}" density="1500" rgba="0.7 0.7 0.72 1"/>"#,
                 f3(p(k)),
                 f3(p(k + 1))
             );

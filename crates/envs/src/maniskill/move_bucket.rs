@@ -9,6 +9,12 @@
 //!
 //! The reward's two cosine terms are NaN in ManiSkill when a vector is zero (scipy's cosine
 //! distance); here a zero vector counts as orthogonal (cosine 0).
+//!
+//! No scripted solution: a one-hand lift by the handle (tried: base and torso placement,
+//! the velocity-driven arm held by feedback) loses the round bar from the pinch once the
+//! folded handle swings upright and takes the load, and the robot's body box may not enter
+//! the platform's footprint, which rules out many approach sides. A reliable script needs
+//! two-handed rim grasps with inverse kinematics for both joint-velocity arms.
 
 use rand::Rng;
 use s2v_sim::{Data, Model, ObjKind, SimError};
