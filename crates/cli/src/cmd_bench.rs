@@ -53,11 +53,19 @@ fn bench_env(args: EnvArgs) -> Result<()> {
     let spec = env.spec().clone();
     env.reset(0)?;
     let start_state = env.physics_state();
-    let physics = env.physics().context("this task exposes no physics to benchmark")?;
+    let physics = env
+        .physics()
+        .context("this task exposes no physics to benchmark")?;
     let model = physics.model().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let actions: Vec<Vec<f64>> = (0..args.steps)
-        .map(|_| spec.action_low.iter().zip(&spec.action_high).map(|(&l, &h)| rng.gen_range(l..=h)).collect())
+        .map(|_| {
+            spec.action_low
+                .iter()
+                .zip(&spec.action_high)
+                .map(|(&l, &h)| rng.gen_range(l..=h))
+                .collect()
+        })
         .collect();
     let n_sub = spec.substeps;
     println!(
@@ -100,7 +108,10 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         Ok(args.steps as f64 / t.elapsed().as_secs_f64())
     })?;
     let env_physics = stepped * n_sub as f64;
-    println!("  raw mj_step                    {:>12.0} physics steps/s", raw);
+    println!(
+        "  raw mj_step                    {:>12.0} physics steps/s",
+        raw
+    );
     println!(
         "  s2v env, state only            {:>12.0} env steps/s = {:.0} physics steps/s",
         stepped, env_physics
@@ -112,8 +123,20 @@ fn bench_env(args: EnvArgs) -> Result<()> {
     );
 
     for preset in [VisualPreset::Fast, VisualPreset::Reference] {
-        let cfg = PixelConfig { width: 84, height: 84, cameras: vec![], depth: false, preset };
-        let mut penv = s2v_envs::make_with(&args.task, &EnvOptions { pixels: Some(cfg), ..Default::default() })?;
+        let cfg = PixelConfig {
+            width: 84,
+            height: 84,
+            cameras: vec![],
+            depth: false,
+            preset,
+        };
+        let mut penv = s2v_envs::make_with(
+            &args.task,
+            &EnvOptions {
+                pixels: Some(cfg),
+                ..Default::default()
+            },
+        )?;
         penv.reset(0)?;
         for a in actions.iter().take(20) {
             penv.step_state_only(a)?;
@@ -125,25 +148,47 @@ fn bench_env(args: EnvArgs) -> Result<()> {
             }
             Ok(args.frames as f64 / t.elapsed().as_secs_f64())
         })?;
-        println!("  render 84x84 {:<10}        {:>12.1} frames/s", preset.as_str(), fps);
+        println!(
+            "  render 84x84 {:<10}        {:>12.1} frames/s",
+            preset.as_str(),
+            fps
+        );
     }
 
     let num_envs = 4;
     for (label, pixels) in [
         ("state", None),
-        ("pixels 84x84 fast", Some(PixelConfig { width: 84, height: 84, cameras: vec![], depth: false, preset: VisualPreset::Fast })),
+        (
+            "pixels 84x84 fast",
+            Some(PixelConfig {
+                width: 84,
+                height: 84,
+                cameras: vec![],
+                depth: false,
+                preset: VisualPreset::Fast,
+            }),
+        ),
     ] {
         for threads in [1, 2] {
             let task = args.task.clone();
-            let options = EnvOptions { pixels: pixels.clone(), ..Default::default() };
+            let options = EnvOptions {
+                pixels: pixels.clone(),
+                ..Default::default()
+            };
             let factory: EnvFactory = Arc::new(move |_| s2v_envs::make_with(&task, &options));
             let mut venv = VecEnv::new(factory, num_envs, threads, 0)?;
             venv.reset()?;
-            let batches = if pixels.is_some() { (args.frames / num_envs).max(10) } else { args.steps / num_envs };
+            let batches = if pixels.is_some() {
+                (args.frames / num_envs).max(10)
+            } else {
+                args.steps / num_envs
+            };
             let rate = best_rate(args.repeats, || {
                 let t = Instant::now();
                 for b in 0..batches {
-                    let batch: Vec<f64> = (0..num_envs).flat_map(|i| actions[(b * num_envs + i) % actions.len()].clone()).collect();
+                    let batch: Vec<f64> = (0..num_envs)
+                        .flat_map(|i| actions[(b * num_envs + i) % actions.len()].clone())
+                        .collect();
                     venv.step(&batch)?;
                 }
                 Ok((batches * num_envs) as f64 / t.elapsed().as_secs_f64())

@@ -6,8 +6,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use s2v_envs::{EnvOptions, PixelConfig};
 use s2v_learn::checkpoint::PolicyCheckpoint;
-use s2v_learn::eval::evaluate;
+use s2v_learn::eval::{evaluate, evaluate_with};
 use s2v_learn::train::registry_factory;
+use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
 use s2v_sim::VisualPreset;
 use tch::Tensor;
 
@@ -42,6 +43,9 @@ pub fn run(args: Args) -> Result<()> {
     let rt = s2v_learn::runtime::init(&args.device, args.threads).map_err(anyhow::Error::msg)?;
     if let Some(msg) = &rt.fallback {
         eprintln!("warning: {msg}");
+    }
+    if s2v_learn::visual::is_visual_checkpoint(&args.checkpoint) {
+        return run_visual(&args, rt.torch_device);
     }
     let policy = PolicyCheckpoint::load(&args.checkpoint, rt.torch_device)?;
     let side = &policy.sidecar;
@@ -104,4 +108,52 @@ fn episode_gif(policy: &PolicyCheckpoint, action_repeat: usize, args: &Args) -> 
     let delay = (1000.0 * env.spec().control_timestep).round().max(20.0) as u32;
     media::write_gif(&path, &frames, delay)?;
     Ok(path)
+}
+
+/// A DAgger student or AAC actor: pixels in, actions out, on its own image settings.
+fn run_visual(args: &Args, device: tch::Device) -> Result<()> {
+    let ckpt = VisualCheckpoint::load(&args.checkpoint, device)?;
+    let side = &ckpt.sidecar;
+    let factory = side.pixels.factory(&side.task_id);
+    let probe = factory(0)?;
+    ckpt.check_task(probe.spec())?;
+    let cameras = side.pixels.camera_count(probe.spec());
+    drop(probe);
+    let result = evaluate_with(factory, args.episodes, 1, args.seed, &|b| ckpt.act(b))?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&serde_json::json!({
+            "checkpoint": ckpt.path,
+            "kind": side.kind,
+            "task": side.task_id,
+            "env_steps": side.env_steps,
+            "eval": result,
+        }))?
+    );
+    if args.pixels {
+        let mut env = s2v_envs::make_with(&side.task_id, &side.pixels.env_options())?;
+        let mut ts = env.reset(args.seed)?;
+        let mut frames = Vec::new();
+        loop {
+            let pixels = ts.obs.pixels.clone().context("pixel env gave no pixels")?;
+            frames.push(media::to_image(&pixels, cameras));
+            if ts.done() {
+                break;
+            }
+            let x = observations_to_input(&[pixels], device);
+            let a: Vec<f64> = Vec::try_from(
+                tch::no_grad(|| ckpt.policy.act(&x))
+                    .to_kind(tch::Kind::Double)
+                    .flatten(0, -1),
+            )?;
+            ts = env.step(&a)?;
+        }
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("creating {}", args.out.display()))?;
+        let path = args.out.join("episode.gif");
+        let delay = (1000.0 * env.spec().control_timestep).round().max(20.0) as u32;
+        media::write_gif(&path, &frames, delay)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }

@@ -5,6 +5,7 @@
 
 mod cmd_bench;
 mod cmd_bench_sac;
+mod cmd_compare;
 mod cmd_envs;
 mod cmd_eval;
 mod cmd_rollout;
@@ -35,6 +36,10 @@ enum Command {
     Train(cmd_train::Args),
     /// Evaluate a checkpoint's deterministic policy (optionally writing a GIF).
     Eval(cmd_eval::Args),
+    /// Multi-seed S2V (stage 1 + 2) vs AAC runs, resumable, then the report.
+    Compare(cmd_compare::Args),
+    /// Writes the report (Markdown, figures, HTML) for a folder of run directories.
+    Report(cmd_compare::ReportArgs),
     /// Throughput benchmarks.
     Bench(cmd_bench::Args),
     /// Success rates of the scripted (privileged-state) task solutions.
@@ -58,6 +63,8 @@ fn main() -> anyhow::Result<()> {
         Command::Rollout(a) => cmd_rollout::run(a),
         Command::Train(a) => cmd_train::run(a),
         Command::Eval(a) => cmd_eval::run(a),
+        Command::Compare(a) => cmd_compare::run(a),
+        Command::Report(a) => cmd_compare::report(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_rollout::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),

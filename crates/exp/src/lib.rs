@@ -1,6 +1,7 @@
 //! Experiments: benchmark presets, multi-seed comparisons, the paper's metrics, plots and
 //! reports.
 
+pub mod compare;
 pub mod metrics;
 pub mod paper;
 pub mod plots;

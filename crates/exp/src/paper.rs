@@ -101,11 +101,12 @@ pub const PAPER_RESULTS: &[(&str, &str, (f64, f64, f64), (f64, f64, f64))] = &[
     ),
 ];
 
-/// The paper's row for a task id (exact, or the `-v1` variant the paper used).
+/// The paper's row for a task id: exact, or its `-v1` variant (the paper's reward), or `-v0`
+/// where a ManiSkill task exists only in its original reward version.
 pub fn paper_result(
     task: &str,
 ) -> Option<&'static (&'static str, &'static str, (f64, f64, f64), (f64, f64, f64))> {
     PAPER_RESULTS
         .iter()
-        .find(|(id, ..)| task == *id || task.strip_prefix(id) == Some("-v1"))
+        .find(|(id, ..)| task == *id || matches!(task.strip_prefix(id), Some("-v1") | Some("-v0")))
 }

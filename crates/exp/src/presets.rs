@@ -2,7 +2,11 @@
 //! paper's tables and the released code (see each function); anything a preset does not set
 //! keeps [`SacConfig::defaults`] (the released Adroit code's SAC).
 
+use s2v_envs::TaskSpec;
+use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
+use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
 
 /// The benchmark a task belongs to, from its id prefix.
@@ -107,6 +111,96 @@ fn dmc(cfg: &mut SacConfig) {
     cfg.eval.episodes = 10;
 }
 
+/// The encoder the paper uses for a task's visual observation (`AacManiskill` for AAC on
+/// ManiSkill's 64x64 RGBD, see [`aac_preset`]).
+fn paper_encoder(spec: &TaskSpec) -> EncoderKind {
+    let img = &spec.default_image;
+    match Benchmark::of(&spec.id) {
+        Ok(Benchmark::Dmc) => EncoderKind::Dmc84,
+        Ok(Benchmark::Adroit) => EncoderKind::Adroit128,
+        _ if img.height == 50 => EncoderKind::ManiskillPanoramic,
+        _ => EncoderKind::ManiskillRgbd64,
+    }
+}
+
+fn is_mobile(task: &str) -> bool {
+    task.contains("open-cabinet-drawer") || task.contains("move-bucket")
+}
+
+/// Stage 2 (DAgger) preset: the paper's table (buffer, lr, N_collect, batch, UTD, BC
+/// threshold per benchmark), the released code's 4000 learning-start steps, the paper's
+/// encoder on the benchmark's image, a 256x256 policy head.
+pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
+    let mut cfg = DaggerConfig::defaults(spec);
+    let d = &mut cfg.dagger;
+    match Benchmark::of(&spec.id)? {
+        Benchmark::ManiSkill => {
+            let mobile = is_mobile(&spec.id);
+            d.buffer_size = if mobile { 60_000 } else { 300_000 };
+            (d.n_collect, d.batch_size, d.utd, d.bc_threshold) =
+                (64, if mobile { 64 } else { 128 }, 1.0, 0.01);
+            cfg.run.total_env_steps = 5_000_000;
+        }
+        Benchmark::Dmc => {
+            d.buffer_size = 500_000;
+            (d.n_collect, d.batch_size, d.utd, d.bc_threshold) = (2000, 100, 1.0, 0.025);
+            cfg.run.total_env_steps = 1_000_000;
+        }
+        Benchmark::Adroit => {
+            d.buffer_size = 500_000;
+            (d.n_collect, d.batch_size, d.utd, d.bc_threshold) = (64, 512, 0.5, 0.1);
+            cfg.run.total_env_steps = 5_000_000;
+        }
+    }
+    d.lr = 3e-4;
+    d.learning_starts = 4_000;
+    cfg.student.encoder = paper_encoder(spec);
+    Ok(cfg)
+}
+
+/// AAC preset: the paper's table (buffer, discount, batch 512, lr 3e-4, UTD, autotuned
+/// entropy), the paper's AAC encoder, 256x256 actor head and 3x256 state critics.
+pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
+    let mut cfg = AacConfig::defaults(spec);
+    let s = &mut cfg.sac;
+    (
+        s.batch_size,
+        s.lr_actor,
+        s.lr_critic,
+        s.lr_alpha,
+        s.autotune,
+    ) = (512, 3e-4, 3e-4, 3e-4, true);
+    match Benchmark::of(&spec.id)? {
+        Benchmark::ManiSkill => {
+            s.buffer_size = if is_mobile(&spec.id) {
+                200_000
+            } else {
+                500_000
+            };
+            (s.gamma, s.utd) = (0.8, 0.25);
+            cfg.actor.encoder = if spec.default_image.height == 50 {
+                EncoderKind::ManiskillPanoramic
+            } else {
+                EncoderKind::AacManiskill
+            };
+            cfg.run.total_env_steps = 5_000_000;
+        }
+        Benchmark::Dmc => {
+            s.buffer_size = 500_000;
+            (s.gamma, s.utd, s.tau, s.init_alpha) = (0.99, 0.25, 0.005, 0.1);
+            cfg.actor.encoder = EncoderKind::Dmc84;
+            cfg.run.total_env_steps = 3_000_000;
+        }
+        Benchmark::Adroit => {
+            s.buffer_size = 500_000;
+            (s.gamma, s.utd) = (0.95, 0.125);
+            cfg.actor.encoder = EncoderKind::Adroit128;
+            cfg.run.total_env_steps = 10_000_000;
+        }
+    }
+    Ok(cfg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -124,5 +218,48 @@ mod tests {
         );
         assert_eq!(sac_preset("maniskill/PickCube").unwrap().sac.gamma, 0.8);
         assert!(sac_preset("gym/whatever").unwrap_err().contains("prefix"));
+    }
+
+    #[test]
+    fn visual_presets_follow_the_paper_tables() {
+        let spec = |id: &str| s2v_envs::make(id).unwrap().spec().clone();
+        let walker = spec("dmc/walker-run");
+        let d = dagger_preset(&walker).unwrap();
+        assert_eq!(
+            (
+                d.dagger.n_collect,
+                d.dagger.batch_size,
+                d.dagger.bc_threshold
+            ),
+            (2000, 100, 0.025)
+        );
+        assert_eq!(d.student.encoder, EncoderKind::Dmc84);
+        assert_eq!((d.env.pixels.width, d.env.pixels.frame_stack), (84, 3));
+        let a = aac_preset(&walker).unwrap();
+        assert_eq!(
+            (a.sac.gamma, a.sac.batch_size, a.sac.utd),
+            (0.99, 512, 0.25)
+        );
+        let hammer = spec("adroit/hammer-v1");
+        let d = dagger_preset(&hammer).unwrap();
+        assert_eq!(
+            (d.dagger.batch_size, d.dagger.utd, d.dagger.bc_threshold),
+            (512, 0.5, 0.1)
+        );
+        assert_eq!(aac_preset(&hammer).unwrap().sac.utd, 0.125);
+        let drawer = spec("maniskill/open-cabinet-drawer-v1");
+        let d = dagger_preset(&drawer).unwrap();
+        assert_eq!((d.dagger.buffer_size, d.dagger.batch_size), (60_000, 64));
+        assert_eq!(d.student.encoder, EncoderKind::ManiskillPanoramic);
+        let cube = spec("maniskill/pick-cube-v1");
+        assert_eq!(
+            dagger_preset(&cube).unwrap().student.encoder,
+            EncoderKind::ManiskillRgbd64
+        );
+        let a = aac_preset(&cube).unwrap();
+        assert_eq!(
+            (a.sac.gamma, a.sac.buffer_size, a.actor.encoder),
+            (0.8, 500_000, EncoderKind::AacManiskill)
+        );
     }
 }

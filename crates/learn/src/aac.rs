@@ -5,9 +5,9 @@
 //! and the critics' inputs are built from the batch's `states`, the actor's from its pixels,
 //! and neither network is ever handed the other's tensors. Entropy is autotuned toward
 //! −|A| with the temperature loss written on alpha (not log-alpha), as in the paper's code.
-//! Env steps count control steps (agent steps × action repeat); the update schedule counts
-//! transitions (one per agent step and env): a burst of `round(training_freq × utd)` updates
-//! every `training_freq` transitions.
+//! Env steps count control steps (agent steps × action repeat), as in every s2v trainer, and
+//! so does the update schedule: a burst of `round(training_freq × utd)` updates every
+//! `training_freq` env steps once `learning_starts` env steps are collected.
 //!
 //! **Resume** restores networks, optimizers, temperature, counters and clock, with an empty
 //! replay (image buffers are not checkpointed), so it is not bit-identical.
@@ -343,7 +343,6 @@ pub struct AacSummary {
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct AacProgress {
     counters: Counters,
-    transitions: u64,
     next_burst_at: u64,
     last: AacStats,
 }
@@ -484,7 +483,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
     while p.counters.env_steps < cfg.run.total_env_steps && p.counters.env_steps < stop_at {
         let mut act_wall = 0.0;
         let actions: Vec<f64> = timed(&mut act_wall, || {
-            if p.transitions < cfg.sac.learning_starts {
+            if p.counters.env_steps < cfg.sac.learning_starts {
                 (0..n)
                     .flat_map(|_| {
                         spec.action_low
@@ -548,10 +547,11 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         }
         p.counters
             .record_collect(&next, step_wall, act_wall, n, pix.action_repeat);
-        p.transitions += n as u64;
         batch = next;
 
-        if p.transitions >= p.next_burst_at && p.transitions >= cfg.sac.learning_starts {
+        if p.counters.env_steps >= p.next_burst_at
+            && p.counters.env_steps >= cfg.sac.learning_starts
+        {
             let mut wall = 0.0;
             timed(&mut wall, || {
                 for _ in 0..per_burst {
@@ -562,7 +562,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
                 }
             });
             p.counters.timers.update += wall;
-            while p.next_burst_at <= p.transitions {
+            while p.next_burst_at <= p.counters.env_steps {
                 p.next_burst_at += cfg.sac.training_freq;
             }
         }

@@ -38,7 +38,8 @@ pub struct SacConfig {
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
     pub seed: u64,
-    /// Environment (agent) steps summed over all training envs.
+    /// Environment control steps (agent steps × action repeat) summed over all training
+    /// envs; every schedule (learning starts, bursts, logs, evals) counts these.
     pub total_env_steps: u64,
     /// `cpu`, `cuda` or `cuda:N`; CUDA falls back to the CPU with a message when absent.
     pub device: String,

@@ -299,7 +299,8 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
             p.train_episodes += 1;
         }
         obs = step.states;
-        p.env_steps += n as u64;
+        // Env steps are control steps: each agent step of each env covers `action_repeat`.
+        p.env_steps += n as u64 * cfg.env.action_repeat as u64;
         p.timers.collect += t.elapsed().as_secs_f64();
 
         // Update bursts due at this many env steps.

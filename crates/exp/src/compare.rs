@@ -1,0 +1,392 @@
+//! `s2v compare`: for each task and seed, stage 1 (state SAC) → stage 2 (DAgger from that
+//! seed's teacher), and AAC, as separate `s2v train` processes.
+//!
+//! Layout: `<out>/<task>/<method>/seed<k>/` (a run directory each) with `<dir>.log` beside it.
+//! A run is *finished* when its `done.json` marker exists (written after the trainer exits
+//! successfully); a rerun skips it. An unfinished run with a checkpoint is resumed; one
+//! without a checkpoint is moved aside to `<dir>.interrupted-<n>` (nothing is deleted) and
+//! started again. DAgger waits for its seed's SAC run.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Result};
+use serde::{Deserialize, Serialize};
+
+use crate::runs::Method;
+
+/// The paper's five DMC tasks.
+pub const DMC_PAPER: [&str; 5] = [
+    "dmc/walker-run",
+    "dmc/swimmer-swimmer6",
+    "dmc/hopper-hop",
+    "dmc/acrobot-swingup",
+    "dmc/humanoid-walk",
+];
+
+/// The paper's 16 tasks, with the reward versions its teachers used.
+pub const PAPER: [&str; 16] = [
+    "maniskill/pick-cube-v1",
+    "maniskill/stack-cube-v1",
+    "maniskill/open-cabinet-drawer-v1",
+    "maniskill/pick-clutter-v1",
+    "maniskill/turn-faucet-v0",
+    "maniskill/pick-single-v1",
+    "maniskill/peg-insertion-side-v1",
+    "maniskill/move-bucket-v1",
+    "dmc/walker-run",
+    "dmc/swimmer-swimmer6",
+    "dmc/hopper-hop",
+    "dmc/acrobot-swingup",
+    "dmc/humanoid-walk",
+    "adroit/hammer-v1",
+    "adroit/pen-v1",
+    "adroit/relocate-v1",
+];
+
+/// Expands `--suite` names; unknown names are an error naming the known ones.
+pub fn suite(name: &str) -> Result<Vec<String>> {
+    Ok(match name {
+        "dmc-paper" => DMC_PAPER.iter().map(|s| s.to_string()).collect(),
+        "paper" => PAPER.iter().map(|s| s.to_string()).collect(),
+        other => bail!("unknown suite '{other}'; known suites: dmc-paper, paper"),
+    })
+}
+
+/// Per-method extra `--set` overrides (budgets, threads, sizes).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct MethodSets {
+    pub sac: Vec<String>,
+    pub dagger: Vec<String>,
+    pub aac: Vec<String>,
+}
+
+impl MethodSets {
+    fn of(&self, m: Method) -> &[String] {
+        match m {
+            Method::Sac => &self.sac,
+            Method::Dagger => &self.dagger,
+            Method::Aac => &self.aac,
+        }
+    }
+}
+
+/// One `s2v train` invocation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Job {
+    pub task: String,
+    pub seed: u64,
+    pub method: Method,
+    pub dir: PathBuf,
+    /// Index of the job this one needs finished first (DAgger → its teacher's SAC).
+    pub after: Option<usize>,
+    /// Arguments after `s2v`.
+    pub args: Vec<String>,
+}
+
+pub fn task_dir(out: &Path, task: &str) -> PathBuf {
+    out.join(task.replace('/', "_"))
+}
+
+fn method_name(m: Method) -> &'static str {
+    match m {
+        Method::Sac => "sac",
+        Method::Dagger => "dagger",
+        Method::Aac => "aac",
+    }
+}
+
+/// The jobs for `tasks` × `seeds`, in dependency order.
+pub fn plan(out: &Path, tasks: &[String], seeds: &[u64], sets: &MethodSets) -> Vec<Job> {
+    let mut jobs = Vec::new();
+    for task in tasks {
+        for &seed in seeds {
+            let dir = |m: Method| {
+                task_dir(out, task)
+                    .join(method_name(m))
+                    .join(format!("seed{seed}"))
+            };
+            let args = |m: Method, extra: Vec<String>| {
+                let mut a = vec![
+                    "train".into(),
+                    method_name(m).into(),
+                    "--task".into(),
+                    task.clone(),
+                    "--seed".into(),
+                    seed.to_string(),
+                    "--out".into(),
+                    dir(m).display().to_string(),
+                ];
+                a.extend(extra);
+                for s in sets.of(m) {
+                    a.push("--set".into());
+                    a.push(s.clone());
+                }
+                a
+            };
+            let sac_index = jobs.len();
+            jobs.push(Job {
+                task: task.clone(),
+                seed,
+                method: Method::Sac,
+                dir: dir(Method::Sac),
+                after: None,
+                args: args(Method::Sac, vec![]),
+            });
+            let teacher = vec!["--teacher".into(), dir(Method::Sac).display().to_string()];
+            jobs.push(Job {
+                task: task.clone(),
+                seed,
+                method: Method::Dagger,
+                dir: dir(Method::Dagger),
+                after: Some(sac_index),
+                args: args(Method::Dagger, teacher),
+            });
+            jobs.push(Job {
+                task: task.clone(),
+                seed,
+                method: Method::Aac,
+                dir: dir(Method::Aac),
+                after: None,
+                args: args(Method::Aac, vec![]),
+            });
+        }
+    }
+    jobs
+}
+
+/// What to do with a job's directory before (re)running it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JobState {
+    Finished,
+    Resume,
+    Fresh,
+}
+
+pub const DONE_MARKER: &str = "done.json";
+
+/// Inspects (and, for a crashed run without checkpoint, moves aside) a job's directory.
+pub fn prepare(job: &Job) -> Result<JobState> {
+    if job.dir.join(DONE_MARKER).is_file() {
+        return Ok(JobState::Finished);
+    }
+    if job.dir.join("checkpoints/latest.json").is_file() {
+        return Ok(JobState::Resume);
+    }
+    if job.dir.exists() {
+        let mut n = 1;
+        let aside = loop {
+            let candidate = job.dir.with_file_name(format!(
+                "{}.interrupted-{n}",
+                job.dir.file_name().unwrap().to_string_lossy()
+            ));
+            if !candidate.exists() {
+                break candidate;
+            }
+            n += 1;
+        };
+        std::fs::rename(&job.dir, &aside)?;
+    }
+    Ok(JobState::Fresh)
+}
+
+/// The arguments for a job in its state: a resumed run keeps only `train <method> --resume`.
+pub fn invocation(job: &Job, state: &JobState) -> Vec<String> {
+    match state {
+        JobState::Resume => {
+            let mut a = vec![
+                "train".into(),
+                method_name(job.method).into(),
+                "--resume".into(),
+                job.dir.display().to_string(),
+            ];
+            if job.method == Method::Dagger {
+                // The teacher is recorded in the run; nothing else may change on resume.
+                let i = job.args.iter().position(|x| x == "--teacher").unwrap();
+                a.extend(job.args[i..i + 2].iter().cloned());
+            }
+            a
+        }
+        _ => job.args.clone(),
+    }
+}
+
+/// Outcome of one job in a `compare` call.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    Skipped,
+    Ran,
+    Failed(String),
+    /// Its dependency failed.
+    Blocked,
+}
+
+/// Runs the plan with at most `parallel` jobs at once. `start` launches a job and returns a
+/// handle; `wait` blocks for any running handle to finish and returns (handle index, result).
+/// Finished runs get their `done.json` marker here.
+pub fn execute<H>(
+    jobs: &[Job],
+    parallel: usize,
+    mut start: impl FnMut(&Job, Vec<String>) -> Result<H>,
+    mut wait: impl FnMut(&mut Vec<(usize, H)>) -> (usize, Result<()>),
+) -> Result<Vec<Outcome>> {
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; jobs.len()];
+    let mut running: Vec<(usize, H)> = Vec::new();
+    let mut pending: BTreeSet<usize> = (0..jobs.len()).collect();
+    loop {
+        // Launch whatever is ready.
+        let ready: Vec<usize> = pending
+            .iter()
+            .copied()
+            .filter(|&i| match jobs[i].after {
+                None => true,
+                Some(d) => outcomes[d].is_some(),
+            })
+            .collect();
+        for i in ready {
+            if let Some(d) = jobs[i].after {
+                if !matches!(outcomes[d], Some(Outcome::Ran) | Some(Outcome::Skipped)) {
+                    outcomes[i] = Some(Outcome::Blocked);
+                    pending.remove(&i);
+                    continue;
+                }
+            }
+            if running.len() >= parallel.max(1) {
+                break;
+            }
+            pending.remove(&i);
+            let state = prepare(&jobs[i])?;
+            if state == JobState::Finished {
+                outcomes[i] = Some(Outcome::Skipped);
+                continue;
+            }
+            match start(&jobs[i], invocation(&jobs[i], &state)) {
+                Ok(h) => running.push((i, h)),
+                Err(e) => outcomes[i] = Some(Outcome::Failed(e.to_string())),
+            }
+        }
+        if running.is_empty() {
+            if pending.is_empty() {
+                break;
+            }
+            continue;
+        }
+        let (i, result) = wait(&mut running);
+        outcomes[i] = Some(match result {
+            Ok(()) => {
+                let marker = serde_json::json!({"task": jobs[i].task, "seed": jobs[i].seed, "method": method_name(jobs[i].method)});
+                std::fs::write(jobs[i].dir.join(DONE_MARKER), marker.to_string())?;
+                Outcome::Ran
+            }
+            Err(e) => Outcome::Failed(e.to_string()),
+        });
+    }
+    Ok(outcomes
+        .into_iter()
+        .map(|o| o.unwrap_or(Outcome::Blocked))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fake trainer: creates the run dir; fails the jobs named in `fail`.
+    fn fake_run(
+        jobs: &[Job],
+        fail: &[(Method, u64)],
+        calls: &mut Vec<Vec<String>>,
+    ) -> Vec<Outcome> {
+        execute(
+            jobs,
+            2,
+            |job, args| {
+                calls.push(args);
+                std::fs::create_dir_all(&job.dir)?;
+                Ok((job.method, job.seed))
+            },
+            |running| {
+                let (i, (m, s)) = running.remove(0);
+                let r = if fail.contains(&(m, s)) {
+                    Err(anyhow::anyhow!("killed"))
+                } else {
+                    Ok(())
+                };
+                (i, r)
+            },
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn rerun_skips_finished_runs_and_reruns_the_interrupted_one() {
+        let tmp = tempfile::tempdir().unwrap();
+        let jobs = plan(
+            tmp.path(),
+            &["dmc/cartpole-swingup".into()],
+            &[0, 1],
+            &MethodSets::default(),
+        );
+        assert_eq!(jobs.len(), 6);
+        let mut calls = Vec::new();
+        // First call: seed 1's SAC is killed, so its DAgger is blocked.
+        let first = fake_run(&jobs, &[(Method::Sac, 1)], &mut calls);
+        assert_eq!(calls.len(), 5);
+        assert_eq!(first.iter().filter(|o| **o == Outcome::Ran).count(), 4);
+        assert!(matches!(first[3], Outcome::Failed(_)));
+        assert_eq!(first[4], Outcome::Blocked);
+        // Second call: only the killed run and its dependant run again.
+        calls.clear();
+        let second = fake_run(&jobs, &[], &mut calls);
+        assert_eq!(second.iter().filter(|o| **o == Outcome::Skipped).count(), 4);
+        assert_eq!(
+            (second[3].clone(), second[4].clone()),
+            (Outcome::Ran, Outcome::Ran)
+        );
+        assert_eq!(calls.len(), 2);
+        // The killed run left a folder without checkpoint: it was moved aside, not deleted.
+        let aside = jobs[3].dir.with_file_name("seed1.interrupted-1");
+        assert!(aside.is_dir());
+        // Third call: everything is finished.
+        calls.clear();
+        let third = fake_run(&jobs, &[], &mut calls);
+        assert!(third.iter().all(|o| *o == Outcome::Skipped) && calls.is_empty());
+    }
+
+    #[test]
+    fn runs_with_a_checkpoint_are_resumed_and_dagger_names_its_teacher() {
+        let tmp = tempfile::tempdir().unwrap();
+        let jobs = plan(
+            tmp.path(),
+            &["dmc/cartpole-swingup".into()],
+            &[3],
+            &MethodSets {
+                dagger: vec!["run.threads=1".into()],
+                ..Default::default()
+            },
+        );
+        let dagger = &jobs[1];
+        assert!(dagger
+            .args
+            .windows(2)
+            .any(|w| w[0] == "--teacher" && w[1].ends_with("sac/seed3")));
+        assert!(dagger
+            .args
+            .windows(2)
+            .any(|w| w[0] == "--set" && w[1] == "run.threads=1"));
+        std::fs::create_dir_all(dagger.dir.join("checkpoints")).unwrap();
+        std::fs::write(dagger.dir.join("checkpoints/latest.json"), "{}").unwrap();
+        let state = prepare(dagger).unwrap();
+        assert_eq!(state, JobState::Resume);
+        let args = invocation(dagger, &state);
+        assert_eq!(&args[..3], &["train", "dagger", "--resume"]);
+        assert!(args.contains(&"--teacher".to_string()));
+    }
+
+    #[test]
+    fn suites_expand_and_unknown_ones_are_refused() {
+        assert_eq!(suite("paper").unwrap().len(), 16);
+        assert_eq!(suite("dmc-paper").unwrap().len(), 5);
+        assert!(suite("nope").unwrap_err().to_string().contains("dmc-paper"));
+    }
+}
