@@ -17,6 +17,10 @@ pub struct Args {
 enum What {
     /// Physics, env stepping, rendering and vectorised throughput.
     Env(EnvArgs),
+    /// SAC updates/s on libtorch, beside the same update in PyTorch.
+    Sac(crate::cmd_bench_sac::Args),
+    /// Pixel env steps/s and student updates/s for each of the paper's encoders.
+    Visual(VisualArgs),
 }
 
 #[derive(clap::Args)]
@@ -37,6 +41,8 @@ pub struct EnvArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
+        What::Sac(a) => crate::cmd_bench_sac::run(a),
+        What::Visual(a) => bench_visual(a),
     }
 }
 
@@ -195,6 +201,102 @@ fn bench_env(args: EnvArgs) -> Result<()> {
             })?;
             println!("  VecEnv {num_envs} envs, {threads} thread(s), {label:<18} {rate:>10.0} env steps/s");
         }
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct VisualArgs {
+    /// Timed updates per encoder (after one warm-up).
+    #[arg(long, default_value_t = 3)]
+    updates: usize,
+    /// Agent steps per pixel-throughput measurement.
+    #[arg(long, default_value_t = 100)]
+    steps: usize,
+}
+
+/// Each paper encoder on its benchmark's image at the paper's DAgger batch size: env steps/s
+/// with pixels (state + rendered observation, fast preset) and student updates/s.
+fn bench_visual(a: VisualArgs) -> Result<()> {
+    use s2v_learn::encoders::EncoderKind;
+    use s2v_learn::visual::{
+        observations_to_input, PixelEnvConfig, VisualPolicy, VisualPolicyConfig,
+    };
+    let rt = s2v_learn::runtime::init("cpu", 0).map_err(anyhow::Error::msg)?;
+    let device = rt.torch_device;
+    println!(
+        "s2v bench visual: {} torch threads on {}",
+        rt.threads, rt.device
+    );
+    let cases: [(&str, EncoderKind, usize); 5] = [
+        ("dmc/walker-run", EncoderKind::Dmc84, 100),
+        ("adroit/hammer-v1", EncoderKind::Adroit128, 512),
+        ("maniskill/pick-cube-v1", EncoderKind::ManiskillRgbd64, 128),
+        ("maniskill/pick-cube-v1", EncoderKind::AacManiskill, 512),
+        (
+            "maniskill/open-cabinet-drawer-v1",
+            EncoderKind::ManiskillPanoramic,
+            64,
+        ),
+    ];
+    for (task, kind, batch) in cases {
+        let spec = s2v_envs::make(task)?.spec().clone();
+        let pix = PixelEnvConfig::for_task(&spec);
+        let mut env = s2v_envs::make_with(task, &pix.env_options())?;
+        let mut ts = env.reset(0)?;
+        let t = Instant::now();
+        for i in 0..a.steps {
+            let action: Vec<f64> = spec
+                .action_low
+                .iter()
+                .zip(&spec.action_high)
+                .map(|(l, h)| l + (h - l) * ((i % 7) as f64 / 6.0))
+                .collect();
+            ts = if ts.done() {
+                env.reset(i as u64)?
+            } else {
+                env.step(&action)?
+            };
+        }
+        let env_rate = a.steps as f64 / t.elapsed().as_secs_f64();
+        let pixels = ts.obs.pixels.clone().context("no pixels")?;
+        let (c, h, w) = pix.input_shape(&spec);
+        let cfg = VisualPolicyConfig {
+            encoder: kind,
+            head: s2v_learn::nets::MlpConfig {
+                hidden: vec![256, 256],
+                activation: s2v_learn::nets::Activation::Relu,
+                layer_norm: false,
+            },
+        };
+        let policy = VisualPolicy::new(
+            &cfg,
+            (c, h, w),
+            &spec.action_low,
+            &spec.action_high,
+            false,
+            0,
+            device,
+        )?;
+        let mut opt = s2v_learn::adam::Adam::new(policy.params.tensors(), 3e-4);
+        let x = observations_to_input(&vec![pixels; batch], device);
+        let target = tch::Tensor::zeros(
+            [batch as i64, spec.action_dim as i64],
+            (tch::Kind::Float, device),
+        );
+        let mut step = || {
+            let loss = (policy.act(&x) - &target).square().mean(tch::Kind::Float);
+            opt.minimize(&loss);
+        };
+        step();
+        let t = Instant::now();
+        for _ in 0..a.updates {
+            step();
+        }
+        let upd_rate = a.updates as f64 / t.elapsed().as_secs_f64();
+        println!(
+            "  {task:<34} {kind:?} input {c}x{h}x{w}: env with pixels {env_rate:>7.1} steps/s; BC update at batch {batch}: {upd_rate:>6.2} updates/s"
+        );
     }
     Ok(())
 }

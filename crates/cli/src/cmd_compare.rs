@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use s2v_exp::compare::{self, plan, Job, MethodSets, Outcome};
 use s2v_exp::report::{write_report, ReportOptions};
 
-#[derive(clap::Args, Clone)]
+#[derive(clap::Args, Clone, Default)]
 pub struct Args {
     /// Task ids (repeatable).
     #[arg(long = "task")]
@@ -250,5 +250,107 @@ pub fn report(a: ReportArgs) -> Result<()> {
         s.tasks.len(),
         out.join("report.md").display()
     );
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    #[arg(long, default_value = "dmc/cartpole-balance")]
+    task: String,
+}
+
+/// Env steps of the demo: stage 1, stage 2, and AAC with the same total as S2V.
+const DEMO_SAC_STEPS: u64 = 12_000;
+const DEMO_DAGGER_STEPS: u64 = 8_000;
+const DEMO_IMAGE: usize = 32;
+
+/// The README's main job: a small but real S2V-vs-AAC comparison that fits a 2-core CPU in
+/// about ten minutes, then its report. Every setting is an ordinary override of the
+/// benchmark presets, listed in the report's scale note and in each run's config.toml.
+pub fn demo(a: DemoArgs) -> Result<()> {
+    let sets = |list: &[&str]| list.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let img = [
+        format!("env.pixels.width={DEMO_IMAGE}"),
+        format!("env.pixels.height={DEMO_IMAGE}"),
+    ];
+    let mut set_dagger = sets(&[
+        "student.encoder=tiny",
+        "student.head.hidden=[64]",
+        "env.num_envs=4",
+        "dagger.n_collect=500",
+        "dagger.batch_size=64",
+        "dagger.buffer_size=20000",
+        "dagger.learning_starts=500",
+        "eval.every=1000",
+        "eval.episodes=3",
+        "run.log_every=500",
+        "run.checkpoint_every=0",
+    ]);
+    set_dagger.extend(img.iter().cloned());
+    let mut set_aac = sets(&[
+        "actor.encoder=tiny",
+        "actor.head.hidden=[64]",
+        "critic.hidden=[128,128]",
+        "env.num_envs=4",
+        "env.pixels.action_repeat=4",
+        "sac.batch_size=128",
+        "sac.buffer_size=20000",
+        "sac.learning_starts=2000",
+        "sac.utd=0.5",
+        "eval.every=2000",
+        "eval.episodes=3",
+        "run.log_every=1000",
+        "run.checkpoint_every=0",
+    ]);
+    set_aac.extend(img.iter().cloned());
+    let set_sac = sets(&[
+        "env.action_repeat=4",
+        "network.actor.hidden=[128,128]",
+        "network.critic.hidden=[128,128]",
+        "sac.batch_size=128",
+        "sac.utd=0.75",
+        "sac.learning_starts=2000",
+        "eval.every=2000",
+        "eval.episodes=5",
+        "run.log_every=1000",
+        "run.checkpoint_every=0",
+    ]);
+    let note = format!(
+        "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores: stage 1 (state SAC, \
+         2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, AAC {aac} env steps (the same \
+         total as S2V); visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 through a 2-layer CNN, action repeat 4. \
+         The paper-scale presets (84x84 or 128x128 images, the paper's encoders, millions of env steps) need a GPU: \
+         `s2v compare --suite paper --set-... run.device=cuda`.",
+        task = a.task,
+        seeds = a.seeds,
+        cores = s2v_learn::runtime::available_cores(),
+        aac = DEMO_SAC_STEPS + DEMO_DAGGER_STEPS,
+    );
+    let args = Args {
+        tasks: vec![a.task.clone()],
+        seeds: a.seeds,
+        jobs: 2,
+        out: a.out.clone(),
+        budget_sac: Some(DEMO_SAC_STEPS),
+        budget_dagger: Some(DEMO_DAGGER_STEPS),
+        budget_aac: Some(DEMO_SAC_STEPS + DEMO_DAGGER_STEPS),
+        set_sac,
+        set_dagger,
+        set_aac,
+        scale_note: note,
+        ..Default::default()
+    };
+    let summary = compare_and_report(&args)?;
+    let table = std::fs::read_to_string(a.out.join("report/report.md")).unwrap_or_default();
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with('|'))
+        .take(3)
+        .collect();
+    println!("{}\n{summary}", rows.join("\n"));
     Ok(())
 }

@@ -170,24 +170,3 @@ fn rollout(args: &Args) -> Result<String> {
         }
     ))
 }
-
-#[derive(clap::Args)]
-pub struct DemoArgs {
-    #[arg(long, default_value = "out/demo")]
-    out: PathBuf,
-}
-
-/// The small built-in default: 200 random steps of cartpole swing-up with 84x84 pixels.
-pub fn demo(args: DemoArgs) -> Result<()> {
-    let summary = rollout(&Args {
-        task: "dmc/cartpole-swingup".into(),
-        seed: 0,
-        steps: 200,
-        pixels: true,
-        size: None,
-        preset: VisualPreset::Fast,
-        out: args.out,
-    })?;
-    println!("{summary}");
-    Ok(())
-}

@@ -44,8 +44,8 @@ enum Command {
     Bench(cmd_bench::Args),
     /// Success rates of the scripted (privileged-state) task solutions.
     Scripted(cmd_scripted::Args),
-    /// The README's main job: a small built-in run that writes frames and a summary.
-    Demo(cmd_rollout::DemoArgs),
+    /// The README's main job: a small built-in S2V-vs-AAC comparison and its report.
+    Demo(cmd_compare::DemoArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -66,7 +66,7 @@ fn main() -> anyhow::Result<()> {
         Command::Compare(a) => cmd_compare::run(a),
         Command::Report(a) => cmd_compare::report(a),
         Command::Bench(a) => cmd_bench::run(a),
-        Command::Demo(a) => cmd_rollout::demo(a),
+        Command::Demo(a) => cmd_compare::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),
     }
 }
