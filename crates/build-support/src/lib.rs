@@ -44,7 +44,10 @@ pub fn link_runtime_libraries(with_torch: bool) {
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", mujoco.display());
     if with_torch {
         let torch = deps_dir().join("torch/lib");
-        println!("cargo:rerun-if-changed={}", torch.join("libtorch_cpu.so").display());
+        println!(
+            "cargo:rerun-if-changed={}",
+            torch.join("libtorch_cpu.so").display()
+        );
         if !torch.join("libtorch_cpu.so").is_file() {
             panic!(
                 "\n\nlibtorch is not installed (expected {}).\nRun `{SETUP_COMMAND}` first.\n",
