@@ -327,21 +327,16 @@ fn vec_env_equals_sequential_envs_across_auto_resets_for_any_thread_count() {
     for threads in [1, 2] {
         let mut venv = VecEnv::new(cartpole_factory(options.clone()), n, threads, base).unwrap();
         let reset = venv.reset().unwrap();
-        for i in 0..n {
-            let row: Vec<f32> = reference[i][0]
-                .obs
-                .state
-                .iter()
-                .map(|&x| x as f32)
-                .collect();
+        for (i, episode) in reference.iter().enumerate() {
+            let row: Vec<f32> = episode[0].obs.state.iter().map(|&x| x as f32).collect();
             assert_eq!(&reset.states[i * 5..(i + 1) * 5], row.as_slice());
         }
         let mut finished = 0;
         for t in 0..steps {
             let actions: Vec<f64> = (0..n).flat_map(|i| action(t * n + i, 1)).collect();
             let batch = venv.step(&actions).unwrap();
-            for i in 0..n {
-                let r = &reference[i][t + 1];
+            for (i, episode) in reference.iter().enumerate() {
+                let r = &episode[t + 1];
                 let row: Vec<f32> = r.obs.state.iter().map(|&x| x as f32).collect();
                 assert_eq!(
                     &batch.states[i * 5..(i + 1) * 5],

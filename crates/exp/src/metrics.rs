@@ -122,7 +122,7 @@ pub fn time_to_fraction(
     fraction: f64,
     final_value: f64,
 ) -> Option<(u64, f64)> {
-    if !(final_value > 0.0) {
+    if final_value.is_nan() || final_value <= 0.0 {
         return None;
     }
     let mut sorted: Vec<&EvalPoint> = points.iter().collect();

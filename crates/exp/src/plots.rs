@@ -108,7 +108,7 @@ pub fn save(dir: &Path, name: &str, figure: &Figure) -> Result<()> {
 }
 
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
-    if !(hi > lo) {
+    if hi.is_nan() || lo.is_nan() || hi <= lo {
         return (lo - 1.0, hi + 1.0);
     }
     let pad = (hi - lo) * 0.05;
@@ -197,11 +197,14 @@ pub fn draw_lines<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A bar's height and optional (lo, hi) error bar.
+pub type Bar = (f64, Option<(f64, f64)>);
+
 /// One group of bars (e.g. a task or a benchmark) with a bar per method.
 pub struct BarGroup {
     pub label: String,
-    /// (mean, optional CI) per method, in the order of `BarChart::methods`.
-    pub bars: Vec<Option<(f64, Option<(f64, f64)>)>>,
+    /// Per method, in the order of `BarChart::methods`; `None` = no such runs.
+    pub bars: Vec<Option<Bar>>,
 }
 
 pub struct BarChart<'a> {

@@ -173,12 +173,13 @@ pub fn recommend(s2v: Option<&MethodResult>, aac: Option<&MethodResult>) -> Stri
     }
 }
 
+type Line = Vec<(f64, f64)>;
+type Band = Vec<(f64, f64, f64)>;
+/// An x axis of a learning-curve figure: file suffix, label, value of a point on it.
+type Axis = (&'static str, &'static str, fn(&EvalPoint) -> f64);
+
 /// Mean and 95% CI per grid point over seeds.
-fn banded(
-    curves: &[Vec<EvalPoint>],
-    grid: &[f64],
-    key: fn(&EvalPoint) -> f64,
-) -> (Vec<(f64, f64)>, Vec<(f64, f64, f64)>) {
+fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -> (Line, Band) {
     let mut line = Vec::new();
     let mut band = Vec::new();
     for &x in grid {
@@ -222,7 +223,7 @@ fn curve_figures(
     unit: &str,
     by_method: &BTreeMap<Method, Vec<&RunRecord>>,
 ) -> Result<()> {
-    let axes: [(&str, &str, fn(&EvalPoint) -> f64); 2] = [
+    let axes: [Axis; 2] = [
         ("steps", "environment steps", |p| p.env_steps as f64),
         ("wall", "wall-clock (s)", |p| p.wall_s),
     ];
@@ -460,8 +461,8 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             cell(find(Method::Dagger)),
             cell(find(Method::Aac)),
             cell(find(Method::Sac)),
-            paper.map(|p| fmt(p.2)).unwrap_or_else(|| "—".into()),
-            paper.map(|p| fmt(p.3)).unwrap_or_else(|| "—".into()),
+            paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
+            paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
         );
     }
     let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. † = no evaluation point fell in the last 3% of steps; the last point was used.\n");

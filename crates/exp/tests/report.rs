@@ -6,6 +6,7 @@ use s2v_exp::report::{write_report, ReportOptions};
 use serde_json::json;
 
 /// Writes a run whose evaluation value rises linearly to `final_value` over `steps`.
+#[allow(clippy::too_many_arguments)]
 fn write_run(
     dir: &Path,
     kind: &str,

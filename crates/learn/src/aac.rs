@@ -115,7 +115,12 @@ impl TomlConfig for AacConfig {
         if !(0.0..=1.0).contains(&s.gamma) || !(0.0..=1.0).contains(&s.tau) {
             return bad("sac.gamma and sac.tau must be in [0, 1]");
         }
-        if s.batch_size == 0 || s.buffer_size == 0 || s.training_freq == 0 || !(s.utd > 0.0) {
+        if s.batch_size == 0
+            || s.buffer_size == 0
+            || s.training_freq == 0
+            || s.utd.is_nan()
+            || s.utd <= 0.0
+        {
             return bad(
                 "sac.batch_size, sac.buffer_size, sac.training_freq and sac.utd must be positive",
             );

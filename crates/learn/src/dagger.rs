@@ -151,7 +151,12 @@ impl TomlConfig for DaggerConfig {
                 "dagger.buffer_size, dagger.batch_size and dagger.n_collect must be positive",
             );
         }
-        if !(d.utd > 0.0 && d.utd.is_finite()) || !(d.lr > 0.0) || d.bc_threshold < 0.0 {
+        if !d.utd.is_finite()
+            || d.utd <= 0.0
+            || d.lr.is_nan()
+            || d.lr <= 0.0
+            || d.bc_threshold < 0.0
+        {
             return bad(
                 "dagger.utd and dagger.lr must be positive and dagger.bc_threshold non-negative",
             );
@@ -201,7 +206,7 @@ pub fn teacher_totals(teacher: &PolicyCheckpoint) -> (u64, f64) {
     let run = teacher.path.parent().and_then(Path::parent);
     let last = run
         .and_then(|r| crate::run_dir::read_metrics(r).ok())
-        .and_then(|lines| lines.into_iter().filter(|l| l["env_steps"].is_u64()).last());
+        .and_then(|lines| lines.into_iter().rev().find(|l| l["env_steps"].is_u64()));
     match last {
         Some(l) => (
             l["env_steps"].as_u64().unwrap_or(teacher.sidecar.env_steps),

@@ -242,14 +242,15 @@ impl ImageReplay {
     fn write_frame(&mut self, rgb: &[u8], depth_m: &[f32]) -> Result<u64, ImageReplayError> {
         let f = self.cfg.frame;
         let (rgb_len, depth_len) = (f.rgb_channels * f.plane(), f.depth_channels * f.plane());
-        if rgb.len() < rgb_len || rgb.len() % rgb_len != 0 {
+        if rgb.len() < rgb_len || !rgb.len().is_multiple_of(rgb_len) {
             return Err(ImageReplayError::FrameShape {
                 what: "rgb",
                 expected: rgb_len,
                 got: rgb.len(),
             });
         }
-        if depth_len > 0 && (depth_m.len() < depth_len || depth_m.len() % depth_len != 0) {
+        if depth_len > 0 && (depth_m.len() < depth_len || !depth_m.len().is_multiple_of(depth_len))
+        {
             return Err(ImageReplayError::FrameShape {
                 what: "depth",
                 expected: depth_len,
