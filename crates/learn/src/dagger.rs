@@ -363,7 +363,9 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         p.counters.env_steps,
     );
     let max_updates = cfg.max_updates_per_round();
-    let vec_steps_per_round = cfg.dagger.n_collect.div_ceil(n as u64).max(1);
+    // `n_collect` counts env (control) steps: each vectorised step adds num_envs × repeat.
+    let per_vec_step = (n * pix.action_repeat) as u64;
+    let vec_steps_per_round = cfg.dagger.n_collect.div_ceil(per_vec_step).max(1);
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
     let (mut since_log_loss, mut since_log_taken, mut since_log_rounds) = (0.0, 0u64, 0u64);
 

@@ -17,8 +17,8 @@
 //!   128·4·4, linear 256, ReLU;
 //! * `aac_maniskill`: five stride-2 pad-1 convs 16-16-32-64-128, adaptive max-pool to 1x1,
 //!   linear 256, ReLU;
-//! * `tiny`: conv16 stride 2, conv16 stride 2 (pad 1), adaptive average-pool to 4x4,
-//!   linear 64, ReLU — a few thousand parameters, for tests and the CPU demo.
+//! * `tiny`: conv16 and conv32, stride 2 pad 1, flatten, linear 64, ReLU — for tests and the
+//!   CPU demo (32x32 inputs: 132k parameters, most in the linear layer).
 //!
 //! Parameters are initialised like the MLPs in [`crate::nets`]: U(±1/√fan_in), PyTorch's
 //! `nn.Conv2d`/`nn.Linear` default.
@@ -109,7 +109,6 @@ enum Stage {
     Conv(Conv),
     MaxPool2,
     AdaptiveMax1,
-    AdaptiveAvg4,
 }
 
 /// A CNN trunk + linear projection.
@@ -227,9 +226,9 @@ impl Encoder {
             }
             EncoderKind::Tiny => {
                 stages.push(conv(params, 0, ci, 16, 3, 2, 1, rng));
-                stages.push(conv(params, 1, 16, 16, 3, 2, 1, rng));
-                stages.push(Stage::AdaptiveAvg4);
-                16 * 4 * 4
+                stages.push(conv(params, 1, 16, 32, 3, 2, 1, rng));
+                // Flattened at full resolution: small pole or cart displacements matter.
+                32 * h.div_ceil(2).div_ceil(2) * w.div_ceil(2).div_ceil(2)
             }
         };
         let head = Linear::new(params, "encoder.linear", flat, kind.out_dim(), rng, device);
@@ -264,7 +263,6 @@ impl Encoder {
                 Stage::Conv(c) => c.forward(&h),
                 Stage::MaxPool2 => h.max_pool2d([2, 2], [2, 2], [0, 0], [1, 1], false),
                 Stage::AdaptiveMax1 => h.adaptive_max_pool2d([1, 1]).0,
-                Stage::AdaptiveAvg4 => h.adaptive_avg_pool2d([4, 4]),
             };
         }
         let h = self.head.forward(&h.flatten(1, -1));
