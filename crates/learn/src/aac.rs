@@ -28,14 +28,15 @@ use crate::config::{ConfigError, EvalConfig, RunConfig, SacParams};
 use crate::dagger::{save_visual_checkpoint, DaggerEnvConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::eval::EvalResult;
-use crate::image_replay::{available_memory_bytes, ImageBatch, ImageReplay, ImageReplayConfig};
+use crate::image_replay::ImageBatch;
 use crate::nets::{gaussian_log_prob, tanh_log_det, Activation, MlpConfig, TwinCritic};
 use crate::run_dir::{git_commit, machine_info, RunDir};
 use crate::runtime::{self, VERSIONS};
 use crate::toml_config::TomlConfig;
 use crate::train::{progress_bar, Timers};
 use crate::visual::{
-    observations_to_input, PixelEnvConfig, VisualCheckpoint, VisualPolicy, VisualPolicyConfig,
+    observations_to_input, open_image_replay, PixelEnvConfig, VisualCheckpoint, VisualPolicy,
+    VisualPolicyConfig,
 };
 use crate::visual_run::{add_eval, timed, Clock, Counters};
 
@@ -366,35 +367,12 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         None
     };
     cfg.validate()?;
-    let rt = runtime::init(&cfg.run.device, cfg.run.threads).map_err(anyhow::Error::msg)?;
-    if let Some(msg) = &rt.fallback {
-        eprintln!("warning: {msg}");
-    }
+    let (rt, env_threads) = runtime::init_for_run(&cfg.run).map_err(anyhow::Error::msg)?;
     let device = rt.torch_device;
-    let env_threads = if cfg.run.env_threads == 0 {
-        runtime::available_cores().saturating_sub(rt.threads).max(1)
-    } else {
-        cfg.run.env_threads
-    };
     let pix = cfg.env.pixels.clone();
     let factory = pix.factory(&cfg.task);
     let spec = factory(0).context("building the task")?.spec().clone();
-    let frame = pix.frame_shape(&spec);
-    let replay_cfg = ImageReplayConfig {
-        capacity: cfg.sac.buffer_size,
-        stack: pix.frame_stack,
-        frame,
-        state_dim: spec.state_dim,
-        action_dim: spec.action_dim,
-        num_envs: cfg.env.num_envs,
-        episode_len_hint: spec.episode_len.div_ceil(pix.action_repeat).max(1),
-    };
-    eprintln!(
-        "image replay: {:.3} GiB for {} transitions",
-        replay_cfg.required_bytes() as f64 / (1u64 << 30) as f64,
-        replay_cfg.capacity
-    );
-    let mut replay = ImageReplay::new(replay_cfg, available_memory_bytes())?;
+    let mut replay = open_image_replay(&pix, &spec, cfg.sac.buffer_size, cfg.env.num_envs)?;
     runtime::seed_torch(cfg.run.seed, 2, 0);
     let mut agent = AacAgent::new(&cfg, &spec, device)?;
     let mut p = AacProgress {

@@ -32,15 +32,15 @@ use crate::checkpoint::PolicyCheckpoint;
 use crate::config::{ConfigError, EvalConfig, RunConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::eval::EvalResult;
-use crate::image_replay::{available_memory_bytes, ImageReplay, ImageReplayConfig};
 use crate::nets::{Activation, MlpConfig};
 use crate::run_dir::{git_commit, machine_info, RunDir};
 use crate::runtime::{self, VERSIONS};
 use crate::toml_config::TomlConfig;
 use crate::train::{progress_bar, Timers};
 use crate::visual::{
-    observations_to_input, write_visual_checkpoint, PixelEnvConfig, VisualCheckpoint, VisualPolicy,
-    VisualPolicyConfig, VisualSidecar, VISUAL_FORMAT, VISUAL_FORMAT_VERSION,
+    observations_to_input, open_image_replay, write_visual_checkpoint, PixelEnvConfig,
+    VisualCheckpoint, VisualPolicy, VisualPolicyConfig, VisualSidecar, VISUAL_FORMAT,
+    VISUAL_FORMAT_VERSION,
 };
 use crate::visual_run::{add_eval, timed, Clock, Counters};
 
@@ -231,16 +231,8 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         None
     };
     cfg.validate()?;
-    let rt = runtime::init(&cfg.run.device, cfg.run.threads).map_err(anyhow::Error::msg)?;
-    if let Some(msg) = &rt.fallback {
-        eprintln!("warning: {msg}");
-    }
+    let (rt, env_threads) = runtime::init_for_run(&cfg.run).map_err(anyhow::Error::msg)?;
     let device = rt.torch_device;
-    let env_threads = if cfg.run.env_threads == 0 {
-        runtime::available_cores().saturating_sub(rt.threads).max(1)
-    } else {
-        cfg.run.env_threads
-    };
 
     let teacher = PolicyCheckpoint::load(&opts.teacher, device)
         .with_context(|| format!("loading the teacher {}", opts.teacher.display()))?;
@@ -252,26 +244,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         .context("the teacher does not fit this task")?;
     let (teacher_steps, teacher_wall) = teacher_totals(&teacher);
 
-    let frame = pix.frame_shape(&spec);
-    let replay_cfg = ImageReplayConfig {
-        capacity: cfg.dagger.buffer_size,
-        stack: pix.frame_stack,
-        frame,
-        state_dim: spec.state_dim,
-        action_dim: spec.action_dim,
-        num_envs: cfg.env.num_envs,
-        episode_len_hint: spec.episode_len.div_ceil(pix.action_repeat).max(1),
-    };
-    eprintln!(
-        "image replay: {:.3} GiB for {} transitions of {}x{}x{} frames (stack {})",
-        replay_cfg.required_bytes() as f64 / (1u64 << 30) as f64,
-        replay_cfg.capacity,
-        frame.rgb_channels + frame.depth_channels,
-        frame.height,
-        frame.width,
-        pix.frame_stack
-    );
-    let mut replay = ImageReplay::new(replay_cfg, available_memory_bytes())?;
+    let mut replay = open_image_replay(&pix, &spec, cfg.dagger.buffer_size, cfg.env.num_envs)?;
     let student = VisualPolicy::new(
         &cfg.student,
         pix.input_shape(&spec),

@@ -67,6 +67,21 @@ pub enum DeviceRequest {
     Cuda(usize),
 }
 
+/// [`init`] for a run's config, warning on stderr about any device fallback; also returns
+/// the env threads (`run.env_threads`, or the cores torch leaves free, at least 1).
+pub fn init_for_run(run: &crate::config::RunConfig) -> Result<(Runtime, usize), String> {
+    let rt = init(&run.device, run.threads)?;
+    if let Some(msg) = &rt.fallback {
+        eprintln!("warning: {msg}");
+    }
+    let env_threads = if run.env_threads == 0 {
+        available_cores().saturating_sub(rt.threads).max(1)
+    } else {
+        run.env_threads
+    };
+    Ok((rt, env_threads))
+}
+
 /// Selects the device and sets libtorch's intra-op thread count (`threads == 0`: all cores).
 /// A CUDA request without a usable GPU falls back to the CPU and says why.
 pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {

@@ -154,16 +154,8 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
     };
     cfg.validate()?;
 
-    let rt = runtime::init(&cfg.run.device, cfg.run.threads).map_err(anyhow::Error::msg)?;
-    if let Some(msg) = &rt.fallback {
-        eprintln!("warning: {msg}");
-    }
+    let (rt, env_threads) = runtime::init_for_run(&cfg.run).map_err(anyhow::Error::msg)?;
     let device = rt.torch_device;
-    let env_threads = if cfg.run.env_threads == 0 {
-        runtime::available_cores().saturating_sub(rt.threads).max(1)
-    } else {
-        cfg.run.env_threads
-    };
 
     let probe = factory(0).context("building the task")?;
     let spec: TaskSpec = probe.spec().clone();

@@ -13,7 +13,9 @@ use s2v_sim::VisualPreset;
 
 use crate::checkpoint::CheckpointError;
 use crate::encoders::{pixels_to_input, Encoder, EncoderKind};
-use crate::image_replay::FrameShape;
+use crate::image_replay::{
+    available_memory_bytes, FrameShape, ImageReplay, ImageReplayConfig, ImageReplayError,
+};
 use crate::nets::{init_rng, Mlp, MlpConfig, Params};
 
 /// The images a visual learner sees. Defaults come from the task's image spec.
@@ -95,6 +97,36 @@ impl PixelEnvConfig {
             self.width,
         )
     }
+}
+
+/// Sizes, announces and allocates the image replay for a pixel config (refusing, before any
+/// allocation, a capacity that does not fit in memory).
+pub fn open_image_replay(
+    pix: &PixelEnvConfig,
+    spec: &TaskSpec,
+    capacity: usize,
+    num_envs: usize,
+) -> Result<ImageReplay, ImageReplayError> {
+    let frame = pix.frame_shape(spec);
+    let cfg = ImageReplayConfig {
+        capacity,
+        stack: pix.frame_stack,
+        frame,
+        state_dim: spec.state_dim,
+        action_dim: spec.action_dim,
+        num_envs,
+        episode_len_hint: spec.episode_len.div_ceil(pix.action_repeat).max(1),
+    };
+    eprintln!(
+        "image replay: {:.3} GiB for {} transitions of {}x{}x{} frames (stack {})",
+        cfg.required_bytes() as f64 / (1u64 << 30) as f64,
+        capacity,
+        frame.rgb_channels + frame.depth_channels,
+        frame.height,
+        frame.width,
+        pix.frame_stack
+    );
+    ImageReplay::new(cfg, available_memory_bytes())
 }
 
 /// The replay stores RGB channels of all frames, then depth; a stacked env observation
