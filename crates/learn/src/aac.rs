@@ -25,7 +25,7 @@ use s2v_envs::{TaskSpec, VecEnv};
 
 use crate::adam::Adam;
 use crate::config::{ConfigError, EvalConfig, RunConfig, SacParams};
-use crate::dagger::{save_visual_checkpoint, DaggerEnvConfig};
+use crate::dagger::save_visual_checkpoint;
 use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::eval::EvalResult;
 use crate::image_replay::ImageBatch;
@@ -35,8 +35,8 @@ use crate::runtime::{self, VERSIONS};
 use crate::toml_config::TomlConfig;
 use crate::train::{progress_bar, Timers};
 use crate::visual::{
-    observations_to_input, open_image_replay, PixelEnvConfig, VisualCheckpoint, VisualPolicy,
-    VisualPolicyConfig,
+    observations_to_input, open_image_replay, PixelEnvConfig, VisualCheckpoint, VisualEnvConfig,
+    VisualPolicy, VisualPolicyConfig,
 };
 use crate::visual_run::{add_eval, timed, Clock, Counters};
 
@@ -46,7 +46,7 @@ use crate::visual_run::{add_eval, timed, Clock, Counters};
 pub struct AacConfig {
     pub task: String,
     pub run: RunConfig,
-    pub env: DaggerEnvConfig,
+    pub env: VisualEnvConfig,
     pub sac: SacParams,
     pub actor: VisualPolicyConfig,
     pub critic: MlpConfig,
@@ -70,7 +70,7 @@ impl AacConfig {
         Self {
             task: spec.id.clone(),
             run,
-            env: DaggerEnvConfig {
+            env: VisualEnvConfig {
                 num_envs: 8,
                 pixels: PixelEnvConfig::for_task(spec),
             },
@@ -107,12 +107,7 @@ impl TomlConfig for AacConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
-        if self.env.num_envs == 0
-            || self.env.pixels.frame_stack == 0
-            || self.env.pixels.action_repeat == 0
-        {
-            return bad("env.num_envs, env.pixels.frame_stack and env.pixels.action_repeat must be at least 1");
-        }
+        self.env.validate()?;
         if !(0.0..=1.0).contains(&s.gamma) || !(0.0..=1.0).contains(&s.tau) {
             return bad("sac.gamma and sac.tau must be in [0, 1]");
         }

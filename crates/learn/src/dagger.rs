@@ -39,8 +39,8 @@ use crate::toml_config::TomlConfig;
 use crate::train::{progress_bar, Timers};
 use crate::visual::{
     observations_to_input, open_image_replay, write_visual_checkpoint, PixelEnvConfig,
-    VisualCheckpoint, VisualPolicy, VisualPolicyConfig, VisualSidecar, VISUAL_FORMAT,
-    VISUAL_FORMAT_VERSION,
+    VisualCheckpoint, VisualEnvConfig, VisualPolicy, VisualPolicyConfig, VisualSidecar,
+    VISUAL_FORMAT, VISUAL_FORMAT_VERSION,
 };
 use crate::visual_run::{add_eval, timed, Clock, Counters};
 
@@ -71,20 +71,13 @@ pub struct DaggerParams {
     pub early_stop: bool,
 }
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DaggerEnvConfig {
-    pub num_envs: usize,
-    pub pixels: PixelEnvConfig,
-}
-
 /// Every hyperparameter of a DAgger run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DaggerConfig {
     pub task: String,
     pub run: RunConfig,
-    pub env: DaggerEnvConfig,
+    pub env: VisualEnvConfig,
     pub dagger: DaggerParams,
     pub student: VisualPolicyConfig,
     pub eval: EvalConfig,
@@ -99,7 +92,7 @@ impl DaggerConfig {
         Self {
             task: spec.id.clone(),
             run,
-            env: DaggerEnvConfig {
+            env: VisualEnvConfig {
                 num_envs: 8,
                 pixels: PixelEnvConfig::for_task(spec),
             },
@@ -140,12 +133,7 @@ impl TomlConfig for DaggerConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let d = &self.dagger;
-        if self.env.num_envs == 0
-            || self.env.pixels.frame_stack == 0
-            || self.env.pixels.action_repeat == 0
-        {
-            return bad("env.num_envs, env.pixels.frame_stack and env.pixels.action_repeat must be at least 1");
-        }
+        self.env.validate()?;
         if d.buffer_size == 0 || d.batch_size == 0 || d.n_collect == 0 {
             return bad(
                 "dagger.buffer_size, dagger.batch_size and dagger.n_collect must be positive",

@@ -99,6 +99,25 @@ impl PixelEnvConfig {
     }
 }
 
+/// The training environments of a visual learner (DAgger student or AAC).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VisualEnvConfig {
+    pub num_envs: usize,
+    pub pixels: PixelEnvConfig,
+}
+
+impl VisualEnvConfig {
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        if self.num_envs == 0 || self.pixels.frame_stack == 0 || self.pixels.action_repeat == 0 {
+            return Err(crate::config::ConfigError::Invalid(
+                "env.num_envs, env.pixels.frame_stack and env.pixels.action_repeat must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Sizes, announces and allocates the image replay for a pixel config (refusing, before any
 /// allocation, a capacity that does not fit in memory).
 pub fn open_image_replay(
