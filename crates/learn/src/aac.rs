@@ -38,7 +38,7 @@ use crate::visual::{
     observations_to_input, open_image_replay, PixelEnvConfig, VisualCheckpoint, VisualEnvConfig,
     VisualPolicy, VisualPolicyConfig,
 };
-use crate::visual_run::{add_eval, timed, Clock, Counters};
+use crate::visual_run::{add_eval, advance, timed, Clock, Counters};
 
 /// Every hyperparameter of an AAC run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -442,15 +442,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         cfg.run.seed.wrapping_add(p.counters.train_episodes),
     )?;
     let mut batch = venv.reset()?;
-    for (i, px) in batch
-        .pixels
-        .as_ref()
-        .context("pixel env gave no pixels")?
-        .iter()
-        .enumerate()
-    {
-        replay.start_episode(i, &px.rgb, &px.depth_m, &batch.states[i * sd..(i + 1) * sd])?;
-    }
+    replay.start_batch(&batch)?;
     let bar = progress_bar(
         cfg.run.progress,
         cfg.run.total_env_steps,
@@ -489,40 +481,8 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         let t = std::time::Instant::now();
         let next = venv.step(&actions)?;
         let step_wall = t.elapsed().as_secs_f64();
-        let pixels = next.pixels.as_ref().context("pixel env gave no pixels")?;
-        for i in 0..n {
-            let (next_px, next_state): (&s2v_envs::Pixels, Vec<f32>) = match &next.final_obs[i] {
-                Some(fin) => (
-                    fin.pixels
-                        .as_ref()
-                        .context("final observation without pixels")?,
-                    fin.state.iter().map(|&x| x as f32).collect(),
-                ),
-                None => (&pixels[i], next.states[i * sd..(i + 1) * sd].to_vec()),
-            };
-            let a: Vec<f32> = actions[i * ad..(i + 1) * ad]
-                .iter()
-                .map(|&x| x as f32)
-                .collect();
-            replay.push(
-                i,
-                &a,
-                next.rewards[i] as f32,
-                next.terminated[i],
-                &next_px.rgb,
-                &next_px.depth_m,
-                &next_state,
-                0,
-            )?;
-            if next.final_obs[i].is_some() {
-                replay.start_episode(
-                    i,
-                    &pixels[i].rgb,
-                    &pixels[i].depth_m,
-                    &next.states[i * sd..(i + 1) * sd],
-                )?;
-            }
-        }
+        let taken: Vec<f32> = actions.iter().map(|&x| x as f32).collect();
+        replay.push_batch(&next, &taken, 0)?;
         p.counters
             .record_collect(&next, step_wall, act_wall, n, pix.action_repeat);
         batch = next;
@@ -564,12 +524,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
                     },
                 )
             })?;
-            while p.counters.next_eval_at <= steps {
-                p.counters.next_eval_at = p
-                    .counters
-                    .next_eval_at
-                    .saturating_add(cfg.eval.every.max(1));
-            }
+            advance(&mut p.counters.next_eval_at, steps, cfg.eval.every);
             bar.set_message(format!(
                 "eval return {:.1} success {:.2}",
                 e.mean_return, e.success_rate
@@ -589,12 +544,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
                 add_eval(&mut line, e);
             }
             run.log(&line)?;
-            while p.counters.next_log_at <= steps {
-                p.counters.next_log_at = p
-                    .counters
-                    .next_log_at
-                    .saturating_add(cfg.run.log_every.max(1));
-            }
+            advance(&mut p.counters.next_log_at, steps, cfg.run.log_every);
         }
         if steps >= p.counters.next_ckpt_at || final_step {
             p.counters.timers.wall = clock.now();
@@ -614,12 +564,11 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
                 )
             })?;
             p.counters.timers.checkpoint += wall;
-            while p.counters.next_ckpt_at <= steps {
-                p.counters.next_ckpt_at = p
-                    .counters
-                    .next_ckpt_at
-                    .saturating_add(cfg.run.checkpoint_every.max(1));
-            }
+            advance(
+                &mut p.counters.next_ckpt_at,
+                steps,
+                cfg.run.checkpoint_every,
+            );
         }
         bar.set_position(steps);
     }

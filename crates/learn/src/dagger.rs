@@ -42,7 +42,7 @@ use crate::visual::{
     VisualCheckpoint, VisualEnvConfig, VisualPolicy, VisualPolicyConfig, VisualSidecar,
     VISUAL_FORMAT, VISUAL_FORMAT_VERSION,
 };
-use crate::visual_run::{add_eval, timed, Clock, Counters};
+use crate::visual_run::{add_eval, advance, timed, Clock, Counters};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -302,20 +302,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         cfg.run.seed.wrapping_add(p.rounds),
     )?;
     let mut batch = venv.reset()?;
-    for (i, px) in batch
-        .pixels
-        .as_ref()
-        .context("pixel env gave no pixels")?
-        .iter()
-        .enumerate()
-    {
-        replay.start_episode(
-            i,
-            &px.rgb,
-            &px.depth_m,
-            &batch.states[i * spec.state_dim..(i + 1) * spec.state_dim],
-        )?;
-    }
+    replay.start_batch(&batch)?;
     let n = cfg.env.num_envs;
     let sd = spec.state_dim;
     let bar = progress_bar(
@@ -361,38 +348,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
             let t = std::time::Instant::now();
             let next = venv.step(&actions)?;
             let step_wall = t.elapsed().as_secs_f64();
-            let pixels = next.pixels.as_ref().context("pixel env gave no pixels")?;
-            let ad = spec.action_dim;
-            for i in 0..n {
-                let (next_px, next_state): (&s2v_envs::Pixels, Vec<f32>) = match &next.final_obs[i]
-                {
-                    Some(fin) => (
-                        fin.pixels
-                            .as_ref()
-                            .context("final observation without pixels")?,
-                        fin.state.iter().map(|&x| x as f32).collect(),
-                    ),
-                    None => (&pixels[i], next.states[i * sd..(i + 1) * sd].to_vec()),
-                };
-                replay.push(
-                    i,
-                    &labels[i * ad..(i + 1) * ad],
-                    next.rewards[i] as f32,
-                    next.terminated[i],
-                    &next_px.rgb,
-                    &next_px.depth_m,
-                    &next_state,
-                    round,
-                )?;
-                if next.final_obs[i].is_some() {
-                    replay.start_episode(
-                        i,
-                        &pixels[i].rgb,
-                        &pixels[i].depth_m,
-                        &next.states[i * sd..(i + 1) * sd],
-                    )?;
-                }
-            }
+            replay.push_batch(&next, &labels, round)?;
             p.counters
                 .record_collect(&next, step_wall, act_wall, n, pix.action_repeat);
             batch = next;
@@ -464,12 +420,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
                     },
                 )
             })?;
-            while p.counters.next_eval_at <= steps {
-                p.counters.next_eval_at = p
-                    .counters
-                    .next_eval_at
-                    .saturating_add(cfg.eval.every.max(1));
-            }
+            advance(&mut p.counters.next_eval_at, steps, cfg.eval.every);
             bar.set_message(format!(
                 "eval return {:.1} success {:.2}",
                 e.mean_return, e.success_rate
@@ -495,12 +446,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
             line["s2v_total_env_steps"] = json!(teacher_steps + steps);
             line["s2v_total_wall_s"] = json!(teacher_wall + p.counters.timers.wall);
             run.log(&line)?;
-            while p.counters.next_log_at <= steps {
-                p.counters.next_log_at = p
-                    .counters
-                    .next_log_at
-                    .saturating_add(cfg.run.log_every.max(1));
-            }
+            advance(&mut p.counters.next_log_at, steps, cfg.run.log_every);
         }
         if steps >= p.counters.next_ckpt_at || final_round {
             let mut ckpt_wall = 0.0;
@@ -519,12 +465,11 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
                 )
             })?;
             p.counters.timers.checkpoint += ckpt_wall;
-            while p.counters.next_ckpt_at <= steps {
-                p.counters.next_ckpt_at = p
-                    .counters
-                    .next_ckpt_at
-                    .saturating_add(cfg.run.checkpoint_every.max(1));
-            }
+            advance(
+                &mut p.counters.next_ckpt_at,
+                steps,
+                cfg.run.checkpoint_every,
+            );
         }
         bar.set_position(steps);
     }

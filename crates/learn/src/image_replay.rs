@@ -11,6 +11,7 @@
 //! become invalid and are never sampled; in steady state that is only ever the oldest few.
 
 use rand::Rng;
+use s2v_envs::BatchStep;
 
 /// The shape of one rendered frame (all cameras of one step, no stacking).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -118,6 +119,8 @@ pub enum ImageReplayError {
     },
     #[error("environment {0} pushed a transition before starting an episode")]
     NoEpisode(usize),
+    #[error("a vectorised step without pixels (env {0}); the replay needs a pixel env")]
+    NoPixels(usize),
 }
 
 /// A sampled minibatch, laid out `[batch, ...]`, ready to become tensors.
@@ -322,6 +325,62 @@ impl ImageReplay {
         cursor.state.copy_from_slice(next_state);
         self.head = (self.head + 1) % self.cfg.capacity;
         self.len = (self.len + 1).min(self.cfg.capacity);
+        Ok(())
+    }
+
+    /// Starts an episode in every env of a vectorised reset.
+    pub fn start_batch(&mut self, batch: &BatchStep) -> Result<(), ImageReplayError> {
+        let pixels = batch.pixels.as_ref().ok_or(ImageReplayError::NoPixels(0))?;
+        let sd = self.cfg.state_dim;
+        for (i, px) in pixels.iter().enumerate() {
+            self.start_episode(i, &px.rgb, &px.depth_m, &batch.states[i * sd..(i + 1) * sd])?;
+        }
+        Ok(())
+    }
+
+    /// Adds one vectorised step: env `i`'s transition into its next (or, where the episode
+    /// ended, its final) observation, stored with row `i` of `actions` (the taken action, or
+    /// DAgger's label); auto-reset envs then start their new episode.
+    pub fn push_batch(
+        &mut self,
+        next: &BatchStep,
+        actions: &[f32],
+        round: u32,
+    ) -> Result<(), ImageReplayError> {
+        let pixels = next.pixels.as_ref().ok_or(ImageReplayError::NoPixels(0))?;
+        let (sd, ad) = (self.cfg.state_dim, self.cfg.action_dim);
+        for (i, px) in pixels.iter().enumerate() {
+            let state = &next.states[i * sd..(i + 1) * sd];
+            let action = &actions[i * ad..(i + 1) * ad];
+            let (reward, terminated) = (next.rewards[i] as f32, next.terminated[i]);
+            match &next.final_obs[i] {
+                Some(fin) => {
+                    let fin_px = fin.pixels.as_ref().ok_or(ImageReplayError::NoPixels(i))?;
+                    let fin_state: Vec<f32> = fin.state.iter().map(|&x| x as f32).collect();
+                    self.push(
+                        i,
+                        action,
+                        reward,
+                        terminated,
+                        &fin_px.rgb,
+                        &fin_px.depth_m,
+                        &fin_state,
+                        round,
+                    )?;
+                    self.start_episode(i, &px.rgb, &px.depth_m, state)?;
+                }
+                None => self.push(
+                    i,
+                    action,
+                    reward,
+                    terminated,
+                    &px.rgb,
+                    &px.depth_m,
+                    state,
+                    round,
+                )?,
+            }
+        }
         Ok(())
     }
 

@@ -131,3 +131,10 @@ pub fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
     *slot += t.elapsed().as_secs_f64();
     out
 }
+
+/// Moves a schedule point past `steps` in strides of `every` (at least 1).
+pub fn advance(next_at: &mut u64, steps: u64, every: u64) {
+    while *next_at <= steps {
+        *next_at = next_at.saturating_add(every.max(1));
+    }
+}
