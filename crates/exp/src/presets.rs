@@ -36,7 +36,7 @@ pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
     match Benchmark::of(task)? {
         Benchmark::Adroit => adroit(&mut cfg, task),
         Benchmark::ManiSkill => maniskill(&mut cfg, task),
-        Benchmark::Dmc => dmc(&mut cfg),
+        Benchmark::Dmc => dmc(&mut cfg, drq_action_repeat(task)?),
     }
     Ok(cfg)
 }
@@ -80,12 +80,22 @@ fn maniskill(cfg: &mut SacConfig, task: &str) {
     cfg.run.checkpoint_every = 500_000;
 }
 
-/// DMC: the paper gives DMC's discount (0.99) and UTD (0.25) in its AAC table; the rest
-/// follows the SAC literature for DMC states (2x256 MLPs, tau 0.005, batch 256, reward
-/// scale 1, the suite's own control step), with the update schedule of the released code
-/// (an update burst every 64 env steps). The temperature starts at 0.1 (as pytorch_sac for DMC):
-/// DMC rewards are at most 1 per step, and alpha = 1 drowns them in entropy for many updates.
-fn dmc(cfg: &mut SacConfig) {
+/// DrQ's action repeat for a DMC task (cartpole 8; reacher, cheetah, ball_in_cup 4; the rest 2),
+/// which the task's pixel spec carries.
+fn drq_action_repeat(task: &str) -> Result<usize, String> {
+    let env = s2v_envs::make(task).map_err(|e| e.to_string())?;
+    Ok(env.spec().default_image.action_repeat.max(1))
+}
+
+/// DMC: the paper gives DMC's discount (0.99) and UTD (0.25) in its AAC table and says the
+/// action repeat is DrQ's, so the teacher acts at the same control interval as the visual
+/// learners that follow it (and its labels are actions for that interval); the rest follows
+/// the SAC literature for DMC states (2x256 MLPs, tau 0.005, batch 256, reward scale 1), with
+/// the update schedule of the released code (an update burst every 64 env steps; env steps
+/// count control steps, so UTD 0.25 at repeat 8 is 2 updates per agent step). The temperature
+/// starts at 0.1 (as pytorch_sac for DMC): DMC rewards are at most 1 per step, and alpha = 1
+/// drowns them in entropy for many updates.
+fn dmc(cfg: &mut SacConfig, action_repeat: usize) {
     let mlp = MlpConfig {
         hidden: vec![256, 256],
         activation: Activation::Relu,
@@ -103,7 +113,7 @@ fn dmc(cfg: &mut SacConfig) {
     cfg.sac.buffer_size = 1_000_000;
     cfg.sac.init_alpha = 0.1;
     cfg.env.num_envs = 4;
-    cfg.env.action_repeat = 1;
+    cfg.env.action_repeat = action_repeat;
     cfg.run.total_env_steps = 500_000;
     cfg.run.log_every = 5_000;
     cfg.run.checkpoint_every = 20_000;
@@ -207,7 +217,11 @@ mod tests {
 
     #[test]
     fn presets_follow_the_task_prefix() {
-        assert_eq!(sac_preset("dmc/cartpole-swingup").unwrap().sac.gamma, 0.99);
+        let cartpole = sac_preset("dmc/cartpole-swingup").unwrap();
+        assert_eq!((cartpole.sac.gamma, cartpole.env.action_repeat), (0.99, 8));
+        assert_eq!(sac_preset("dmc/walker-walk").unwrap().env.action_repeat, 2);
+        assert_eq!(sac_preset("dmc/cheetah-run").unwrap().env.action_repeat, 4);
+        assert!(sac_preset("dmc/no-such-task").is_err());
         let adroit = sac_preset("adroit/hammer").unwrap();
         assert_eq!((adroit.sac.gamma, adroit.sac.batch_size), (0.95, 1024));
         assert_eq!(adroit.updates_per_burst(), 16);
