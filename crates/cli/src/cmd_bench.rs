@@ -128,7 +128,11 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         (raw / env_physics - 1.0) * 100.0
     );
 
-    for preset in [VisualPreset::Fast, VisualPreset::Reference] {
+    for preset in [
+        VisualPreset::Fast,
+        VisualPreset::FastAa,
+        VisualPreset::Reference,
+    ] {
         let cfg = PixelConfig {
             width: 84,
             height: 84,

@@ -107,6 +107,7 @@ impl TomlConfig for AacConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
+        self.run.validate()?;
         self.env.validate()?;
         if !(0.0..=1.0).contains(&s.gamma) || !(0.0..=1.0).contains(&s.tau) {
             return bad("sac.gamma and sac.tau must be in [0, 1]");
@@ -450,7 +451,8 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
     );
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
     let per_burst = cfg.updates_per_burst();
-    while p.counters.env_steps < cfg.run.total_env_steps && p.counters.env_steps < stop_at {
+    let mut spent = cfg.run.budget_spent(p.counters.env_steps, clock.now());
+    while !spent && p.counters.env_steps < stop_at {
         let mut act_wall = 0.0;
         let actions: Vec<f64> = timed(&mut act_wall, || {
             if p.counters.env_steps < cfg.sac.learning_starts {
@@ -506,9 +508,10 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         }
 
         let steps = p.counters.env_steps;
-        let final_step = steps >= cfg.run.total_env_steps || steps >= stop_at;
+        spent = cfg.run.budget_spent(steps, clock.now());
+        let final_step = spent || steps >= stop_at;
         let mut eval_now = None;
-        if steps >= p.counters.next_eval_at || (final_step && steps >= cfg.run.total_env_steps) {
+        if steps >= p.counters.next_eval_at || spent {
             let e = timed(&mut p.counters.timers.eval, || {
                 crate::eval::evaluate_with(
                     factory.clone(),
@@ -573,7 +576,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         bar.set_position(steps);
     }
     bar.finish_and_clear();
-    if p.counters.env_steps < cfg.run.total_env_steps && opts.stop_after_env_steps.is_none() {
+    if !spent && opts.stop_after_env_steps.is_none() {
         bail!("run ended before its budget");
     }
     Ok(AacSummary {

@@ -41,6 +41,12 @@ pub struct RunConfig {
     /// Environment control steps (agent steps × action repeat) summed over all training
     /// envs; every schedule (learning starts, bursts, logs, evals) counts these.
     pub total_env_steps: u64,
+    /// Also stop (with a final evaluation and checkpoint, as at `total_env_steps`) once the
+    /// run's wall-clock reaches this many seconds; 0 = no limit. For budgets set in time
+    /// (a wall-clock-matched comparison, or what a machine allows); a run stopped by it is
+    /// complete but, unlike a step budget, not reproducible in length.
+    #[serde(default)]
+    pub max_wall_s: f64,
     /// `cpu`, `cuda` or `cuda:N`; CUDA falls back to the CPU with a message when absent.
     pub device: String,
     /// libtorch intra-op threads; 0 = all cores.
@@ -118,6 +124,22 @@ pub struct EvalConfig {
     pub seed_offset: u64,
 }
 
+impl RunConfig {
+    /// Whether the run has used its budget: all its env steps, or its wall-clock limit.
+    pub fn budget_spent(&self, env_steps: u64, wall_s: f64) -> bool {
+        env_steps >= self.total_env_steps || (self.max_wall_s > 0.0 && wall_s >= self.max_wall_s)
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !self.max_wall_s.is_finite() || self.max_wall_s < 0.0 {
+            return Err(ConfigError::Invalid(
+                "run.max_wall_s must be a non-negative number of seconds (0 = no limit)".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl SacConfig {
     /// Generic defaults (the released Adroit code's SAC) for a task; presets refine them.
     pub fn defaults(task: &str) -> Self {
@@ -131,6 +153,7 @@ impl SacConfig {
             run: RunConfig {
                 seed: 0,
                 total_env_steps: 1_000_000,
+                max_wall_s: 0.0,
                 device: "cpu".into(),
                 threads: 0,
                 env_threads: 0,
@@ -185,6 +208,7 @@ impl TomlConfig for SacConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
+        self.run.validate()?;
         if self.env.num_envs == 0 {
             return bad("env.num_envs must be at least 1");
         }

@@ -133,6 +133,7 @@ impl TomlConfig for DaggerConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let d = &self.dagger;
+        self.run.validate()?;
         self.env.validate()?;
         if d.buffer_size == 0 || d.batch_size == 0 || d.n_collect == 0 {
             return bad(
@@ -317,7 +318,8 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
     let (mut since_log_loss, mut since_log_taken, mut since_log_rounds) = (0.0, 0u64, 0u64);
 
-    while p.counters.env_steps < cfg.run.total_env_steps && p.counters.env_steps < stop_at {
+    let mut spent = cfg.run.budget_spent(p.counters.env_steps, clock.now());
+    while !spent && p.counters.env_steps < stop_at {
         p.rounds += 1;
         let round = p.rounds as u32;
         for _ in 0..vec_steps_per_round {
@@ -404,9 +406,10 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         }
 
         let steps = p.counters.env_steps;
-        let final_round = steps >= cfg.run.total_env_steps || steps >= stop_at;
+        spent = cfg.run.budget_spent(steps, clock.now());
+        let final_round = spent || steps >= stop_at;
         let mut eval_now = None;
-        if steps >= p.counters.next_eval_at || (final_round && steps >= cfg.run.total_env_steps) {
+        if steps >= p.counters.next_eval_at || spent {
             let e = timed(&mut p.counters.timers.eval, || {
                 crate::eval::evaluate_with(
                     factory.clone(),
@@ -474,7 +477,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
         bar.set_position(steps);
     }
     bar.finish_and_clear();
-    if p.counters.env_steps < cfg.run.total_env_steps && opts.stop_after_env_steps.is_none() {
+    if !spent && opts.stop_after_env_steps.is_none() {
         bail!("run ended before its budget");
     }
     Ok(DaggerSummary {

@@ -244,7 +244,9 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
     let mut obs = envs.reset()?.states;
     let mut interrupted = false;
 
-    while p.env_steps < cfg.run.total_env_steps {
+    let wall_now = || wall_before + started.elapsed().as_secs_f64();
+    let mut finished = cfg.run.budget_spent(p.env_steps, wall_now());
+    while !finished {
         // Collect one step of every env.
         let t = Instant::now();
         let actions: Vec<f32> = if p.env_steps < cfg.sac.learning_starts {
@@ -311,7 +313,7 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
         }
         p.timers.update += t.elapsed().as_secs_f64();
 
-        let finished = p.env_steps >= cfg.run.total_env_steps;
+        finished = cfg.run.budget_spent(p.env_steps, wall_now());
         let eval_due = p.env_steps >= p.next_eval_at || finished;
         let log_due = eval_due || p.env_steps >= p.next_log_at;
         if eval_due {

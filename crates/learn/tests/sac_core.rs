@@ -10,6 +10,7 @@ use s2v_learn::checkpoint::{CheckpointError, Loaded, PolicyCheckpoint};
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig, TwinCritic};
 use s2v_learn::replay::ReplayBuffer;
 use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};
+use s2v_learn::toml_config::TomlConfig;
 use s2v_learn::train::{train, write_agent_checkpoint, TrainOptions};
 use tch::{Device, Kind, Tensor};
 
@@ -288,4 +289,44 @@ fn corrupt_or_mismatched_checkpoints_are_refused() {
         .expect("must fail")
         .to_string();
     assert!(err.contains("no checkpoint"), "{err}");
+}
+
+#[test]
+fn a_wall_clock_budget_ends_the_run_like_its_step_budget() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = tiny_config("test/two-state");
+    cfg.run.total_env_steps = u64::MAX / 2;
+    cfg.run.max_wall_s = 1.0;
+    cfg.run.checkpoint_every = 0;
+    cfg.run.save_buffer = false;
+    cfg.eval.every = 0;
+    cfg.eval.episodes = 1;
+    let summary = train(TrainOptions {
+        config: cfg,
+        out_dir: dir.path().to_path_buf(),
+        resume: false,
+        factory: Some(two_state_factory(Ending::Truncate)),
+        stop_after_env_steps: None,
+        visual_preset: None,
+    })
+    .unwrap();
+    assert!(!summary.interrupted);
+    assert!(summary.timers.wall >= 1.0 && summary.timers.wall < 30.0);
+    assert!(summary.env_steps > 0 && summary.env_steps < u64::MAX / 2);
+    // As at the end of a step budget: a final evaluation, a metrics line and a checkpoint.
+    assert!(summary.last_eval.is_some());
+    let lines = s2v_learn::run_dir::read_metrics(dir.path()).unwrap();
+    let last = lines.last().unwrap();
+    assert_eq!(last["env_steps"].as_u64(), Some(summary.env_steps));
+    assert!(last["eval_return"].is_number());
+    let policy = PolicyCheckpoint::load(dir.path(), Device::Cpu).unwrap();
+    assert_eq!(policy.sidecar.env_steps, summary.env_steps);
+
+    let mut bad = tiny_config("test/two-state");
+    bad.run.max_wall_s = -1.0;
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("max_wall_s"));
 }

@@ -32,6 +32,11 @@ pub enum VisualPreset {
     /// nearly identical images (see `docs/benchmarks.md`). The default for learning.
     #[default]
     Fast,
+    /// `Fast` with the model's multisampling kept: thin geometry (a cartpole's pole) moves by
+    /// sub-pixel amounts in smooth grey levels instead of jumping a pixel at a time, which a
+    /// visual policy needs for fine balance at 64–84 px.
+    #[serde(rename = "fast-aa")]
+    FastAa,
 }
 
 impl VisualPreset {
@@ -39,6 +44,7 @@ impl VisualPreset {
         match self {
             VisualPreset::Reference => "reference",
             VisualPreset::Fast => "fast",
+            VisualPreset::FastAa => "fast-aa",
         }
     }
 }
@@ -49,8 +55,9 @@ impl std::str::FromStr for VisualPreset {
         match s {
             "reference" => Ok(Self::Reference),
             "fast" => Ok(Self::Fast),
+            "fast-aa" => Ok(Self::FastAa),
             other => Err(format!(
-                "unknown visual preset '{other}' (expected 'reference' or 'fast')"
+                "unknown visual preset '{other}' (expected 'reference', 'fast' or 'fast-aa')"
             )),
         }
     }
@@ -178,10 +185,12 @@ impl Renderer {
         let gl = Gl::new()?;
         gl.make_current()?;
         let mut context_model = model.try_clone();
-        if preset == VisualPreset::Fast {
+        if preset != VisualPreset::Reference {
             let quality = &mut context_model.raw_mut().vis.quality;
             quality.shadowsize = quality.shadowsize.min(FAST_SHADOW_SIZE);
-            quality.offsamples = 0;
+            if preset == VisualPreset::Fast {
+                quality.offsamples = 0;
+            }
         }
         let buffer = (
             context_model.raw().vis.global.offwidth.max(1) as usize,
@@ -202,7 +211,7 @@ impl Renderer {
             ffi::mjv_defaultScene(scene.as_mut());
             let max_geom = 1000.max(2 * model.ngeom() as i32 + 100);
             ffi::mjv_makeScene(model.as_ptr(), scene.as_mut(), max_geom);
-            if preset == VisualPreset::Fast {
+            if preset != VisualPreset::Reference {
                 scene.flags[ffi::mjtRndFlag::mjRND_REFLECTION as usize] = 0;
             }
             let mut option: ffi::mjvOption = std::mem::zeroed();

@@ -206,3 +206,50 @@ fn same_state_gives_identical_pixels_and_threads_render_independently() {
     let c = std::thread::spawn(move || render_once(m)).join().unwrap();
     assert_eq!(a, c);
 }
+
+#[test]
+fn fast_aa_is_closer_to_a_supersampled_frame_than_fast() {
+    let model = cartpole();
+    let mut data = Data::new(model.clone());
+    data.qpos_mut()[1] = 0.3;
+    data.forward();
+    let mut render = |preset: VisualPreset, size: usize| {
+        Renderer::new(model.clone(), preset)
+            .unwrap()
+            .render(&mut data, &Camera::Index(0), size, size, false)
+            .unwrap()
+            .rgb
+    };
+    let (n, k) = (48usize, 4usize);
+    // Box-filtered 4x supersampling stands in for the ideal anti-aliased frame.
+    let hi = render(VisualPreset::Fast, n * k);
+    let mut ideal = vec![0f64; n * n * 3];
+    for y in 0..n * k {
+        for x in 0..n * k {
+            for c in 0..3 {
+                ideal[((y / k) * n + x / k) * 3 + c] += hi[(y * n * k + x) * 3 + c] as f64;
+            }
+        }
+    }
+    ideal.iter_mut().for_each(|v| *v /= (k * k) as f64);
+    let error = |rgb: &[u8]| {
+        rgb.iter()
+            .zip(&ideal)
+            .map(|(&a, &b)| (a as f64 - b).powi(2))
+            .sum::<f64>()
+            / ideal.len() as f64
+    };
+    let (fast, aa) = (
+        error(&render(VisualPreset::Fast, n)),
+        error(&render(VisualPreset::FastAa, n)),
+    );
+    assert!(
+        aa < fast,
+        "fast-aa error {aa:.2} should be below fast's {fast:.2}"
+    );
+    assert_eq!("fast-aa".parse::<VisualPreset>(), Ok(VisualPreset::FastAa));
+    assert!("blurry"
+        .parse::<VisualPreset>()
+        .unwrap_err()
+        .contains("fast-aa"));
+}
