@@ -224,7 +224,7 @@ mod tests {
         assert!(sac_preset("dmc/no-such-task").is_err());
         let adroit = sac_preset("adroit/hammer").unwrap();
         assert_eq!((adroit.sac.gamma, adroit.sac.batch_size), (0.95, 1024));
-        assert_eq!(adroit.updates_per_burst(), 16);
+        assert_eq!(adroit.sac.updates_per_burst(), 16);
         assert_eq!(sac_preset("adroit/relocate").unwrap().sac.reward_scale, 1.0);
         assert_eq!(
             sac_preset("maniskill/PegInsertionSide").unwrap().sac.gamma,

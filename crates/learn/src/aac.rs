@@ -97,10 +97,6 @@ impl AacConfig {
             },
         }
     }
-
-    pub fn updates_per_burst(&self) -> u64 {
-        ((self.sac.training_freq as f64 * self.sac.utd).round() as u64).max(1)
-    }
 }
 
 impl TomlConfig for AacConfig {
@@ -108,6 +104,7 @@ impl TomlConfig for AacConfig {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
         self.run.validate()?;
+        self.eval.validate()?;
         self.env.validate()?;
         if !(0.0..=1.0).contains(&s.gamma) || !(0.0..=1.0).contains(&s.tau) {
             return bad("sac.gamma and sac.tau must be in [0, 1]");
@@ -125,10 +122,6 @@ impl TomlConfig for AacConfig {
         if self.log_std_min >= self.log_std_max {
             return bad("log_std_min must be below log_std_max");
         }
-        if self.eval.episodes == 0 {
-            return bad("eval.episodes must be at least 1");
-        }
-        runtime::parse_device(&self.run.device).map_err(ConfigError::Invalid)?;
         Ok(())
     }
 }
@@ -450,7 +443,7 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
         p.counters.env_steps,
     );
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
-    let per_burst = cfg.updates_per_burst();
+    let per_burst = cfg.sac.updates_per_burst();
     let mut spent = cfg.run.budget_spent(p.counters.env_steps, clock.now());
     while !spent && p.counters.env_steps < stop_at {
         let mut act_wall = 0.0;

@@ -136,7 +136,26 @@ impl RunConfig {
                 "run.max_wall_s must be a non-negative number of seconds (0 = no limit)".into(),
             ));
         }
+        crate::runtime::parse_device(&self.device).map_err(ConfigError::Invalid)?;
         Ok(())
+    }
+}
+
+impl EvalConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.episodes == 0 {
+            return Err(ConfigError::Invalid(
+                "eval.episodes must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SacParams {
+    /// Updates in one burst of `training_freq` env steps.
+    pub fn updates_per_burst(&self) -> u64 {
+        ((self.training_freq as f64 * self.utd).round() as u64).max(1)
     }
 }
 
@@ -197,11 +216,6 @@ impl SacConfig {
             },
         }
     }
-
-    /// Updates in one burst.
-    pub fn updates_per_burst(&self) -> u64 {
-        ((self.sac.training_freq as f64 * self.sac.utd).round() as u64).max(1)
-    }
 }
 
 impl TomlConfig for SacConfig {
@@ -209,6 +223,7 @@ impl TomlConfig for SacConfig {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let s = &self.sac;
         self.run.validate()?;
+        self.eval.validate()?;
         if self.env.num_envs == 0 {
             return bad("env.num_envs must be at least 1");
         }
@@ -239,10 +254,6 @@ impl TomlConfig for SacConfig {
         if self.network.log_std_min >= self.network.log_std_max {
             return bad("network.log_std_min must be below network.log_std_max");
         }
-        if self.eval.episodes == 0 {
-            return bad("eval.episodes must be at least 1");
-        }
-        crate::runtime::parse_device(&self.run.device).map_err(ConfigError::Invalid)?;
         Ok(())
     }
 }

@@ -134,6 +134,7 @@ impl TomlConfig for DaggerConfig {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let d = &self.dagger;
         self.run.validate()?;
+        self.eval.validate()?;
         self.env.validate()?;
         if d.buffer_size == 0 || d.batch_size == 0 || d.n_collect == 0 {
             return bad(
@@ -150,10 +151,6 @@ impl TomlConfig for DaggerConfig {
                 "dagger.utd and dagger.lr must be positive and dagger.bc_threshold non-negative",
             );
         }
-        if self.eval.episodes == 0 {
-            return bad("eval.episodes must be at least 1");
-        }
-        runtime::parse_device(&self.run.device).map_err(ConfigError::Invalid)?;
         Ok(())
     }
 }

@@ -175,7 +175,7 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
     let mut agent = SacAgent::new(&shape, &cfg, device);
     let mut buffer = ReplayBuffer::new(cfg.sac.buffer_size, spec.state_dim, spec.action_dim);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.run.seed);
-    let per_burst = cfg.updates_per_burst();
+    let per_burst = cfg.sac.updates_per_burst();
     let mut p = Progress {
         next_burst_at: cfg.sac.training_freq,
         next_log_at: cfg.run.log_every.max(1),
