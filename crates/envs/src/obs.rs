@@ -56,3 +56,15 @@ pub struct PhysicsState {
     pub qvel: Vec<f64>,
     pub act: Vec<f64>,
 }
+
+impl PhysicsState {
+    /// The state of a MuJoCo simulation, as every suite reports it.
+    pub fn of(data: &s2v_sim::Data) -> Self {
+        Self {
+            time: data.time(),
+            qpos: data.qpos().to_vec(),
+            qvel: data.qvel().to_vec(),
+            act: data.act().to_vec(),
+        }
+    }
+}

@@ -562,12 +562,7 @@ impl<T: DmcTask> Env for DmcEnv<T> {
     }
 
     fn physics_state(&self) -> PhysicsState {
-        PhysicsState {
-            time: self.data.time(),
-            qpos: self.data.qpos().to_vec(),
-            qvel: self.data.qvel().to_vec(),
-            act: self.data.act().to_vec(),
-        }
+        PhysicsState::of(&self.data)
     }
 
     fn task_state(&self) -> serde_json::Value {

@@ -799,13 +799,7 @@ impl<T: MobileTask> Env for MobileEnv<T> {
     }
 
     fn physics_state(&self) -> PhysicsState {
-        let d = &self.sim.data;
-        PhysicsState {
-            time: d.time(),
-            qpos: d.qpos().to_vec(),
-            qvel: d.qvel().to_vec(),
-            act: d.act().to_vec(),
-        }
+        PhysicsState::of(&self.sim.data)
     }
 
     fn task_state(&self) -> serde_json::Value {
