@@ -11,6 +11,8 @@ pub enum EnvError {
     NotReset { task: String },
     #[error("task {task}: {reason}")]
     BadOption { task: String, reason: String },
+    #[error("task {task}: cannot load its real models: {reason}")]
+    Assets { task: String, reason: String },
     #[error("task {task}: {source}")]
     Sim {
         task: String,

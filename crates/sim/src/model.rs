@@ -561,6 +561,8 @@ impl Data {
         cvel, cvel_mut: f64 = cvel[nbody * 6];
         geom_xpos, geom_xpos_mut: f64 = geom_xpos[ngeom * 3];
         geom_xmat, geom_xmat_mut: f64 = geom_xmat[ngeom * 9];
+        /// World joint axes (hinge and slide), valid after `forward`.
+        xaxis, xaxis_mut: f64 = xaxis[njnt * 3];
         site_xpos, site_xpos_mut: f64 = site_xpos[nsite * 3];
         site_xmat, site_xmat_mut: f64 = site_xmat[nsite * 9];
         cam_xpos, cam_xpos_mut: f64 = cam_xpos[ncam * 3];

@@ -17,10 +17,12 @@
 pub mod articulated;
 pub mod controllers;
 pub mod math;
+pub mod mesh_file;
 pub mod mobile;
 pub mod move_bucket;
 pub mod objects;
 pub mod open_cabinet_drawer;
+pub mod partnet;
 pub mod peg_insertion_side;
 pub mod pick_clutter;
 pub mod pick_cube;
@@ -31,6 +33,7 @@ pub mod scripted;
 pub mod stack_cube;
 pub mod stand_ins;
 pub mod turn_faucet;
+pub mod urdf;
 
 use std::sync::Arc;
 
@@ -149,6 +152,9 @@ pub struct ManiSkillOptions {
     pub control: Option<ControlMode>,
     pub reward_mode: RewardMode,
     pub pixels: Option<PixelConfig>,
+    /// Real PartNet-Mobility models for the faucet, cabinet and bucket tasks (layout in
+    /// [`partnet`]); `None`: the folder named by `S2V_PARTNET_DIR`, else the stand-ins.
+    pub partnet_dir: Option<std::path::PathBuf>,
 }
 
 struct Sim {

@@ -158,6 +158,7 @@ impl ManiTask for PegInsertionSide {
         }
         bodies.push_str("</body>\n");
         TaskObjects {
+            contact: String::new(),
             assets: String::new(),
             bodies,
         }

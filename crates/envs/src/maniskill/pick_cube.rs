@@ -60,6 +60,7 @@ impl ManiTask for PickCube {
     }
     fn objects(&self) -> TaskObjects {
         TaskObjects {
+            contact: String::new(),
             assets: String::new(),
             bodies: free_box_xml("cube", [CUBE_HALF; 3], [1.0, 0.0, 0.0, 1.0], 1000.0),
         }

@@ -155,6 +155,7 @@ impl ManiTask for PickSingle {
     }
     fn objects(&self) -> TaskObjects {
         TaskObjects {
+            contact: String::new(),
             assets: self.object.asset_xml("obj"),
             bodies: self
                 .object

@@ -26,6 +26,8 @@ pub struct TaskObjects {
     pub assets: String,
     /// Bodies, sites and geoms placed directly in `<worldbody>`.
     pub bodies: String,
+    /// `<exclude>` pairs for `<contact>`.
+    pub contact: String,
 }
 
 /// MuJoCo camera quaternion for a camera whose SAPIEN frame (x forward, y left, z up) has
@@ -130,6 +132,8 @@ pub fn scene_xml(
 <geom name="ground" class="static" type="plane" size="4 4 0.1" rgba="{gr} {gg} {gb} 1"/>
 <camera name="base_camera" pos="{ex} {ey} {ez}" xyaxes="{xyaxes}" fovy="{fovy}"/>
 {bodies}{task_bodies}</worldbody>
+<contact>
+{task_contact}</contact>
 <actuator>
 {actuators}</actuator>
 </mujoco>
@@ -147,6 +151,7 @@ pub fn scene_xml(
         xyaxes = look_at_xyaxes(base_camera.0, base_camera.1),
         fovy = BASE_FOVY.to_degrees(),
         task_bodies = objects.bodies,
+        task_contact = objects.contact,
         actuators = robot.actuators,
     );
     Ok(xml)

@@ -83,6 +83,7 @@ impl ManiTask for StackCube {
             1000.0,
         ));
         TaskObjects {
+            contact: String::new(),
             assets: String::new(),
             bodies,
         }

@@ -2,6 +2,9 @@
 //! faucets, cabinets, buckets): here they run on procedural stand-ins, named as such in the
 //! registry. Registry entries, builders and scripted solutions of those tasks.
 
+use std::sync::Arc;
+
+use super::partnet::{self, Category, PartNetModel};
 use super::scripted::ScriptedPolicy;
 use super::{boxed, entry, ManiSkillOptions, RewardVersion};
 use crate::registry::TaskEntry;
@@ -27,6 +30,17 @@ pub fn build(
             "v1"
         }
     );
+    let real = |category: Category| -> Result<Option<Arc<Vec<PartNetModel>>>, EnvError> {
+        let Some(dir) = partnet::resolve_dir(options.partnet_dir.as_deref()) else {
+            return Ok(None);
+        };
+        partnet::load_category(&dir, category)
+            .map(Some)
+            .map_err(|reason| EnvError::Assets {
+                task: id.clone(),
+                reason,
+            })
+    };
     Some(match name {
         "open-cabinet-drawer" => super::mobile::MobileEnv::new(
             super::open_cabinet_drawer::OpenCabinetDrawer::new(version == RewardVersion::V1),
@@ -45,9 +59,16 @@ pub fn build(
         "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
         "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
-        "turn-faucet" if version == RewardVersion::V0 => {
-            boxed(super::turn_faucet::TurnFaucet::new(), version, options)
-        }
+        "turn-faucet" if version == RewardVersion::V0 => match real(Category::Faucet) {
+            Err(e) => Err(e),
+            Ok(None) => boxed(super::turn_faucet::TurnFaucet::new(), version, options),
+            Ok(Some(models)) => super::turn_faucet::TurnFaucet::with_models(models)
+                .map_err(|reason| EnvError::Assets {
+                    task: id.clone(),
+                    reason,
+                })
+                .and_then(|task| boxed(task, version, options)),
+        },
         _ => return None,
     })
 }

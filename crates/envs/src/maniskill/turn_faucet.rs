@@ -1,5 +1,6 @@
 //! `envs/misc/turn_faucet.py` (TurnFaucet-v0) on procedural stand-in faucets
-//! ([`super::articulated::Faucet`]): turn the switch past 90% of its range.
+//! ([`super::articulated::Faucet`]), or on the real PartNet-Mobility faucets when the user has
+//! them ([`super::partnet`]): turn the switch past 90% of its range.
 //!
 //! ManiSkill puts the robot base at x = −0.56 here; the shared Panda scene keeps it at
 //! −0.615, so the faucet, its randomisation and the base camera are shifted by −0.055 m in x
@@ -10,14 +11,19 @@
 //! target_joint_axis 3, target_link_pos 3, angle_dist 1. The rgbd extra drops angle_dist (39).
 
 use std::cell::Cell;
+use std::sync::Arc;
+
+use rand::Rng;
 
 use rand_distr::{Distribution, Uniform};
 use s2v_sim::{Data, Model, ObjKind, SimError};
 
-use super::articulated::Faucet;
+use super::articulated::{Faucet, FAUCET_DENSITY, SWITCH_DAMPING, SWITCH_FRICTION};
 use super::math::{self, Pose, V3};
+use super::partnet::{PartNetModel, Placement};
 use super::robot::Panda;
 use super::scene::TaskObjects;
+use super::urdf::JointKind;
 use super::{ControlMode, Ctx, Evaluation, ManiTask, RewardVersion};
 use crate::TaskRng;
 
@@ -81,12 +87,27 @@ pub fn cloud_distance(a: &[V3], b: &[V3]) -> f64 {
 
 struct Bound {
     switch_body: usize,
+    joint_index: usize,
     joint_qpos: usize,
     fingers: FingerClouds,
 }
 
+/// The real model an episode uses and its target switch.
+struct RealFaucet {
+    model: usize,
+    /// URDF indices of the target switch's link and joint.
+    link: usize,
+    joint: usize,
+}
+
+/// Prefix of the real faucet's MuJoCo names.
+const REAL_PREFIX: &str = "faucet";
+
 pub struct TurnFaucet {
     pub faucet: Faucet,
+    /// Real models to draw from instead of stand-ins.
+    models: Option<Arc<Vec<PartNetModel>>>,
+    real: Option<RealFaucet>,
     pub base_pos: V3,
     pub base_yaw: f64,
     pub init_angle: f64,
@@ -105,6 +126,8 @@ impl TurnFaucet {
             target_angle: 0.9 * faucet.range_max,
             switch_points: faucet.switch_points(),
             faucet,
+            models: None,
+            real: None,
             base_pos: [SHIFT_X, 0.0, 0.0],
             base_yaw: 0.0,
             init_angle: 0.0,
@@ -114,8 +137,36 @@ impl TurnFaucet {
             last_angle_diff: Cell::new(0.0),
         }
     }
+    /// The task on real models (see [`super::partnet`]); each must have a revolute switch.
+    pub fn with_models(models: Arc<Vec<PartNetModel>>) -> Result<Self, String> {
+        for m in models.iter() {
+            if switch_links(m).is_empty() {
+                return Err(format!(
+                    "faucet {}: no revolute link marked \"switch\" in its semantics",
+                    m.id
+                ));
+            }
+        }
+        let mut task = Self::new();
+        task.models = Some(models);
+        task.reconfigure(&mut crate::rng::task_rng(0));
+        Ok(task)
+    }
     fn bound(&self) -> &Bound {
         self.bound.as_ref().expect("task is bound")
+    }
+    fn real_model(&self) -> Option<(&PartNetModel, &RealFaucet)> {
+        Some((
+            &self.models.as_ref()?[self.real.as_ref()?.model],
+            self.real.as_ref()?,
+        ))
+    }
+    /// The target switch's joint limits.
+    fn switch_limits(&self) -> (f64, f64) {
+        match self.real_model() {
+            Some((m, r)) => m.urdf.joints[r.joint].limits,
+            None => (0.0, self.faucet.range_max),
+        }
     }
     pub fn current_angle(&self, data: &Data) -> f64 {
         data.qpos()[self.bound().joint_qpos]
@@ -167,7 +218,11 @@ impl ManiTask for TurnFaucet {
         "turn-faucet"
     }
     fn reference(&self) -> &'static str {
-        "TurnFaucet-v0 (procedural stand-in faucets)"
+        if self.models.is_some() {
+            "TurnFaucet-v0 (PartNet-Mobility faucets)"
+        } else {
+            "TurnFaucet-v0 (procedural stand-in faucets)"
+        }
     }
     fn default_control(&self) -> ControlMode {
         ControlMode::PdEeDeltaPose
@@ -176,27 +231,92 @@ impl ManiTask for TurnFaucet {
         ([-0.4 + SHIFT_X, 0.0, 0.3], [SHIFT_X, 0.0, 0.1])
     }
     fn objects(&self) -> TaskObjects {
+        let Some((m, _)) = self.real_model() else {
+            return TaskObjects {
+                contact: String::new(),
+                assets: String::new(),
+                bodies: self.faucet.body_xml(self.base_pos, self.base_yaw),
+            };
+        };
+        let switches: Vec<usize> = switch_links(m).iter().map(|s| s.1).collect();
+        let xml = m.mjcf(
+            &Placement {
+                prefix: REAL_PREFIX,
+                pos: self.base_pos,
+                quat: math::yaw_quat(self.base_yaw),
+                free_root: false,
+                density: m.info["density"].as_f64().unwrap_or(FAUCET_DENSITY),
+                no_self_collision: false,
+                rgba: [0.667, 0.667, 0.667, 1.0],
+            },
+            |joint| {
+                let switch = switches
+                    .iter()
+                    .any(|&j| m.urdf.joints[j].name == joint.name);
+                // turn_faucet.py: every joint friction 1 / damping 10, switches 0.1 / 2.
+                let (friction, damping) = if switch {
+                    (SWITCH_FRICTION, SWITCH_DAMPING)
+                } else {
+                    (1.0, 10.0)
+                };
+                format!(r#"frictionloss="{friction}" damping="{damping}""#)
+            },
+        );
         TaskObjects {
-            assets: String::new(),
-            bodies: self.faucet.body_xml(self.base_pos, self.base_yaw),
+            assets: xml.assets,
+            bodies: xml.bodies,
+            contact: xml.contact,
         }
     }
     fn reconfigure(&mut self, rng: &mut TaskRng) -> bool {
+        let u = Uniform::new(-0.05, 0.05);
+        let yaw = Uniform::new(-std::f64::consts::PI / 12.0, std::f64::consts::PI / 12.0);
+        if let Some(models) = &self.models {
+            let model = rng.gen_range(0..models.len());
+            let m = &models[model];
+            let switches = switch_links(m);
+            let (link, joint) = switches[rng.gen_range(0..switches.len())];
+            // The meta file's offset is the scaled -bbox_min; 1 cm of clearance on top.
+            let offset_z = m.info["offset"][2]
+                .as_f64()
+                .unwrap_or_else(|| -m.bounds_at(&m.lower_limits()).map_or(0.0, |b| b.0[2]));
+            self.base_pos = [u.sample(rng) + SHIFT_X, u.sample(rng), offset_z + 0.01];
+            self.base_yaw = yaw.sample(rng);
+            self.switch_points = super::mesh_file::sample_surface(&m.collision[link], 256, rng);
+            let (lo, hi) = m.urdf.joints[joint].limits;
+            self.init_angle = if lo.is_finite() { lo } else { 0.0 };
+            self.target_angle = if hi.is_finite() {
+                lo + 0.9 * (hi - lo)
+            } else {
+                std::f64::consts::FRAC_PI_2
+            };
+            self.real = Some(RealFaucet { model, link, joint });
+            return true;
+        }
         self.faucet = Faucet::random(rng);
         self.switch_points = self.faucet.switch_points();
-        let u = Uniform::new(-0.05, 0.05);
         self.base_pos = [u.sample(rng) + SHIFT_X, u.sample(rng), 0.01];
-        let yaw = std::f64::consts::PI / 12.0;
-        self.base_yaw = Uniform::new(-yaw, yaw).sample(rng);
+        self.base_yaw = yaw.sample(rng);
         self.init_angle = 0.0;
         self.target_angle = 0.9 * self.faucet.range_max;
         true
     }
     fn bind(&mut self, model: &Model) -> Result<(), SimError> {
-        let joint = model.require_id(ObjKind::Joint, "faucet_switch_joint")?;
+        let (body, joint) = match self.real_model() {
+            Some((m, r)) => (
+                m.body_name(REAL_PREFIX, r.link),
+                m.joint_name(REAL_PREFIX, r.joint),
+            ),
+            None => (
+                "faucet_switch".to_string(),
+                "faucet_switch_joint".to_string(),
+            ),
+        };
+        let joint = model.require_id(ObjKind::Joint, &joint)?;
         let robot = Panda::bind(model)?;
         self.bound = Some(Bound {
-            switch_body: model.require_id(ObjKind::Body, "faucet_switch")?,
+            switch_body: model.require_id(ObjKind::Body, &body)?,
+            joint_index: joint,
             joint_qpos: model.jnt_qposadr()[joint] as usize,
             fingers: FingerClouds::bind(model, &robot),
         });
@@ -206,11 +326,25 @@ impl ManiTask for TurnFaucet {
         FAUCET_QPOS
     }
     fn initialize_episode(&mut self, data: &mut Data, _rng: &mut TaskRng) {
+        if let Some((m, _)) = self.real_model() {
+            // The qpos after loading: every joint at 0 clamped into its limits.
+            let model = data.model().clone();
+            for (j, joint) in m.urdf.joints.iter().enumerate() {
+                if joint.kind == JointKind::Fixed {
+                    continue;
+                }
+                if let Some(id) = model.id(ObjKind::Joint, &m.joint_name(REAL_PREFIX, j)) {
+                    let (lo, hi) = joint.limits;
+                    data.qpos_mut()[model.jnt_qposadr()[id] as usize] = 0.0f64.clamp(lo, hi);
+                }
+            }
+        }
         let q = self.bound().joint_qpos;
         data.qpos_mut()[q] = self.init_angle;
         data.forward();
-        let base = math::axis_angle([0.0, 0.0, self.base_yaw]);
-        self.joint_axis = math::mat_vec(&base, self.faucet.axis());
+        // The joint frame's x axis in SAPIEN is the hinge axis: MuJoCo's world joint axis.
+        let j = self.bound().joint_index;
+        self.joint_axis = data.xaxis()[3 * j..3 * j + 3].try_into().unwrap();
         let b = self.bound().switch_body;
         self.link_pos = data.xipos()[3 * b..3 * b + 3].try_into().unwrap();
         self.sync_angle_memory(data);
@@ -248,6 +382,17 @@ impl ManiTask for TurnFaucet {
         10.0
     }
     fn task_state(&self) -> serde_json::Value {
+        if let Some((m, r)) = self.real_model() {
+            return serde_json::json!({
+                "model_id": m.id,
+                "target_link": m.urdf.links[r.link].name,
+                "switch_limits": self.switch_limits(),
+                "base_pos": self.base_pos,
+                "base_yaw": self.base_yaw,
+                "target_angle": self.target_angle,
+                "joint_axis": self.joint_axis,
+            });
+        }
         let base = math::axis_angle([0.0, 0.0, self.base_yaw]);
         let pivot = math::add(
             self.base_pos,
@@ -263,6 +408,32 @@ impl ManiTask for TurnFaucet {
             "lever_direction": math::mat_vec(&base, self.faucet.lever_direction()),
         })
     }
+}
+
+/// `(link, joint)` URDF indices of a model's switches: links the meta file's semantics mark
+/// "switch" whose parent joint turns.
+pub fn switch_links(m: &PartNetModel) -> Vec<(usize, usize)> {
+    let names: Vec<&str> = m.info["semantics"]
+        .as_array()
+        .map(|s| {
+            s.iter()
+                .filter(|e| e[2].as_str() == Some("switch"))
+                .filter_map(|e| e[0].as_str())
+                .collect()
+        })
+        .unwrap_or_default();
+    names
+        .iter()
+        .filter_map(|n| {
+            let link = m.link_index(n)?;
+            let joint = m.urdf.joints.iter().position(|j| j.child == link)?;
+            matches!(
+                m.urdf.joints[joint].kind,
+                JointKind::Revolute | JointKind::Continuous
+            )
+            .then_some((link, joint))
+        })
+        .collect()
 }
 
 /// Scripted turn: lower the closed fingers beside the lever, on the side it turns away
