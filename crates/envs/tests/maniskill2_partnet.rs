@@ -167,6 +167,7 @@ fn faucet_switch_turns_within_its_limits_and_clears_its_base() {
                 free_root: false,
                 density: m.info["density"].as_f64().unwrap_or(8000.0),
                 no_self_collision: false,
+                limit_margin: 0.0,
                 rgba: [0.7, 0.7, 0.7, 1.0],
             },
             |_| r#"damping="2" frictionloss="0.1""#.to_string(),
@@ -303,4 +304,294 @@ fn missing_or_broken_real_models_name_the_file() {
         reason.contains("lever.obj") && reason.contains("line 1"),
         "{reason}"
     );
+}
+
+/// A cabinet URDF: an open-fronted carcass (front toward −x, bottom at z = −0.2) and drawers
+/// sliding along −x, each with a front, a tray and a handle visual; `door` adds a revolute
+/// door without a handle (not a target, but a joint of the qpos layout).
+fn cabinet_urdf(drawer_zs: &[f64], door: bool) -> String {
+    let mut links = String::from(
+        r#"<link name="base"/>
+  <link name="link_0"><visual name="frame-1"><geometry><mesh filename="cvx/carcass.obj"/></geometry></visual>
+    <collision><geometry><mesh filename="cvx/carcass.obj"/></geometry></collision></link>
+"#,
+    );
+    let mut joints = String::from(
+        r#"<joint name="joint_0" type="fixed"><parent link="base"/><child link="link_0"/></joint>
+"#,
+    );
+    for (k, z) in drawer_zs.iter().enumerate() {
+        let n = k + 1;
+        links.push_str(&format!(
+            r#"<link name="link_{n}">
+    <visual name="drawer_front-{n}"><geometry><mesh filename="cvx/drawer.obj"/></geometry></visual>
+    <visual name="handle-{n}"><geometry><mesh filename="textured_objs/handle.obj"/></geometry></visual>
+    <collision><geometry><mesh filename="cvx/drawer.obj"/></geometry></collision>
+    <collision><geometry><mesh filename="textured_objs/handle.obj"/></geometry></collision></link>
+"#
+        ));
+        joints.push_str(&format!(
+            r#"<joint name="joint_{n}" type="prismatic"><origin xyz="-0.25 0 {z}"/><axis xyz="-1 0 0"/>
+    <parent link="link_0"/><child link="link_{n}"/><limit lower="0" upper="0.3"/></joint>
+"#
+        ));
+    }
+    if door {
+        let n = drawer_zs.len() + 1;
+        links.push_str(&format!(
+            r#"<link name="link_{n}"><collision><origin xyz="0 0.2 0"/><geometry><box size="0.02 0.4 0.1"/></geometry></collision></link>
+"#
+        ));
+        joints.push_str(&format!(
+            r#"<joint name="joint_{n}" type="revolute"><origin xyz="-0.27 -0.2 0.3"/><axis xyz="0 0 1"/>
+    <parent link="link_0"/><child link="link_{n}"/><limit lower="0" upper="1.5"/></joint>
+"#
+        ));
+    }
+    format!("<robot name=\"cabinet\">\n{links}{joints}</robot>\n")
+}
+
+/// Cabinet 1001: one drawer with a horizontal bar; 1002: two drawers with vertical bars and a
+/// door.
+fn cabinet_dir(tag: &str) -> PathBuf {
+    let dir = scratch(&format!("cabinet_{tag}"));
+    write(
+        &dir.join("meta/info_cabinet_drawer_train.json"),
+        r#"{"1001": {"num_target_links": 1, "partnet_mobility_id": 1001, "scale": 0.6},
+            "1002": {"num_target_links": 2, "partnet_mobility_id": 1002, "scale": 0.6}}"#,
+    );
+    let carcass = boxes_obj(&[
+        ("bottom", [0.0, 0.0, -0.19], [0.25, 0.3, 0.01]),
+        ("top", [0.0, 0.0, 0.39], [0.25, 0.3, 0.01]),
+        ("left", [0.0, 0.29, 0.1], [0.25, 0.01, 0.28]),
+        ("right", [0.0, -0.29, 0.1], [0.25, 0.01, 0.28]),
+        ("back", [0.24, 0.0, 0.1], [0.01, 0.28, 0.28]),
+    ]);
+    // In the drawer frame (origin at the carcass front): a front panel, a tray behind it.
+    let drawer = boxes_obj(&[
+        ("front", [-0.01, 0.0, 0.0], [0.01, 0.27, 0.08]),
+        ("floor", [0.22, 0.0, -0.07], [0.2, 0.26, 0.005]),
+        ("rear", [0.41, 0.0, -0.03], [0.01, 0.26, 0.04]),
+    ]);
+    for (id, zs, door, handle_half) in [
+        ("1001", vec![0.0], false, [0.012, 0.1, 0.012]),
+        ("1002", vec![0.0, 0.2], true, [0.012, 0.012, 0.06]),
+    ] {
+        let m = dir.join("dataset").join(id);
+        write(&m.join("mobility_cvx.urdf"), &cabinet_urdf(&zs, door));
+        write(&m.join("cvx/carcass.obj"), &carcass);
+        write(&m.join("cvx/drawer.obj"), &drawer);
+        write(
+            &m.join("textured_objs/handle.obj"),
+            &boxes_obj(&[("bar", [-0.06, 0.0, 0.0], handle_half)]),
+        );
+    }
+    dir
+}
+
+#[test]
+fn cabinet_drawers_on_real_models_follow_the_spec() {
+    use s2v_envs::maniskill::mobile::MobileEnv;
+    use s2v_envs::maniskill::open_cabinet_drawer::{HandleShape, OpenCabinetDrawer};
+    use s2v_envs::maniskill::RewardMode;
+    let dir = cabinet_dir("spec");
+    let models = partnet::load_category(&dir, Category::CabinetDrawer).unwrap();
+    for (id, dim) in [
+        ("maniskill/open-cabinet-drawer-v0", 75),
+        ("maniskill/open-cabinet-drawer-v1", 51),
+    ] {
+        assert_eq!(
+            make_with_options(id, options(&dir))
+                .unwrap()
+                .spec()
+                .state_dim,
+            dim
+        );
+    }
+    let task = OpenCabinetDrawer::with_models(false, models).unwrap();
+    let mut e = MobileEnv::new(
+        task,
+        "maniskill/open-cabinet-drawer-v0",
+        RewardMode::Dense,
+        None,
+    )
+    .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let mut targets = std::collections::BTreeSet::new();
+    for seed in 0..8 {
+        let ts = e.reset(seed).unwrap();
+        let state = e.task_state();
+        let id = state["model_id"].as_str().unwrap().to_string();
+        targets.insert(format!("{id}/{}", state["target_link"].as_str().unwrap()));
+        // Bottom on the ground: the carcass bottom sits 0.2 below the root, scale 0.6.
+        assert!((state["root_pos"][2].as_f64().unwrap() - 0.12).abs() < 1e-9);
+        // target_qpos = q_min + 0.9 (q_max - q_min), prismatic limits scaled.
+        assert!((e.task().target_qpos - 0.9 * 0.3 * 0.6).abs() < 1e-9);
+        assert_eq!(state["horizontal"].as_bool().unwrap(), id == "1001", "{id}");
+        // The indicator marks the target among all active joints (the door included).
+        let indicator = &ts.obs.state[67..75];
+        assert_eq!(indicator.iter().sum::<f64>(), 1.0);
+        assert_eq!(indicator[e.task().target], 1.0);
+        // The handle hull of a box handle is the box: its SDF matches the box formula.
+        let h = &e.task().handle;
+        let HandleShape::Hull(hull) = &h.shape else {
+            panic!("real handles use their hull")
+        };
+        let (lo, hi) = bounds(hull.vertices());
+        for _ in 0..50 {
+            let p: V3 = std::array::from_fn(|k| rng.gen_range(lo[k] - 0.02..hi[k] + 0.02));
+            let want = s2v_envs::maniskill::articulated::box_signed_distance(lo, hi, p);
+            let inside_or_face =
+                want > 0.0 || (0..3).filter(|&k| p[k] < lo[k] || p[k] > hi[k]).count() == 1;
+            if inside_or_face {
+                assert!((hull.signed_distance(p) - want).abs() < 1e-9);
+            }
+        }
+        assert_eq!(h.points.len(), 100);
+        assert!(h
+            .points
+            .iter()
+            .all(|p| hull.signed_distance(*p).abs() < 1e-9));
+        // The drawers stay within their travel under random driving.
+        let travel = 0.3 * 0.6;
+        for _ in 0..20 {
+            let a: Vec<f64> = (0..12).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            let ts = e.step_state_only(&a).unwrap();
+            assert!(ts.reward.is_finite() && ts.reward < 0.0);
+            let q = e.data().qpos()[e.task().target_joint_qpos()];
+            assert!((-0.005..=travel + 0.005).contains(&q), "drawer at {q}");
+        }
+    }
+    assert_eq!(targets.len(), 3, "all three drawers get drawn: {targets:?}");
+    // Open enough and still is success.
+    e.reset(0).unwrap();
+    let q = e.task().target_joint_qpos();
+    let mut st = e.physics_state();
+    st.qpos[q] = e.task().target_qpos + 0.005;
+    st.qvel.iter_mut().for_each(|v| *v = 0.0);
+    e.set_state(&st.qpos, &st.qvel).unwrap();
+    assert!(e.evaluate().success, "{:?}", e.evaluate().checks);
+}
+
+fn bounds(points: &[V3]) -> (V3, V3) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Bucket 4100: a body (floor and four walls, bottom at z = −0.3) fixed under an empty root,
+/// and an arched handle hinged about y at the rim.
+fn bucket_dir(tag: &str) -> PathBuf {
+    let dir = scratch(&format!("bucket_{tag}"));
+    write(
+        &dir.join("meta/info_bucket_train.json"),
+        r#"{"4100": {"partnet_mobility_id": 4100, "scale": 0.3}}"#,
+    );
+    let m = dir.join("dataset/4100");
+    write(
+        &m.join("mobility_cvx.urdf"),
+        r#"<robot name="bucket">
+  <link name="base"/>
+  <link name="link_1"><visual name="body-1"><geometry><mesh filename="cvx/body.obj"/></geometry></visual>
+    <collision><geometry><mesh filename="cvx/body.obj"/></geometry></collision></link>
+  <link name="link_0"><visual name="handle-1"><geometry><mesh filename="cvx/handle.obj"/></geometry></visual>
+    <collision><geometry><mesh filename="cvx/handle.obj"/></geometry></collision></link>
+  <joint name="joint_1" type="fixed"><parent link="base"/><child link="link_1"/></joint>
+  <joint name="joint_0" type="revolute"><origin xyz="0 0 0.35"/><axis xyz="0 1 0"/>
+    <parent link="link_1"/><child link="link_0"/><limit lower="-1.5707963" upper="1.5707963"/></joint>
+</robot>"#,
+    );
+    write(
+        &m.join("cvx/body.obj"),
+        &boxes_obj(&[
+            ("floor", [0.0, 0.0, -0.28], [0.3, 0.3, 0.02]),
+            ("w1", [0.29, 0.0, 0.0], [0.01, 0.3, 0.3]),
+            ("w2", [-0.29, 0.0, 0.0], [0.01, 0.3, 0.3]),
+            ("w3", [0.0, 0.29, 0.0], [0.28, 0.01, 0.3]),
+            ("w4", [0.0, -0.29, 0.0], [0.28, 0.01, 0.3]),
+        ]),
+    );
+    write(
+        &m.join("cvx/handle.obj"),
+        &boxes_obj(&[
+            ("left", [0.0, 0.33, 0.2], [0.015, 0.015, 0.2]),
+            ("right", [0.0, -0.33, 0.2], [0.015, 0.015, 0.2]),
+            ("grip", [0.0, 0.0, 0.41], [0.015, 0.345, 0.015]),
+        ]),
+    );
+    dir
+}
+
+#[test]
+fn buckets_on_real_models_follow_the_spec() {
+    use s2v_envs::maniskill::mobile::MobileEnv;
+    use s2v_envs::maniskill::move_bucket::MoveBucket;
+    use s2v_envs::maniskill::RewardMode;
+    let dir = bucket_dir("spec");
+    for (id, dim) in [
+        ("maniskill/move-bucket-v0", 98),
+        ("maniskill/move-bucket-v1", 54),
+    ] {
+        assert_eq!(
+            make_with_options(id, options(&dir))
+                .unwrap()
+                .spec()
+                .state_dim,
+            dim
+        );
+    }
+    let models = partnet::load_category(&dir, Category::Bucket).unwrap();
+    let task = MoveBucket::with_models(false, models).unwrap();
+    let mut e = MobileEnv::new(task, "maniskill/move-bucket-v0", RewardMode::Dense, None).unwrap();
+    let g = e.task().geometry.clone();
+    // Bounds: floor bottom −0.3 to the folded-up handle's top; scale 0.3.
+    assert!((g.ground_z - 0.09).abs() < 1e-9, "{}", g.ground_z);
+    let trim = 0.1 * std::f64::consts::PI;
+    assert!(
+        (g.handle_range.0 - (-1.5707963 + trim)).abs() < 1e-6,
+        "{:?}",
+        g.handle_range
+    );
+    assert_eq!(g.clouds.len(), 2);
+    assert!(g.clouds.iter().all(|(_, c)| c.len() == 512));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    for seed in 0..3 {
+        let ts = e.reset(seed).unwrap();
+        assert!(ts.obs.state.iter().all(|x| x.is_finite()));
+        // After the settling substeps the bucket stands on the ground.
+        let (bq, _) = e.task().free_qpos();
+        let z = e.data().qpos()[bq + 2];
+        assert!((z - g.ground_z).abs() < 0.01, "root at {z}");
+        for _ in 0..20 {
+            let a: Vec<f64> = (0..20).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            let ts = e.step_state_only(&a).unwrap();
+            assert!(ts.reward.is_finite());
+            let handle = ts.obs.state[44 + 13 + 13];
+            assert!(
+                (g.handle_range.0 - 0.02..=g.handle_range.1 + 0.02).contains(&handle),
+                "handle at {handle}"
+            );
+        }
+    }
+    // On the platform, upright, ball inside, still: success.
+    e.reset(5).unwrap();
+    let (bq, ballq) = e.task().free_qpos();
+    let mut st = e.physics_state();
+    st.qpos[bq..bq + 7].copy_from_slice(&[0.05, 0.0, 0.2 + g.ground_z, 1.0, 0.0, 0.0, 0.0]);
+    st.qpos[ballq..ballq + 7].copy_from_slice(&[0.05, 0.0, 0.2 + 0.1, 1.0, 0.0, 0.0, 0.0]);
+    st.qvel.iter_mut().for_each(|v| *v = 0.0);
+    e.set_state(&st.qpos, &st.qvel).unwrap();
+    let eval = e.evaluate();
+    assert!(eval.success, "{:?}", eval.checks);
+    // Beside the platform it is not.
+    st.qpos[bq] = 0.6;
+    st.qpos[ballq] = 0.6;
+    e.set_state(&st.qpos, &st.qvel).unwrap();
+    assert!(!e.evaluate().success);
 }

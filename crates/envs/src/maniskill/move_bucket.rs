@@ -1,5 +1,6 @@
 //! `envs/ms1/move_bucket.py` (MoveBucket-v1) with the dual-arm mobile Panda and procedural
-//! stand-in buckets ([`super::articulated::Bucket`]): carry a bucket with a ball in it onto
+//! stand-in buckets ([`super::articulated::Bucket`]), or the real PartNet-Mobility buckets
+//! when the user has them ([`super::partnet`]): carry a bucket with a ball in it onto
 //! the 0.6 × 0.6 × 0.2 m platform at the origin and leave it upright and still.
 //!
 //! Versions: `-v0` keeps ManiSkill2's state observation (98: agent 44; ball state 13, bucket
@@ -16,12 +17,15 @@
 //! the platform's footprint, which rules out many approach sides. A reliable script needs
 //! two-handed rim grasps with inverse kinematics for both joint-velocity arms.
 
+use std::sync::Arc;
+
 use rand::Rng;
 use s2v_sim::{Data, Model, ObjKind, SimError};
 
 use super::articulated::{Bucket, BUCKET_HANDLE_RANGE};
 use super::math::{self, Pose, V3};
 use super::mobile::{MobileCtx, MobileObjects, MobileRobot, MobileTask, StaticCheck};
+use super::partnet::{PartNetModel, Placement};
 use super::Evaluation;
 use crate::TaskRng;
 
@@ -110,10 +114,13 @@ pub fn bucket_reward(x: &BucketRewardInputs) -> f64 {
 }
 
 struct Bound {
+    /// The root link (free joint) and the body link (the handle joint's parent).
     bucket: usize,
+    body_link: usize,
     bucket_qpos: usize,
     bucket_dof: usize,
-    handle_body: usize,
+    /// Bodies the reward's point clouds ride on, in `clouds` order.
+    cloud_bodies: Vec<usize>,
     handle_qpos: usize,
     handle_dof: usize,
     ball: usize,
@@ -121,12 +128,79 @@ struct Bound {
     ball_dof: usize,
 }
 
+/// What the task needs of a bucket, stand-in or real.
+#[derive(Clone, Debug)]
+pub struct BucketGeometry {
+    /// MuJoCo names: root body, body link, handle joint.
+    pub root_body: String,
+    pub body_link: String,
+    pub handle_joint: String,
+    /// Handle joint range after the 10% trim.
+    pub handle_range: (f64, f64),
+    /// The body link's bounds in its frame (the ball must end up inside).
+    pub body_aabb: (V3, V3),
+    /// Height of the whole bucket's bounds (ball drop height, reward centre offset × 5).
+    pub height: f64,
+    /// Root height that puts the bottom on the ground.
+    pub ground_z: f64,
+    /// Surface samples per link body (the reward's bucket cloud), in each body's frame.
+    pub clouds: Vec<(String, Vec<V3>)>,
+}
+
+impl BucketGeometry {
+    fn stand_in(bucket: &Bucket) -> Self {
+        let (body, handle) = bucket.point_clouds();
+        Self {
+            root_body: "bucket".into(),
+            body_link: "bucket".into(),
+            handle_joint: "bucket_handle_joint".into(),
+            handle_range: BUCKET_HANDLE_RANGE,
+            body_aabb: bucket.local_aabb(),
+            height: bucket.height,
+            ground_z: 0.001,
+            clouds: vec![("bucket".into(), body), ("bucket_handle".into(), handle)],
+        }
+    }
+
+    fn real(m: &PartNetModel, rng: &mut TaskRng) -> Self {
+        let handle = m.urdf.active_joints()[0];
+        let body = m.urdf.joints[handle].parent;
+        let (lo, hi) = m.bounds_at(&m.rest_qpos()).unwrap_or(([0.0; 3], [0.0; 3]));
+        let clouds = (0..m.urdf.links.len())
+            .filter(|&l| !m.visual[l].is_empty())
+            .map(|l| {
+                let parts = m.visual_parts(l);
+                (
+                    m.body_name(REAL_PREFIX, l),
+                    super::mesh_file::sample_surface(&parts, 512, rng),
+                )
+            })
+            .collect();
+        Self {
+            root_body: m.body_name(REAL_PREFIX, m.urdf.root),
+            body_link: m.body_name(REAL_PREFIX, body),
+            handle_joint: m.joint_name(REAL_PREFIX, handle),
+            handle_range: super::partnet::trimmed(m.urdf.joints[handle].limits, 0.1),
+            body_aabb: super::mesh_file::bounds(&m.collision[body]).unwrap_or(([0.0; 3], [0.0; 3])),
+            height: hi[2] - lo[2],
+            ground_z: -lo[2],
+            clouds,
+        }
+    }
+}
+
+/// Prefix of the real bucket's MuJoCo names (its free joint is `bucket_free`, as the
+/// stand-in's).
+const REAL_PREFIX: &str = "bucket";
+
 pub struct MoveBucket {
     pub unified: bool,
     pub bucket: Bucket,
+    pub geometry: BucketGeometry,
+    /// Real models to draw from instead of stand-ins, and this episode's.
+    models: Option<Arc<Vec<PartNetModel>>>,
+    real: Option<usize>,
     pub com_z_init: f64,
-    body_cloud: Vec<V3>,
-    handle_cloud: Vec<V3>,
     bound: Option<Bound>,
     static_check: StaticCheck,
 }
@@ -134,16 +208,37 @@ pub struct MoveBucket {
 impl MoveBucket {
     pub fn new(unified: bool) -> Self {
         let bucket = Bucket::random(&mut <TaskRng as rand::SeedableRng>::seed_from_u64(0));
-        let (body_cloud, handle_cloud) = bucket.point_clouds();
         Self {
             unified,
+            geometry: BucketGeometry::stand_in(&bucket),
             bucket,
+            models: None,
+            real: None,
             com_z_init: 0.0,
-            body_cloud,
-            handle_cloud,
             bound: None,
             static_check: StaticCheck::default(),
         }
+    }
+    /// The task on real models (see [`super::partnet`]): each needs one or two joints, the
+    /// first being the handle's.
+    pub fn with_models(unified: bool, models: Arc<Vec<PartNetModel>>) -> Result<Self, String> {
+        for m in models.iter() {
+            let dof = m.urdf.active_joints().len();
+            if !(1..=2).contains(&dof) {
+                return Err(format!(
+                    "bucket {}: {dof} joints; the task needs 1 or 2 (handle first)",
+                    m.id
+                ));
+            }
+            let (lo, hi) = m.urdf.joints[m.urdf.active_joints()[0]].limits;
+            if !(lo.is_finite() && hi.is_finite()) {
+                return Err(format!("bucket {}: the handle joint has no limits", m.id));
+            }
+        }
+        let mut task = Self::new(unified);
+        task.models = Some(models);
+        task.reconfigure(&mut crate::rng::task_rng(0));
+        Ok(task)
     }
     fn bound(&self) -> &Bound {
         self.bound.as_ref().expect("task is bound")
@@ -161,8 +256,9 @@ impl MoveBucket {
     pub fn tilt(&self, data: &Data) -> f64 {
         self.bucket_pose(data).r[8].clamp(-1.0, 1.0).acos()
     }
+    /// COM of the body link.
     fn com(&self, data: &Data) -> V3 {
-        let b = self.bound().bucket;
+        let b = self.bound().body_link;
         data.xipos()[3 * b..3 * b + 3].try_into().unwrap()
     }
     fn velocity(&self, data: &Data) -> (V3, V3) {
@@ -173,12 +269,15 @@ impl MoveBucket {
     pub fn reward_inputs(&self, ctx: &MobileCtx) -> BucketRewardInputs {
         let data = ctx.data;
         let pose = self.bucket_pose(data);
-        let handle = super::robot::body_pose(data, self.bound().handle_body);
         let cloud: Vec<V3> = self
-            .body_cloud
+            .geometry
+            .clouds
             .iter()
-            .map(|&p| pose.to_world(p))
-            .chain(self.handle_cloud.iter().map(|&p| handle.to_world(p)))
+            .zip(&self.bound().cloud_bodies)
+            .flat_map(|((_, points), &body)| {
+                let link = super::robot::body_pose(data, body);
+                points.iter().map(move |&p| link.to_world(p))
+            })
             .collect();
         let tips: Vec<V3> = ctx
             .robot
@@ -198,7 +297,7 @@ impl MoveBucket {
             / tips.len() as f64;
         let mid = |k: usize| math::scale(math::add(tips[2 * k], tips[2 * k + 1]), 0.5);
         let (mid_right, mid_left) = (mid(0), mid(1));
-        let offset = self.bucket.height / 5.0;
+        let offset = self.geometry.height / 5.0;
         let com = self.com(data);
         let (lin, ang) = self.velocity(data);
         let diff = pose.r_t_vec(math::sub(mid_right, mid_left));
@@ -233,6 +332,13 @@ impl MobileTask for MoveBucket {
         "move-bucket"
     }
     fn reference(&self) -> &'static str {
+        if self.models.is_some() {
+            return if self.unified {
+                "MoveBucket_unified-v1 (PartNet-Mobility buckets)"
+            } else {
+                "MoveBucket-v1 (PartNet-Mobility buckets)"
+            };
+        }
         if self.unified {
             "MoveBucket_unified-v1 (procedural stand-in buckets)"
         } else {
@@ -249,37 +355,70 @@ impl MobileTask for MoveBucket {
 "#,
             p[0], p[1], p[2], p[2]
         );
-        bodies.push_str(&self.bucket.xml([1.0, 0.0, 0.001]));
+        let mut assets = String::new();
+        let mut contact = String::new();
+        match self.real.map(|m| &self.models.as_ref().unwrap()[m]) {
+            None => bodies.push_str(&self.bucket.xml([1.0, 0.0, 0.001])),
+            Some(m) => {
+                let xml = m.mjcf(
+                    &Placement {
+                        prefix: REAL_PREFIX,
+                        pos: [1.0, 0.0, self.geometry.ground_z],
+                        quat: [1.0, 0.0, 0.0, 0.0],
+                        free_root: true,
+                        density: 1000.0,
+                        no_self_collision: false,
+                        limit_margin: 0.1,
+                        rgba: [0.3, 0.5, 0.75, 1.0],
+                    },
+                    |_| String::new(),
+                );
+                assets = xml.assets;
+                bodies.push_str(&xml.bodies);
+                contact = xml.contact;
+            }
+        }
         bodies.push_str(&format!(
             r#"<body name="ball" pos="1 0 0.5"><freejoint name="ball_free"/><geom name="ball" class="object" type="sphere" size="{BALL_RADIUS}" density="1000" rgba="0.9 0.2 0.2 1"/></body>
 "#
         ));
         MobileObjects {
-            assets: String::new(),
+            assets,
             bodies,
-            contact: String::new(),
+            contact,
         }
     }
     fn reconfigure(&mut self, rng: &mut TaskRng) {
-        self.bucket = Bucket::random(rng);
-        let (b, h) = self.bucket.point_clouds();
-        self.body_cloud = b;
-        self.handle_cloud = h;
+        if let Some(models) = &self.models {
+            let model = rng.gen_range(0..models.len());
+            self.geometry = BucketGeometry::real(&models[model], rng);
+            self.real = Some(model);
+        } else {
+            self.bucket = Bucket::random(rng);
+            self.geometry = BucketGeometry::stand_in(&self.bucket);
+        }
     }
     fn bind(&mut self, model: &Model) -> Result<(), SimError> {
         let joint = |n: &str| model.require_id(ObjKind::Joint, n);
+        let g = &self.geometry;
         let (bf, hj, balf) = (
             joint("bucket_free")?,
-            joint("bucket_handle_joint")?,
+            joint(&g.handle_joint)?,
             joint("ball_free")?,
         );
+        let cloud_bodies = g
+            .clouds
+            .iter()
+            .map(|(name, _)| model.require_id(ObjKind::Body, name))
+            .collect::<Result<_, _>>()?;
         let q = |j: usize| model.jnt_qposadr()[j] as usize;
         let dof = |j: usize| model.jnt_dofadr()[j] as usize;
         self.bound = Some(Bound {
-            bucket: model.require_id(ObjKind::Body, "bucket")?,
+            bucket: model.require_id(ObjKind::Body, &g.root_body)?,
+            body_link: model.require_id(ObjKind::Body, &g.body_link)?,
             bucket_qpos: q(bf),
             bucket_dof: dof(bf),
-            handle_body: model.require_id(ObjKind::Body, "bucket_handle")?,
+            cloud_bodies,
             handle_qpos: q(hj),
             handle_dof: dof(hj),
             ball: model.require_id(ObjKind::Body, "ball")?,
@@ -298,10 +437,10 @@ impl MobileTask for MoveBucket {
         let (bq, hq, ballq) = (b.bucket_qpos, b.handle_qpos, b.ball_qpos);
         {
             let q = data.qpos_mut();
-            q[bq..bq + 3].copy_from_slice(&[xy[0], xy[1], 0.001]);
+            q[bq..bq + 3].copy_from_slice(&[xy[0], xy[1], self.geometry.ground_z]);
             q[bq + 3..bq + 7].copy_from_slice(&math::yaw_quat(yaw));
-            q[hq] = BUCKET_HANDLE_RANGE.0;
-            let z = self.bucket.height + BALL_RADIUS;
+            q[hq] = self.geometry.handle_range.0;
+            let z = self.geometry.height + BALL_RADIUS;
             q[ballq..ballq + 3].copy_from_slice(&[xy[0], xy[1], z]);
             q[ballq + 3..ballq + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
         }
@@ -358,8 +497,9 @@ impl MobileTask for MoveBucket {
     fn evaluate(&self, ctx: &MobileCtx) -> Evaluation {
         let data = ctx.data;
         let pose = self.bucket_pose(data);
-        let (lo, hi) = self.bucket.local_aabb();
-        let ball = pose.to_local(self.ball_pos(data));
+        let (lo, hi) = self.geometry.body_aabb;
+        let body = super::robot::body_pose(data, self.bound().body_link);
+        let ball = body.to_local(self.ball_pos(data));
         let ball_inside = (0..3).all(|k| ball[k] > lo[k] && ball[k] < hi[k]);
         let on_platform = (pose.p[0].powi(2) + pose.p[1].powi(2)).sqrt() < 0.3;
         let upright = self.tilt(data) < 0.1 * std::f64::consts::PI;
@@ -392,6 +532,9 @@ impl MobileTask for MoveBucket {
         20.0
     }
     fn task_state(&self) -> serde_json::Value {
-        serde_json::json!({ "bucket": self.bucket, "com_z_init": self.com_z_init })
+        match self.real.map(|m| &self.models.as_ref().unwrap()[m]) {
+            Some(m) => serde_json::json!({ "model_id": m.id, "com_z_init": self.com_z_init }),
+            None => serde_json::json!({ "bucket": self.bucket, "com_z_init": self.com_z_init }),
+        }
     }
 }

@@ -1,5 +1,6 @@
 //! `envs/ms1/open_cabinet_door_drawer.py` (OpenCabinetDrawer-v1) with the single-arm mobile
-//! Panda and procedural stand-in cabinets ([`super::articulated::Cabinet`]): open the target
+//! Panda and procedural stand-in cabinets ([`super::articulated::Cabinet`]), or the real
+//! PartNet-Mobility cabinets when the user has them ([`super::partnet`]): open the target
 //! drawer to 90% of its travel and leave it still.
 //!
 //! Versions: `-v0` keeps ManiSkill2's state observation (75: agent 26; cabinet root pose 7,
@@ -9,6 +10,8 @@
 //! handle_direction 1, handle_center 3). Both use the same reward and success test; the
 //! static test is the per-step cached one of the Baselines.
 
+use std::sync::Arc;
+
 use rand::Rng;
 use s2v_sim::{Data, Model, ObjKind, SimError};
 
@@ -17,6 +20,8 @@ use super::math::{self, Pose, V3};
 use super::mobile::{
     MobileCtx, MobileObjects, MobileRobot, MobileTask, StaticCheck, ARM_VEL_BOUND, BASE_VEL_BOUNDS,
 };
+use super::partnet::{ConvexHull, PartNetModel, Placement};
+use super::urdf::JointKind;
 use super::Evaluation;
 use crate::TaskRng;
 
@@ -29,22 +34,89 @@ fn clip01n(x: f64, lo: f64, hi: f64) -> f64 {
     (x.clamp(lo, hi) - lo) / (hi - lo)
 }
 
+/// Bodies and joints by MuJoCo id: every active cabinet joint (the articulation's qpos
+/// layout) and the target link's body.
 struct Bound {
-    drawer_bodies: Vec<usize>,
+    target_body: usize,
+    joint_ids: Vec<usize>,
     joint_qpos: Vec<usize>,
     joint_dof: Vec<usize>,
 }
 
+/// The target handle in its link's frame: what the reward measures against.
+#[derive(Clone, Debug)]
+pub struct Handle {
+    /// 100 surface samples.
+    pub points: Vec<V3>,
+    pub shape: HandleShape,
+    pub center: V3,
+    /// Longer along world y than z with the cabinet at the identity pose.
+    pub horizontal: bool,
+}
+
+/// The handle's convex hull, for the signed distance of the fingers' midpoints.
+#[derive(Clone, Debug)]
+pub enum HandleShape {
+    /// The stand-in's bar and standoffs (their hull is this box).
+    Box(V3, V3),
+    Hull(ConvexHull),
+}
+
+impl HandleShape {
+    pub fn signed_distance(&self, p: V3) -> f64 {
+        match self {
+            HandleShape::Box(lo, hi) => box_signed_distance(*lo, *hi, p),
+            HandleShape::Hull(h) => h.signed_distance(p),
+        }
+    }
+}
+
+/// A real cabinet's target: URDF link and joint, and the joint's place among the active ones.
+#[derive(Clone, Copy, Debug)]
+struct RealTarget {
+    link: usize,
+    joint: usize,
+    active_index: usize,
+}
+
+/// Prefix of the real cabinet's MuJoCo names.
+const REAL_PREFIX: &str = "cabinet";
+
+/// `(link, joint, active index)` of a model's targets: links on a prismatic joint with a
+/// visual named "*handle*" (`_set_cabinet_handles`).
+fn real_targets(m: &PartNetModel) -> Vec<RealTarget> {
+    let active = m.urdf.active_joints();
+    (0..m.urdf.links.len())
+        .filter_map(|link| {
+            let joint = m.urdf.joints.iter().position(|j| j.child == link)?;
+            let handle = m.visual[link].iter().any(|v| v.name.contains("handle"));
+            (m.urdf.joints[joint].kind == JointKind::Prismatic && handle).then(|| RealTarget {
+                link,
+                joint,
+                active_index: active.iter().position(|&a| a == joint).unwrap(),
+            })
+        })
+        .collect()
+}
 pub struct OpenCabinetDrawer {
     /// Baselines' unified observation (`-v1`).
     pub unified: bool,
     pub cabinet: Cabinet,
+    /// Real models to draw from instead of stand-ins, and this episode's.
+    models: Option<Arc<Vec<PartNetModel>>>,
+    real: Option<(usize, RealTarget)>,
+    /// Index of the target among the cabinet's active joints.
     pub target: usize,
+    pub handle: Handle,
+    /// Cabinet root position (its bottom rests on the ground).
+    pub root_pos: V3,
     pub joint_friction: f64,
     pub joint_damping: f64,
     pub target_qpos: f64,
     /// World COM of the target link at init.
     pub target_link_pos: V3,
+    /// World axis of the target joint (the rgbd observation's target_joint_axis).
+    pub target_joint_axis: V3,
     /// World centre of the target handle at init (privileged, for the scripted solution).
     pub handle_center_init: V3,
     bound: Option<Bound>,
@@ -57,15 +129,53 @@ impl OpenCabinetDrawer {
         Self {
             unified,
             target_qpos: 0.9 * cabinet.drawers[0].travel,
+            handle: stand_in_handle(&cabinet, 0),
             cabinet,
+            models: None,
+            real: None,
             target: 0,
+            root_pos: [0.0; 3],
             joint_friction: 0.1,
             joint_damping: 10.0,
             target_link_pos: [0.0; 3],
+            target_joint_axis: [-1.0, 0.0, 0.0],
             handle_center_init: [0.0; 3],
             bound: None,
             static_check: StaticCheck::default(),
         }
+    }
+    /// The task on real models (see [`super::partnet`]): each needs a target drawer and at
+    /// most 8 joints.
+    pub fn with_models(unified: bool, models: Arc<Vec<PartNetModel>>) -> Result<Self, String> {
+        for m in models.iter() {
+            if real_targets(m).is_empty() {
+                return Err(format!(
+                    "cabinet {}: no prismatic link with a visual named \"*handle*\"",
+                    m.id
+                ));
+            }
+            let dof = m.urdf.active_joints().len();
+            if dof > MAX_DOF {
+                return Err(format!("cabinet {}: {dof} joints, at most {MAX_DOF}", m.id));
+            }
+            for &j in &m.urdf.active_joints() {
+                let (lo, hi) = m.urdf.joints[j].limits;
+                if !(lo.is_finite() && hi.is_finite()) {
+                    return Err(format!(
+                        "cabinet {}: joint {} has no limits",
+                        m.id, m.urdf.joints[j].name
+                    ));
+                }
+            }
+        }
+        let mut task = Self::new(unified);
+        task.models = Some(models);
+        task.reconfigure(&mut crate::rng::task_rng(0));
+        Ok(task)
+    }
+    fn real_model(&self) -> Option<(&PartNetModel, RealTarget)> {
+        let (m, t) = self.real?;
+        Some((&self.models.as_ref()?[m], t))
     }
     fn bound(&self) -> &Bound {
         self.bound.as_ref().expect("task is bound")
@@ -78,28 +188,23 @@ impl OpenCabinetDrawer {
         self.bound().joint_qpos[self.target]
     }
     pub fn link_pose(&self, data: &Data) -> Pose {
-        super::robot::body_pose(data, self.bound().drawer_bodies[self.target])
+        super::robot::body_pose(data, self.bound().target_body)
     }
     fn link_speed(&self, data: &Data) -> (f64, f64) {
-        let v = data.object_velocity(
-            ObjKind::Body,
-            self.bound().drawer_bodies[self.target],
-            false,
-        );
+        let v = data.object_velocity(ObjKind::Body, self.bound().target_body, false);
         (
             math::norm([v[3], v[4], v[5]]),
             math::norm([v[0], v[1], v[2]]),
         )
     }
     fn handle_center_world(&self, data: &Data) -> V3 {
-        self.link_pose(data)
-            .to_world(self.cabinet.drawers[self.target].handle_center())
+        self.link_pose(data).to_world(self.handle.center)
     }
     /// The two grasp rotations (world; the cabinet is not rotated): approach +x, closing
     /// along the handle's short axis.
     pub fn grasp_rotations(&self) -> [math::M3; 2] {
         let approach = [1.0, 0.0, 0.0];
-        let closing = if self.cabinet.drawers[self.target].horizontal {
+        let closing = if self.handle.horizontal {
             [0.0, 0.0, 1.0]
         } else {
             [0.0, 1.0, 0.0]
@@ -158,6 +263,13 @@ impl MobileTask for OpenCabinetDrawer {
         "open-cabinet-drawer"
     }
     fn reference(&self) -> &'static str {
+        if self.models.is_some() {
+            return if self.unified {
+                "OpenCabinetDrawer_unified-v1 (PartNet-Mobility cabinets)"
+            } else {
+                "OpenCabinetDrawer-v1 (PartNet-Mobility cabinets)"
+            };
+        }
         if self.unified {
             "OpenCabinetDrawer_unified-v1 (procedural stand-in cabinets)"
         } else {
@@ -168,30 +280,87 @@ impl MobileTask for OpenCabinetDrawer {
         false
     }
     fn objects(&self) -> MobileObjects {
-        let (bodies, contact) = self.cabinet.xml(self.joint_friction, self.joint_damping);
+        let Some((m, _)) = self.real_model() else {
+            let (bodies, contact) = self.cabinet.xml(self.joint_friction, self.joint_damping);
+            return MobileObjects {
+                assets: String::new(),
+                bodies,
+                contact,
+            };
+        };
+        let attrs = format!(
+            r#"frictionloss="{}" damping="{}""#,
+            self.joint_friction, self.joint_damping
+        );
+        let xml = m.mjcf(
+            &Placement {
+                prefix: REAL_PREFIX,
+                pos: self.root_pos,
+                quat: [1.0, 0.0, 0.0, 0.0],
+                free_root: false,
+                density: 1000.0,
+                no_self_collision: true,
+                limit_margin: 0.0,
+                rgba: [0.55, 0.42, 0.3, 1.0],
+            },
+            |_| attrs.clone(),
+        );
         MobileObjects {
-            assets: String::new(),
-            bodies,
-            contact,
+            assets: xml.assets,
+            bodies: xml.bodies,
+            contact: xml.contact,
         }
     }
     fn reconfigure(&mut self, rng: &mut TaskRng) {
-        self.cabinet = Cabinet::random(rng);
-        self.target = rng.gen_range(0..self.cabinet.drawers.len());
+        if let Some(models) = &self.models {
+            let model = rng.gen_range(0..models.len());
+            let m = &models[model];
+            let targets = real_targets(m);
+            let target = targets[rng.gen_range(0..targets.len())];
+            let lower = m.lower_limits();
+            // Pose (0, 0, -bbox_min_z) with the joints at their lower limits.
+            let bottom = m.bounds_at(&lower).map_or(0.0, |b| b.0[2]);
+            self.root_pos = [0.0, 0.0, -bottom];
+            let (lo, hi) = m.urdf.joints[target.joint].limits;
+            self.target_qpos = lo + 0.9 * (hi - lo);
+            self.target = target.active_index;
+            self.handle = real_handle(m, target.link, &lower, rng);
+            self.real = Some((model, target));
+        } else {
+            self.cabinet = Cabinet::random(rng);
+            self.target = rng.gen_range(0..self.cabinet.drawers.len());
+            self.target_qpos = 0.9 * self.cabinet.drawers[self.target].travel;
+            self.handle = stand_in_handle(&self.cabinet, self.target);
+        }
         self.joint_friction = rng.gen_range(0.05..0.15);
         self.joint_damping = rng.gen_range(5.0..20.0);
-        self.target_qpos = 0.9 * self.cabinet.drawers[self.target].travel;
     }
     fn bind(&mut self, model: &Model) -> Result<(), SimError> {
+        let (joint_names, target_body): (Vec<String>, String) = match self.real_model() {
+            Some((m, t)) => (
+                m.urdf
+                    .active_joints()
+                    .iter()
+                    .map(|&j| m.joint_name(REAL_PREFIX, j))
+                    .collect(),
+                m.body_name(REAL_PREFIX, t.link),
+            ),
+            None => (
+                (0..self.cabinet.drawers.len())
+                    .map(|k| format!("drawer_{k}_joint"))
+                    .collect(),
+                format!("drawer_{}", self.target),
+            ),
+        };
         let mut b = Bound {
-            drawer_bodies: Vec::new(),
+            target_body: model.require_id(ObjKind::Body, &target_body)?,
+            joint_ids: Vec::new(),
             joint_qpos: Vec::new(),
             joint_dof: Vec::new(),
         };
-        for k in 0..self.cabinet.drawers.len() {
-            b.drawer_bodies
-                .push(model.require_id(ObjKind::Body, &format!("drawer_{k}"))?);
-            let j = model.require_id(ObjKind::Joint, &format!("drawer_{k}_joint"))?;
+        for name in joint_names {
+            let j = model.require_id(ObjKind::Joint, &name)?;
+            b.joint_ids.push(j);
             b.joint_qpos.push(model.jnt_qposadr()[j] as usize);
             b.joint_dof.push(model.jnt_dofadr()[j] as usize);
         }
@@ -205,8 +374,16 @@ impl MobileTask for OpenCabinetDrawer {
         let xy = [rho * theta.cos(), 0.8 + rho * theta.sin()];
         let yaw = theta - PI + rng.gen_range(-0.05 * PI..0.05 * PI);
         robot.set_qpos(data, [xy[0], xy[1], yaw, INIT_HEIGHT], &ARM_QPOS);
+        if let Some((m, _)) = self.real_model() {
+            // Every cabinet joint at its lower limit.
+            for (k, lo) in m.lower_limits().into_iter().enumerate() {
+                data.qpos_mut()[self.bound().joint_qpos[k]] = lo;
+            }
+        }
         data.forward();
-        let body = self.bound().drawer_bodies[self.target];
+        let j = self.bound().joint_ids[self.target];
+        self.target_joint_axis = data.xaxis()[3 * j..3 * j + 3].try_into().unwrap();
+        let body = self.bound().target_body;
         self.target_link_pos = data.xipos()[3 * body..3 * body + 3].try_into().unwrap();
         self.handle_center_init = self.handle_center_world(data);
         self.static_check.clear();
@@ -217,7 +394,7 @@ impl MobileTask for OpenCabinetDrawer {
         let qpos = self.link_qpos(data);
         if !state_mode {
             out.push(self.target_qpos - qpos);
-            out.extend_from_slice(&[-1.0, 0.0, 0.0]);
+            out.extend_from_slice(&self.target_joint_axis);
             out.extend_from_slice(&self.target_link_pos);
             out.extend_from_slice(&super::robot::site_pose(data, tcp_site(data)).to_vec7());
             return;
@@ -228,14 +405,13 @@ impl MobileTask for OpenCabinetDrawer {
             out.extend_from_slice(&arm.hand_pose(data).to_vec7());
             out.extend_from_slice(&self.link_pose(data).to_vec7());
             out.push(clip01n(qpos, 0.0, self.target_qpos));
-            out.push(f64::from(u8::from(
-                self.cabinet.drawers[self.target].horizontal,
-            )));
+            out.push(f64::from(u8::from(self.handle.horizontal)));
             out.extend_from_slice(&self.handle_center_world(data));
             return;
         }
-        // Fixed root at the origin: pose and zero velocity.
-        out.extend_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        // Fixed root: its pose and zero velocity.
+        out.extend_from_slice(&self.root_pos);
+        out.extend_from_slice(&[1.0, 0.0, 0.0, 0.0]);
         out.extend_from_slice(&[0.0; 6]);
         let b = self.bound();
         for k in 0..MAX_DOF {
@@ -269,9 +445,9 @@ impl MobileTask for OpenCabinetDrawer {
         let data = ctx.data;
         let arm = &ctx.robot.arms[0];
         let link = self.link_pose(data);
-        let drawer = &self.cabinet.drawers[self.target];
-        let handle: Vec<V3> = drawer
-            .handle_points()
+        let handle: Vec<V3> = self
+            .handle
+            .points
             .iter()
             .map(|&p| link.to_world(p))
             .collect();
@@ -281,11 +457,10 @@ impl MobileTask for OpenCabinetDrawer {
                 .flat_map(|p| handle.iter().map(move |h| math::norm(math::sub(*p, *h))))
                 .fold(f64::INFINITY, f64::min)
         });
-        let (lo, hi) = drawer.handle_box();
         let center_sdf = (0..10)
             .map(|i| {
                 let mid = math::scale(math::add(samples[0][i], samples[1][i]), 0.5);
-                box_signed_distance(lo, hi, link.to_local(mid))
+                self.handle.shape.signed_distance(link.to_local(mid))
             })
             .fold(f64::NEG_INFINITY, f64::max);
         let hand = arm.hand_pose(data).r;
@@ -313,7 +488,21 @@ impl MobileTask for OpenCabinetDrawer {
         10.0
     }
     fn task_state(&self) -> serde_json::Value {
+        if let Some((m, t)) = self.real_model() {
+            return serde_json::json!({
+                "model_id": m.id,
+                "target_link": m.urdf.links[t.link].name,
+                "target": self.target,
+                "target_qpos": self.target_qpos,
+                "horizontal": self.handle.horizontal,
+                "root_pos": self.root_pos,
+                "joint_friction": self.joint_friction,
+                "joint_damping": self.joint_damping,
+                "handle_center_init": self.handle_center_init,
+            });
+        }
         serde_json::json!({
+            "horizontal": self.handle.horizontal,
             "cabinet": self.cabinet,
             "target": self.target,
             "target_qpos": self.target_qpos,
@@ -321,6 +510,59 @@ impl MobileTask for OpenCabinetDrawer {
             "joint_damping": self.joint_damping,
             "handle_center_init": self.handle_center_init,
         })
+    }
+}
+
+fn stand_in_handle(cabinet: &Cabinet, target: usize) -> Handle {
+    let d = &cabinet.drawers[target];
+    let (lo, hi) = d.handle_box();
+    Handle {
+        points: d.handle_points(),
+        shape: HandleShape::Box(lo, hi),
+        center: d.handle_center(),
+        horizontal: d.horizontal,
+    }
+}
+
+/// The hull of a link's handle visuals (`_set_cabinet_handles_mesh`), 100 samples on it, and
+/// its orientation measured with the cabinet at the identity pose and joints at `q`.
+fn real_handle(m: &PartNetModel, link: usize, q: &[f64], rng: &mut TaskRng) -> Handle {
+    let vertices: Vec<V3> = m.visual[link]
+        .iter()
+        .filter(|v| v.name.contains("handle"))
+        .flat_map(|v| v.parts.iter().flat_map(|p| p.vertices.clone()))
+        .collect();
+    let bounds_of = |points: Vec<V3>| {
+        super::mesh_file::bounds(&[super::mesh_file::Part {
+            vertices: points,
+            triangles: Vec::new(),
+        }])
+        .unwrap_or(([0.0; 3], [0.0; 3]))
+    };
+    let pose = m.urdf.link_poses(q)[link];
+    let (lo, hi) = bounds_of(
+        vertices
+            .iter()
+            .map(|&v| math::mat_vec(&pose.r, v))
+            .collect(),
+    );
+    let horizontal = hi[1] - lo[1] > hi[2] - lo[2];
+    let (local_lo, local_hi) = bounds_of(vertices.clone());
+    let center = math::scale(math::add(local_lo, local_hi), 0.5);
+    match ConvexHull::of(&vertices) {
+        Some(hull) => Handle {
+            points: hull.sample_surface(100, rng),
+            shape: HandleShape::Hull(hull),
+            center,
+            horizontal,
+        },
+        // A flat handle has no hull; its bounds stand in.
+        None => Handle {
+            points: vertices.iter().take(100).copied().collect(),
+            shape: HandleShape::Box(local_lo, local_hi),
+            center,
+            horizontal,
+        },
     }
 }
 
@@ -364,9 +606,7 @@ impl super::scripted::ScriptedPolicy for OpenDrawerScript {
         let h = &t["handle_center_init"];
         self.handle0 = [v(&h[0]), v(&h[1]), v(&h[2])];
         self.target = t["target"].as_u64().unwrap_or(0) as usize;
-        self.horizontal = t["cabinet"]["drawers"][self.target]["horizontal"]
-            .as_bool()
-            .unwrap_or(true);
+        self.horizontal = t["horizontal"].as_bool().unwrap_or(true);
         self.target_qpos = v(&t["target_qpos"]);
     }
     fn act(&mut self, s: &[f64]) -> Vec<f64> {

@@ -113,6 +113,8 @@ pub struct Placement<'a> {
     pub density: f64,
     /// Disable all contacts between the model's links (cabinets), not just parent-child.
     pub no_self_collision: bool,
+    /// Fraction of each limited joint's span trimmed at both ends (MoveBucket: 0.1).
+    pub limit_margin: f64,
     pub rgba: [f64; 4],
 }
 
@@ -254,7 +256,19 @@ impl PartNetModel {
         mesh_file::bounds(&placed)
     }
 
-    /// Lower joint limits (0 where unbounded), the articulation's qpos at load.
+    /// Joint positions after loading: 0 clamped into each joint's limits.
+    pub fn rest_qpos(&self) -> Vec<f64> {
+        self.urdf
+            .active_joints()
+            .iter()
+            .map(|&j| {
+                let (lo, hi) = self.urdf.joints[j].limits;
+                0.0f64.clamp(lo, hi)
+            })
+            .collect()
+    }
+
+    /// Lower joint limits (0 where unbounded).
     pub fn lower_limits(&self) -> Vec<f64> {
         self.urdf
             .active_joints()
@@ -410,10 +424,8 @@ impl PartNetModel {
             };
             if let Some(kind) = kind {
                 let range = if joint.limits.0.is_finite() && joint.limits.1.is_finite() {
-                    format!(
-                        r#" limited="true" range="{} {}" solreflimit="0.004 1""#,
-                        joint.limits.0, joint.limits.1
-                    )
+                    let (lo, hi) = trimmed(joint.limits, at.limit_margin);
+                    format!(r#" limited="true" range="{lo} {hi}" solreflimit="0.004 1""#)
                 } else {
                     r#" limited="false""#.to_string()
                 };
@@ -457,6 +469,12 @@ impl PartNetModel {
         }
         out
     }
+}
+
+/// `limits` with `margin` of their span removed at each end.
+pub fn trimmed(limits: (f64, f64), margin: f64) -> (f64, f64) {
+    let cut = (limits.1 - limits.0) * margin;
+    (limits.0 + cut, limits.1 - cut)
 }
 
 /// A convex hull with trimesh's signed distance (positive inside) and surface samples.

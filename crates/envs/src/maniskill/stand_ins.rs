@@ -42,20 +42,44 @@ pub fn build(
             })
     };
     Some(match name {
-        "open-cabinet-drawer" => super::mobile::MobileEnv::new(
-            super::open_cabinet_drawer::OpenCabinetDrawer::new(version == RewardVersion::V1),
-            &id,
-            options.reward_mode,
-            options.pixels,
-        )
-        .map(|e| Box::new(e) as Box<dyn Env>),
-        "move-bucket" => super::mobile::MobileEnv::new(
-            super::move_bucket::MoveBucket::new(version == RewardVersion::V1),
-            &id,
-            options.reward_mode,
-            options.pixels,
-        )
-        .map(|e| Box::new(e) as Box<dyn Env>),
+        "open-cabinet-drawer" => {
+            use super::open_cabinet_drawer::OpenCabinetDrawer;
+            let unified = version == RewardVersion::V1;
+            real(Category::CabinetDrawer)
+                .and_then(|models| match models {
+                    None => Ok(OpenCabinetDrawer::new(unified)),
+                    Some(models) => {
+                        OpenCabinetDrawer::with_models(unified, models).map_err(|reason| {
+                            EnvError::Assets {
+                                task: id.clone(),
+                                reason,
+                            }
+                        })
+                    }
+                })
+                .and_then(|task| {
+                    super::mobile::MobileEnv::new(task, &id, options.reward_mode, options.pixels)
+                })
+                .map(|e| Box::new(e) as Box<dyn Env>)
+        }
+        "move-bucket" => {
+            use super::move_bucket::MoveBucket;
+            let unified = version == RewardVersion::V1;
+            real(Category::Bucket)
+                .and_then(|models| match models {
+                    None => Ok(MoveBucket::new(unified)),
+                    Some(models) => MoveBucket::with_models(unified, models).map_err(|reason| {
+                        EnvError::Assets {
+                            task: id.clone(),
+                            reason,
+                        }
+                    }),
+                })
+                .and_then(|task| {
+                    super::mobile::MobileEnv::new(task, &id, options.reward_mode, options.pixels)
+                })
+                .map(|e| Box::new(e) as Box<dyn Env>)
+        }
         "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
         "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.

@@ -247,6 +247,7 @@ impl ManiTask for TurnFaucet {
                 free_root: false,
                 density: m.info["density"].as_f64().unwrap_or(FAUCET_DENSITY),
                 no_self_collision: false,
+                limit_margin: 0.0,
                 rgba: [0.667, 0.667, 0.667, 1.0],
             },
             |joint| {
