@@ -554,7 +554,7 @@ fn buckets_on_real_models_follow_the_spec() {
     assert!((g.ground_z - 0.09).abs() < 1e-9, "{}", g.ground_z);
     let trim = 0.1 * std::f64::consts::PI;
     assert!(
-        (g.handle_range.0 - (-1.5707963 + trim)).abs() < 1e-6,
+        (g.handle_range.0 - (-std::f64::consts::FRAC_PI_2 + trim)).abs() < 1e-6,
         "{:?}",
         g.handle_range
     );

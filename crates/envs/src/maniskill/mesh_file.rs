@@ -169,10 +169,8 @@ fn parse_obj(text: &str) -> Result<Vec<Part>, String> {
                     .map_err(|_| format!("line {}: a vertex needs 3 numbers", n + 1))?;
                 positions.push(v);
             }
-            Some("o") | Some("g") => {
-                if !groups.last().unwrap().is_empty() {
-                    groups.push(Vec::new());
-                }
+            Some("o") | Some("g") if !groups.last().unwrap().is_empty() => {
+                groups.push(Vec::new());
             }
             Some("f") => {
                 let corners: Vec<usize> = tokens

@@ -222,9 +222,9 @@ impl Urdf {
         let [root] = roots[..] else {
             return Err(format!("expected one root link, found {}", roots.len()));
         };
-        for l in 0..links.len() {
+        for (l, link) in links.iter().enumerate() {
             if joints.iter().filter(|j| j.child == l).count() > 1 {
-                return Err(format!("link {} has two parent joints", links[l].name));
+                return Err(format!("link {} has two parent joints", link.name));
             }
         }
         let urdf = Self {
