@@ -181,6 +181,10 @@ fn faucet_switch_turns_within_its_limits_and_clears_its_base() {
         let path = std::env::temp_dir().join("s2v_partnet_faucet_check.xml");
         let model = Arc::new(Model::from_xml_string(&scene, &path).expect("faucet compiles"));
         assert!(model.id(ObjKind::Geom, "faucet_link_1_c1").is_some());
+        // Every object of a visual OBJ is drawn (MuJoCo's own reader keeps only the first);
+        // the flat three-vertex decal is not a mesh MuJoCo accepts and is left out.
+        assert!(model.id(ObjKind::Geom, "faucet_link_1_v0_1").is_some());
+        assert!(model.id(ObjKind::Geom, "faucet_link_1_v0_2").is_none());
         let joint = model.require_id(ObjKind::Joint, "faucet_joint_0").unwrap();
         let lever = model.require_id(ObjKind::Body, "faucet_link_0").unwrap();
         // Hub 6x6x4 cm plus bar 3x20x3 cm at half scale, at the model's density.

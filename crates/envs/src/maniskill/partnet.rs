@@ -17,8 +17,9 @@
 //! reported then, by name; models are shared by all environments of a process.
 //!
 //! Conversion: each object of a collision OBJ becomes its own convex MuJoCo mesh (SAPIEN's
-//! `load_multiple_collisions_from_file`); visual meshes are drawn from their files and do not
-//! collide; masses come from a density, not the URDF inertials (as in ManiSkill).
+//! `load_multiple_collisions_from_file`); visual meshes are drawn but do not
+//! collide (inline meshes: MuJoCo's OBJ reader keeps only a file's first object); masses
+//! come from a density, not the URDF inertials (as in ManiSkill).
 
 use std::collections::HashMap;
 use std::fmt::Write;
@@ -70,13 +71,11 @@ impl Category {
     }
 }
 
-/// A visual element's parts in its link's frame (scaled), with what MuJoCo needs to draw it.
+/// A visual element's parts in its link's frame (scaled).
 #[derive(Clone, Debug)]
 pub struct Visual {
     pub name: String,
     pub parts: Vec<Part>,
-    /// File, per-axis scale and pose in the link frame, for a file mesh.
-    source: Option<(PathBuf, V3, Pose)>,
 }
 
 /// One model, scaled: the URDF tree and each link's geometry in its own frame.
@@ -193,14 +192,9 @@ impl PartNetModel {
                     .iter()
                     .map(|p| p.transformed(&pose, s))
                     .collect();
-                let source = match &g.shape {
-                    GeometryShape::Mesh { file, .. } => Some((file.clone(), s, pose)),
-                    _ => None,
-                };
                 visuals.push(Visual {
                     name: g.name.clone(),
                     parts,
-                    source,
                 });
             }
             visual.push(visuals);
@@ -315,47 +309,31 @@ impl PartNetModel {
                     at.density
                 );
             }
+            // Inline meshes: MuJoCo's OBJ reader keeps only a file's first object.
             for (k, visual) in self.visual[l].iter().enumerate() {
-                let mesh = format!("{body}_v{k}");
-                match &visual.source {
-                    Some((file, s, pose)) => {
-                        let _ = writeln!(
-                            out.assets,
-                            r#"<mesh name="{mesh}" file="{}" scale="{} {} {}" inertia="shell"/>"#,
-                            file.display(),
-                            s[0],
-                            s[1],
-                            s[2]
-                        );
-                        let q = math::mat_to_quat(&pose.r);
-                        let _ = writeln!(
-                            out.bodies,
-                            r#"<geom name="{mesh}" type="mesh" mesh="{mesh}" pos="{} {} {}" quat="{} {} {} {}" contype="0" conaffinity="0" density="0" rgba="{rgba}"/>"#,
-                            pose.p[0], pose.p[1], pose.p[2], q[0], q[1], q[2], q[3]
-                        );
+                for (i, part) in visual.parts.iter().enumerate() {
+                    if part.vertices.len() < 4 || part.triangles.is_empty() {
+                        continue;
                     }
-                    None => {
-                        for (i, part) in visual.parts.iter().enumerate() {
-                            let mut v = String::new();
-                            for p in &part.vertices {
-                                let _ = write!(v, "{} {} {} ", p[0], p[1], p[2]);
-                            }
-                            let mut f = String::new();
-                            for t in &part.triangles {
-                                let _ = write!(f, "{} {} {} ", t[0], t[1], t[2]);
-                            }
-                            let _ = writeln!(
-                                out.assets,
-                                r#"<mesh name="{mesh}_{i}" vertex="{}" face="{}" inertia="shell"/>"#,
-                                v.trim_end(),
-                                f.trim_end()
-                            );
-                            let _ = writeln!(
-                                out.bodies,
-                                r#"<geom name="{mesh}_{i}" type="mesh" mesh="{mesh}_{i}" contype="0" conaffinity="0" density="0" rgba="{rgba}"/>"#
-                            );
-                        }
+                    let mesh = format!("{body}_v{k}_{i}");
+                    let mut v = String::new();
+                    for p in &part.vertices {
+                        let _ = write!(v, "{} {} {} ", p[0], p[1], p[2]);
                     }
+                    let mut f = String::new();
+                    for t in &part.triangles {
+                        let _ = write!(f, "{} {} {} ", t[0], t[1], t[2]);
+                    }
+                    let _ = writeln!(
+                        out.assets,
+                        r#"<mesh name="{mesh}" vertex="{}" face="{}" inertia="shell"/>"#,
+                        v.trim_end(),
+                        f.trim_end()
+                    );
+                    let _ = writeln!(
+                        out.bodies,
+                        r#"<geom name="{mesh}" type="mesh" mesh="{mesh}" contype="0" conaffinity="0" density="0" rgba="{rgba}"/>"#
+                    );
                 }
             }
             if moving && self.collision[l].is_empty() {
