@@ -146,7 +146,7 @@ fn faucet_models_load_scaled_with_each_convex_object_apart() {
     assert!((top - 0.5 * 0.28).abs() < 1e-12, "scaled pillar top {top}");
     let joint = m.urdf.joints.iter().find(|j| j.name == "joint_0").unwrap();
     assert!(
-        (joint.origin.p[2] - 0.17).abs() < 1e-12,
+        (joint.origin.pos[2] - 0.17).abs() < 1e-12,
         "joint origins scale too"
     );
     assert_eq!(joint.limits, (0.0, 1.5), "revolute limits do not scale");

@@ -59,7 +59,7 @@ pub struct Handle {
 pub enum HandleShape {
     /// The stand-in's bar and standoffs (their hull is this box).
     Box(V3, V3),
-    Hull(ConvexHull),
+    Hull(Box<ConvexHull>),
 }
 
 impl HandleShape {
@@ -552,7 +552,7 @@ fn real_handle(m: &PartNetModel, link: usize, q: &[f64], rng: &mut TaskRng) -> H
     match ConvexHull::of(&vertices) {
         Some(hull) => Handle {
             points: hull.sample_surface(100, rng),
-            shape: HandleShape::Hull(hull),
+            shape: HandleShape::Hull(Box::new(hull)),
             center,
             horizontal,
         },

@@ -163,7 +163,7 @@ impl PartNetModel {
     ) -> Result<Self, String> {
         let mut urdf = Urdf::load(urdf_path)?;
         for j in &mut urdf.joints {
-            j.origin.p = math::scale(j.origin.p, scale);
+            j.origin.pos = math::scale(j.origin.pos, scale);
             if j.kind == JointKind::Prismatic {
                 j.limits = (j.limits.0 * scale, j.limits.1 * scale);
             }
@@ -173,7 +173,7 @@ impl PartNetModel {
         for link in &urdf.links {
             let mut parts = Vec::new();
             for g in &link.collisions {
-                let pose = Pose::new(math::scale(g.origin.p, scale), g.origin.r);
+                let pose = Pose::new(math::scale(g.origin.pos, scale), g.origin.pose().r);
                 let s = math::scale(mesh_scale(&g.shape), scale);
                 for part in geometry_parts(&g.shape)? {
                     let placed = part.transformed(&pose, s);
@@ -186,7 +186,7 @@ impl PartNetModel {
             collision.push(parts);
             let mut visuals = Vec::new();
             for g in &link.visuals {
-                let pose = Pose::new(math::scale(g.origin.p, scale), g.origin.r);
+                let pose = Pose::new(math::scale(g.origin.pos, scale), g.origin.pose().r);
                 let s = math::scale(mesh_scale(&g.shape), scale);
                 let parts: Vec<Part> = geometry_parts(&g.shape)?
                     .iter()
@@ -380,8 +380,8 @@ impl PartNetModel {
             }
             let joint = &self.urdf.joints[j];
             let l = joint.child;
-            let p = joint.origin.p;
-            let q = math::mat_to_quat(&joint.origin.r);
+            let p = joint.origin.pos;
+            let q = joint.origin.quat;
             let _ = writeln!(
                 out.bodies,
                 r#"<body name="{}" pos="{} {} {}" quat="{} {} {} {}">"#,
@@ -460,6 +460,8 @@ pub fn trimmed(limits: (f64, f64), margin: f64) -> (f64, f64) {
 pub struct ConvexHull {
     poly: ConvexPolyhedron,
     surface: Part,
+    /// Outward unit normal and offset of each facet: inside, the depth is the smallest gap.
+    planes: Vec<(V3, f64)>,
 }
 
 impl ConvexHull {
@@ -474,18 +476,46 @@ impl ConvexHull {
             vertices: vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
             triangles: faces.iter().map(|f| f.map(|i| i as usize)).collect(),
         };
-        Some(Self { poly, surface })
+        let n = surface.vertices.len() as f64;
+        let centroid = surface
+            .vertices
+            .iter()
+            .fold([0.0; 3], |c, v| math::add(c, math::scale(*v, 1.0 / n)));
+        let planes = surface
+            .triangles
+            .iter()
+            .filter_map(|t| {
+                let [a, b, c] = t.map(|i| surface.vertices[i]);
+                let normal = math::cross(math::sub(b, a), math::sub(c, a));
+                let len = math::norm(normal);
+                (len > 1e-15).then(|| {
+                    let mut n = math::scale(normal, 1.0 / len);
+                    if math::dot(n, math::sub(centroid, a)) > 0.0 {
+                        n = math::scale(n, -1.0);
+                    }
+                    (n, math::dot(n, a))
+                })
+            })
+            .collect();
+        Some(Self {
+            poly,
+            surface,
+            planes,
+        })
     }
 
     pub fn signed_distance(&self, p: V3) -> f64 {
-        let q = Point3::new(p[0], p[1], p[2]);
-        let proj = self.poly.project_local_point(&q, false);
-        let d = (proj.point - q).norm();
-        if proj.is_inside {
-            d
-        } else {
-            -d
+        let depth = self
+            .planes
+            .iter()
+            .map(|(n, d)| d - math::dot(*n, p))
+            .fold(f64::INFINITY, f64::min);
+        if depth >= 0.0 {
+            return depth;
         }
+        let q = Point3::new(p[0], p[1], p[2]);
+        let proj = self.poly.project_local_point(&q, true);
+        -(proj.point - q).norm()
     }
 
     pub fn sample_surface(&self, n: usize, rng: &mut TaskRng) -> Vec<V3> {
@@ -594,6 +624,9 @@ mod tests {
         assert!((hull.signed_distance([0.0, 0.0, 0.0]) - 0.1).abs() < 1e-9);
         assert!((hull.signed_distance([0.15, 0.0, 0.0]) + 0.05).abs() < 1e-9);
         assert!((hull.signed_distance([0.0, 0.19, 0.0]) - 0.01).abs() < 1e-9);
+        // Outside past an edge: the distance to the edge, not to either face plane.
+        let edge = hull.signed_distance([0.13, 0.24, 0.0]);
+        assert!((edge + 0.05).abs() < 1e-9, "{edge}");
         let mut rng = crate::rng::task_rng(0);
         for p in hull.sample_surface(50, &mut rng) {
             assert!(hull.signed_distance(p).abs() < 1e-9);

@@ -9,13 +9,13 @@
 //! the arm free of spurious self-contacts); `panda_link0` does not collide at all, as it rests
 //! on the ground.
 
-use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use s2v_sim::{AssetSource, Data, Model, ObjKind, SimError};
 
 use super::math::{self, Pose, V3};
+use super::urdf::{GeometryShape, Joint, JointKind, Urdf};
 
 /// Which ManiSkill2 Panda description a task uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -62,33 +62,6 @@ pub const FINGER_FRICTION: f64 = 2.0;
 /// torsional friction. 0.05 is a compromise between that patch and a real pad.
 pub const FINGER_TORSION: f64 = 0.05;
 
-struct Geometry {
-    pos: V3,
-    quat: [f64; 4],
-    shape: Shape,
-}
-
-enum Shape {
-    Mesh(String),
-    Box(V3),
-}
-
-struct Link {
-    inertial: Option<(V3, f64, [f64; 6])>,
-    collisions: Vec<Geometry>,
-}
-
-struct Joint {
-    name: String,
-    kind: String,
-    parent: String,
-    child: String,
-    pos: V3,
-    quat: [f64; 4],
-    axis: V3,
-    range: (f64, f64),
-}
-
 /// The MJCF pieces of the robot: assets, the body tree (to place in `<worldbody>`) and the
 /// actuators.
 pub struct RobotXml {
@@ -97,116 +70,6 @@ pub struct RobotXml {
     pub actuators: String,
     /// Folder the mesh file names are relative to (the compiler's `meshdir`).
     pub mesh_dir: PathBuf,
-}
-
-fn parse_v3(text: Option<&str>) -> Result<V3, String> {
-    let text = text.unwrap_or("0 0 0");
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .map(|t| t.parse::<f64>().map_err(|e| format!("'{text}': {e}")))
-        .collect::<Result<_, _>>()?;
-    v.try_into()
-        .map_err(|_| format!("'{text}' is not 3 numbers"))
-}
-
-fn origin(node: Option<roxmltree::Node>) -> Result<(V3, [f64; 4]), String> {
-    match node {
-        None => Ok(([0.0; 3], [1.0, 0.0, 0.0, 0.0])),
-        Some(n) => Ok((
-            parse_v3(n.attribute("xyz"))?,
-            math::rpy_to_quat(parse_v3(n.attribute("rpy"))?),
-        )),
-    }
-}
-
-fn child<'a, 'i>(node: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
-    node.children().find(|c| c.has_tag_name(tag))
-}
-
-fn num(node: roxmltree::Node, attr: &str) -> Result<f64, String> {
-    node.attribute(attr)
-        .ok_or_else(|| format!("<{}> lacks '{attr}'", node.tag_name().name()))?
-        .parse::<f64>()
-        .map_err(|e| format!("<{}> {attr}: {e}", node.tag_name().name()))
-}
-
-fn parse_urdf(text: &str) -> Result<(HashMap<String, Link>, Vec<Joint>), String> {
-    let doc = roxmltree::Document::parse(text).map_err(|e| e.to_string())?;
-    let robot = doc.root_element();
-    let mut links = HashMap::new();
-    let mut joints = Vec::new();
-    for node in robot.children().filter(|n| n.is_element()) {
-        match node.tag_name().name() {
-            "link" => {
-                let name = node.attribute("name").ok_or("a link has no name")?;
-                let inertial = match child(node, "inertial") {
-                    None => None,
-                    Some(i) => {
-                        let (pos, _) = origin(child(i, "origin"))?;
-                        let mass = num(child(i, "mass").ok_or("inertial without mass")?, "value")?;
-                        let t = child(i, "inertia").ok_or("inertial without inertia")?;
-                        let inertia = [
-                            num(t, "ixx")?,
-                            num(t, "iyy")?,
-                            num(t, "izz")?,
-                            num(t, "ixy")?,
-                            num(t, "ixz")?,
-                            num(t, "iyz")?,
-                        ];
-                        Some((pos, mass, inertia))
-                    }
-                };
-                let mut collisions = Vec::new();
-                for c in node.children().filter(|c| c.has_tag_name("collision")) {
-                    let (pos, quat) = origin(child(c, "origin"))?;
-                    let g = child(c, "geometry").ok_or("collision without geometry")?;
-                    let shape = if let Some(m) = child(g, "mesh") {
-                        Shape::Mesh(m.attribute("filename").ok_or("mesh without file")?.into())
-                    } else if let Some(b) = child(g, "box") {
-                        Shape::Box(math::scale(parse_v3(b.attribute("size"))?, 0.5))
-                    } else {
-                        return Err(format!("link {name}: unsupported collision geometry"));
-                    };
-                    collisions.push(Geometry { pos, quat, shape });
-                }
-                links.insert(
-                    name.to_string(),
-                    Link {
-                        inertial,
-                        collisions,
-                    },
-                );
-            }
-            "joint" => {
-                let name = node.attribute("name").ok_or("a joint has no name")?;
-                let (pos, quat) = origin(child(node, "origin"))?;
-                let link_of = |tag: &str| -> Result<String, String> {
-                    Ok(child(node, tag)
-                        .and_then(|n| n.attribute("link"))
-                        .ok_or(format!("joint {name} lacks <{tag}>"))?
-                        .to_string())
-                };
-                let range = match child(node, "limit") {
-                    Some(l) if l.attribute("lower").is_some() => {
-                        (num(l, "lower")?, num(l, "upper")?)
-                    }
-                    _ => (0.0, 0.0),
-                };
-                joints.push(Joint {
-                    name: name.to_string(),
-                    kind: node.attribute("type").unwrap_or("fixed").to_string(),
-                    parent: link_of("parent")?,
-                    child: link_of("child")?,
-                    pos,
-                    quat,
-                    axis: parse_v3(child(node, "axis").and_then(|a| a.attribute("xyz")))?,
-                    range,
-                });
-            }
-            _ => {}
-        }
-    }
-    Ok((links, joints))
 }
 
 fn fmt3(v: V3) -> String {
@@ -219,27 +82,21 @@ fn fmt4(q: [f64; 4]) -> String {
 /// Builds the robot's MJCF from the unpacked wheel's URDF, with its base at [`BASE_POS`].
 pub fn panda_xml(variant: PandaVariant) -> Result<RobotXml, SimError> {
     let path = AssetSource::ManiSkill2.path(variant.file())?;
-    let text = std::fs::read_to_string(&path)
-        .map_err(|_| SimError::ModelNotFound { path: path.clone() })?;
+    if !path.is_file() {
+        return Err(SimError::ModelNotFound { path });
+    }
     let err = |message: String| SimError::ModelLoad {
         source_name: path.display().to_string(),
         message,
     };
-    let (links, joints) = parse_urdf(&text).map_err(err)?;
-    let root = links
-        .keys()
-        .find(|l| !joints.iter().any(|j| &j.child == *l))
-        .ok_or_else(|| err("no root link".into()))?
-        .clone();
+    let urdf = Urdf::load(&path).map_err(err)?;
     let description_dir = path.parent().unwrap().to_path_buf();
-
     let mut meshes = Vec::new();
     let mut bodies = String::new();
     write_body(
-        &root,
+        &urdf,
+        urdf.root,
         None,
-        &links,
-        &joints,
         &mut meshes,
         &mut bodies,
         &description_dir,
@@ -266,19 +123,17 @@ pub fn panda_xml(variant: PandaVariant) -> Result<RobotXml, SimError> {
 }
 
 fn write_body(
-    name: &str,
+    urdf: &Urdf,
+    link_index: usize,
     joint: Option<&Joint>,
-    links: &HashMap<String, Link>,
-    joints: &[Joint],
     meshes: &mut Vec<(String, String)>,
     out: &mut String,
     description_dir: &Path,
 ) -> Result<(), String> {
-    let link = links
-        .get(name)
-        .ok_or(format!("link {name} is not defined"))?;
+    let link = &urdf.links[link_index];
+    let name = &link.name;
     let (pos, quat) = match joint {
-        Some(j) => (j.pos, j.quat),
+        Some(j) => (j.origin.pos, j.origin.quat),
         None => (BASE_POS, [1.0, 0.0, 0.0, 0.0]),
     };
     let _ = writeln!(
@@ -288,11 +143,13 @@ fn write_body(
         fmt4(quat)
     );
     if let Some(j) = joint {
-        let kind = match j.kind.as_str() {
-            "revolute" => Some("hinge"),
-            "prismatic" => Some("slide"),
-            "fixed" => None,
-            other => return Err(format!("joint {}: unsupported type {other}", j.name)),
+        let kind = match j.kind {
+            JointKind::Revolute => Some("hinge"),
+            JointKind::Prismatic => Some("slide"),
+            JointKind::Fixed => None,
+            JointKind::Continuous => {
+                return Err(format!("joint {}: unsupported type continuous", j.name))
+            }
         };
         if let Some(kind) = kind {
             let armature = if kind == "slide" {
@@ -305,22 +162,24 @@ fn write_body(
                 r#"<joint name="{}" type="{kind}" axis="{}" range="{} {}" limited="true" armature="{armature}"/>"#,
                 j.name,
                 fmt3(j.axis),
-                j.range.0,
-                j.range.1
+                j.limits.0,
+                j.limits.1
             );
         }
     }
-    if let Some((ipos, mass, i)) = link.inertial {
+    if let Some(i) = link.inertial {
+        let t = i.inertia;
         let _ = writeln!(
             out,
-            r#"<inertial pos="{}" mass="{mass}" fullinertia="{} {} {} {} {} {}"/>"#,
-            fmt3(ipos),
-            i[0],
-            i[1],
-            i[2],
-            i[3],
-            i[4],
-            i[5]
+            r#"<inertial pos="{}" mass="{}" fullinertia="{} {} {} {} {} {}"/>"#,
+            fmt3(i.pos),
+            i.mass,
+            t[0],
+            t[1],
+            t[2],
+            t[3],
+            t[4],
+            t[5]
         );
     }
     let is_finger = name.contains("finger");
@@ -334,34 +193,33 @@ fn write_body(
         };
         let geom_name = format!("{name}_collision_{k}");
         let shape = match &g.shape {
-            Shape::Mesh(file) => {
-                if !description_dir.join(file).is_file() {
-                    return Err(format!("mesh {file} is missing"));
+            GeometryShape::Mesh { file, .. } => {
+                if !file.is_file() {
+                    return Err(format!("mesh {} is missing", file.display()));
                 }
+                // Relative to the compiler's meshdir, as the URDF writes it.
+                let relative = file.strip_prefix(description_dir).unwrap_or(file);
                 let mesh = format!("{name}_mesh_{k}");
-                meshes.push((mesh.clone(), file.clone()));
+                meshes.push((mesh.clone(), relative.display().to_string()));
                 format!(r#"type="mesh" mesh="{mesh}""#)
             }
-            Shape::Box(half) => format!(r#"type="box" size="{}""#, fmt3(*half)),
+            GeometryShape::Box { half } => format!(r#"type="box" size="{}""#, fmt3(*half)),
+            _ => {
+                return Err(format!(
+                    "link {name}: only mesh and box collisions are expected"
+                ))
+            }
         };
         let _ = writeln!(
             out,
             r#"<geom name="{geom_name}" class="{class}" {shape} pos="{}" quat="{}"/>"#,
-            fmt3(g.pos),
-            fmt4(g.quat)
+            fmt3(g.origin.pos),
+            fmt4(g.origin.quat)
         );
     }
     let _ = writeln!(out, r#"<site name="{name}" size="0.005" group="5"/>"#);
-    for j in joints.iter().filter(|j| j.parent == name) {
-        write_body(
-            &j.child,
-            Some(j),
-            links,
-            joints,
-            meshes,
-            out,
-            description_dir,
-        )?;
+    for j in urdf.joints.iter().filter(|j| j.parent == link_index) {
+        write_body(urdf, j.child, Some(j), meshes, out, description_dir)?;
     }
     out.push_str("</body>\n");
     Ok(())

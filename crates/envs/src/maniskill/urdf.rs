@@ -1,11 +1,33 @@
 //! A URDF reader for the articulated models users bring (PartNet-Mobility faucets, cabinets,
 //! buckets): links with their visual and collision geometry, joints with origin, axis and
-//! limits. Only what MuJoCo needs to rebuild the kinematic tree is kept; inertials are
-//! dropped because ManiSkill gives these models a density instead.
+//! limits, inertials. The Panda's MJCF and the PartNet-Mobility models are both built from
+//! it.
 
 use std::path::{Path, PathBuf};
 
-use super::math::{self, Pose, V3};
+use super::math::{self, Pose, Q, V3};
+
+/// An `<origin>`: position and the quaternion of its `rpy` (kept as written so the MJCF
+/// carries the URDF's rotation without a matrix round trip).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub pos: V3,
+    pub quat: Q,
+}
+
+impl Frame {
+    pub fn pose(&self) -> Pose {
+        Pose::from_quat(self.pos, self.quat)
+    }
+}
+
+/// A link's `<inertial>`: COM, mass and `[ixx, iyy, izz, ixy, ixz, iyz]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertial {
+    pub pos: V3,
+    pub mass: f64,
+    pub inertia: [f64; 6],
+}
 
 /// One `<visual>` or `<collision>` element.
 #[derive(Clone, Debug)]
@@ -13,7 +35,7 @@ pub struct Geometry {
     /// The element's `name` attribute (PartNet names handle visuals "handle-…").
     pub name: String,
     /// Pose in the link frame.
-    pub origin: Pose,
+    pub origin: Frame,
     pub shape: GeometryShape,
 }
 
@@ -39,6 +61,7 @@ pub enum GeometryShape {
 #[derive(Clone, Debug)]
 pub struct Link {
     pub name: String,
+    pub inertial: Option<Inertial>,
     pub visuals: Vec<Geometry>,
     pub collisions: Vec<Geometry>,
 }
@@ -60,7 +83,7 @@ pub struct Joint {
     pub parent: usize,
     pub child: usize,
     /// Child-link frame in the parent-link frame at q = 0.
-    pub origin: Pose,
+    pub origin: Frame,
     /// Unit axis in the child frame.
     pub axis: V3,
     /// `(lower, upper)`; infinite for continuous joints.
@@ -91,14 +114,41 @@ fn child<'a, 'i>(node: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::
     node.children().find(|c| c.has_tag_name(tag))
 }
 
-fn origin(node: roxmltree::Node) -> Result<Pose, String> {
+fn origin(node: roxmltree::Node) -> Result<Frame, String> {
     match child(node, "origin") {
-        None => Ok(Pose::translation([0.0; 3])),
-        Some(o) => Ok(Pose::from_quat(
-            parse_v3(o.attribute("xyz"), [0.0; 3])?,
-            math::rpy_to_quat(parse_v3(o.attribute("rpy"), [0.0; 3])?),
-        )),
+        None => Ok(Frame {
+            pos: [0.0; 3],
+            quat: [1.0, 0.0, 0.0, 0.0],
+        }),
+        Some(o) => Ok(Frame {
+            pos: parse_v3(o.attribute("xyz"), [0.0; 3])?,
+            quat: math::rpy_to_quat(parse_v3(o.attribute("rpy"), [0.0; 3])?),
+        }),
     }
+}
+
+fn inertial(node: roxmltree::Node) -> Result<Option<Inertial>, String> {
+    let Some(i) = child(node, "inertial") else {
+        return Ok(None);
+    };
+    let mass = number(
+        child(i, "mass").ok_or("<inertial> without <mass>")?,
+        "value",
+    )?;
+    let t = child(i, "inertia").ok_or("<inertial> without <inertia>")?;
+    let inertia = [
+        number(t, "ixx")?,
+        number(t, "iyy")?,
+        number(t, "izz")?,
+        number(t, "ixy")?,
+        number(t, "ixz")?,
+        number(t, "iyz")?,
+    ];
+    Ok(Some(Inertial {
+        pos: origin(i)?.pos,
+        mass,
+        inertia,
+    }))
 }
 
 fn number(node: roxmltree::Node, attr: &str) -> Result<f64, String> {
@@ -165,6 +215,7 @@ impl Urdf {
             };
             links.push(Link {
                 name: name.to_string(),
+                inertial: inertial(node).map_err(|e| format!("link {name}: {e}"))?,
                 visuals: all("visual")?,
                 collisions: all("collision")?,
             });
@@ -288,7 +339,9 @@ impl Urdf {
                 }
                 JointKind::Prismatic => Pose::translation(math::scale(joint.axis, value)),
             };
-            poses[l] = poses[joint.parent].compose(&joint.origin).compose(&motion);
+            poses[l] = poses[joint.parent]
+                .compose(&joint.origin.pose())
+                .compose(&motion);
         }
         poses
     }
