@@ -324,39 +324,12 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
     Ok(out)
 }
 
-/// Vertices of an OBJ (`v x y z` lines) or binary STL file.
+/// Vertices of an OBJ or STL file (all its parts: the object collides as their hull).
 fn mesh_vertices(file: &Path) -> Result<Vec<V3>, String> {
-    let bytes = std::fs::read(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let bad = |why: &str| format!("{}: {why}", file.display());
-    if file.extension().is_some_and(|e| e == "obj") {
-        let text = String::from_utf8_lossy(&bytes);
-        let mut out = Vec::new();
-        for line in text.lines().filter(|l| l.starts_with("v ")) {
-            let v: Vec<f64> = line[2..]
-                .split_whitespace()
-                .take(3)
-                .map(|t| t.parse().map_err(|_| bad("bad vertex line")))
-                .collect::<Result<_, _>>()?;
-            out.push([v[0], v[1], v[2]]);
-        }
-        return Ok(out);
-    }
-    if bytes.len() < 84 {
-        return Err(bad("too short for a binary STL"));
-    }
-    let n = u32::from_le_bytes(bytes[80..84].try_into().unwrap()) as usize;
-    if bytes.len() < 84 + 50 * n {
-        return Err(bad("truncated binary STL (ASCII STL is not supported)"));
-    }
-    let f = |at: usize| f32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as f64;
-    let mut out = Vec::with_capacity(3 * n);
-    for t in 0..n {
-        for v in 0..3 {
-            let at = 84 + 50 * t + 12 + 12 * v;
-            out.push([f(at), f(at + 4), f(at + 8)]);
-        }
-    }
-    Ok(out)
+    Ok(super::mesh_file::read_parts(file)?
+        .into_iter()
+        .flat_map(|p| p.vertices)
+        .collect())
 }
 
 /// The objects an episode draws: real models from [`YCB_DIR_ENV`] if set, else stand-ins.
