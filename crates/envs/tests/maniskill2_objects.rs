@@ -232,3 +232,58 @@ fn registry_lists_the_stand_in_tasks_as_stand_ins() {
         "{err}"
     );
 }
+
+#[test]
+fn real_ycb_meshes_load_from_a_folder() {
+    use s2v_envs::maniskill::objects::{real_models, Shape};
+    let dir = std::env::temp_dir().join(format!("s2v_ycb_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(real_models(&dir).is_err(), "a missing folder is an error");
+    std::fs::create_dir_all(dir.join("002_master_chef_can")).unwrap();
+    std::fs::create_dir_all(dir.join("001_empty")).unwrap();
+    assert!(real_models(&dir)
+        .unwrap_err()
+        .contains("collision.stl or collision.obj"));
+    // A 6 x 6 x 10 cm box as two OBJ objects (two halves).
+    let mut obj = String::new();
+    for (k, z0) in [0.0, 0.05].iter().enumerate() {
+        obj.push_str(&format!("o half{k}\n"));
+        for i in 0..8 {
+            let x = if i & 1 == 0 { -0.03 } else { 0.03 };
+            let y = if i & 2 == 0 { -0.03 } else { 0.03 };
+            let z = if i & 4 == 0 { *z0 } else { z0 + 0.05 };
+            obj.push_str(&format!("v {x} {y} {z}\n"));
+        }
+        let b = 8 * k + 1;
+        for q in [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ] {
+            obj.push_str(&format!(
+                "f {} {} {} {}\n",
+                b + q[0],
+                b + q[1],
+                b + q[2],
+                b + q[3]
+            ));
+        }
+    }
+    std::fs::write(dir.join("002_master_chef_can/collision.obj"), obj).unwrap();
+    let models = real_models(&dir).unwrap();
+    assert_eq!(models.len(), 1, "folders without a mesh are skipped");
+    let m = &models[0];
+    assert_eq!(m.model_id, "002_master_chef_can");
+    assert!(matches!(m.shape, Shape::Mesh { .. }));
+    assert_eq!(m.surface_points().len(), 16, "both parts' vertices");
+    let size = m.bbox_size();
+    assert!(
+        (size[0] - 0.06).abs() < 1e-12 && (size[2] - 0.1).abs() < 1e-12,
+        "{size:?}"
+    );
+    assert!(m.rest_height().abs() < 1e-12, "resting on z = 0");
+    assert!(m.mass > 0.0 && m.mass.is_finite());
+}
