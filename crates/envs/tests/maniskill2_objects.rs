@@ -285,5 +285,25 @@ fn real_ycb_meshes_load_from_a_folder() {
         "{size:?}"
     );
     assert!(m.rest_height().abs() < 1e-12, "resting on z = 0");
-    assert!(m.mass > 0.0 && m.mass.is_finite());
+    // Two 6 x 6 x 5 cm parts at 1000 kg/m³.
+    assert!(
+        (m.mass - 1000.0 * 0.06 * 0.06 * 0.1).abs() < 1e-9,
+        "{}",
+        m.mass
+    );
+    let Shape::Mesh { parts, .. } = &m.shape else {
+        unreachable!()
+    };
+    assert_eq!(parts.len(), 2, "each OBJ object is its own convex part");
+    let xml = format!(
+        r#"<mujoco><asset>{}</asset><worldbody>{}</worldbody></mujoco>"#,
+        m.asset_xml("obj"),
+        m.body_xml("obj", [0.0, 0.0, 0.1])
+    )
+    .replace(r#"class="object" "#, "");
+    let model = s2v_sim::Model::from_xml_string(&xml, std::env::temp_dir().join("s2v_ycb.xml"))
+        .expect("two convex parts compile");
+    assert_eq!(model.ngeom(), 2);
+    let body = model.require_id(s2v_sim::ObjKind::Body, "obj").unwrap();
+    assert!((model.body_mass()[body] - m.mass).abs() < 1e-9);
 }

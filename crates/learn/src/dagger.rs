@@ -276,6 +276,7 @@ pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
                 "versions": VERSIONS.to_json(),
                 "git_commit": git_commit(),
                 "machine": machine_info(),
+                "real_assets": s2v_envs::maniskill::real_asset_dirs(),
                 "runtime": rt,
                 "env_threads": env_threads,
                 "visual_preset": pix.preset.as_str(),

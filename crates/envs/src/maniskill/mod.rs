@@ -145,6 +145,16 @@ pub trait ManiTask: Send + 'static {
     fn task_state(&self) -> serde_json::Value;
 }
 
+/// The real-asset folders the environment variables name, for run metadata: a run on real
+/// models must say which.
+pub fn real_asset_dirs() -> serde_json::Value {
+    let var = |name: &str| std::env::var_os(name).map(|v| v.to_string_lossy().into_owned());
+    serde_json::json!({
+        objects::YCB_DIR_ENV: var(objects::YCB_DIR_ENV),
+        partnet::PARTNET_DIR_ENV: var(partnet::PARTNET_DIR_ENV),
+    })
+}
+
 /// Options beyond the task id.
 #[derive(Clone, Debug, Default)]
 pub struct ManiSkillOptions {

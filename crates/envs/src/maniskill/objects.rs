@@ -8,9 +8,10 @@
 //! graspable YCB subset.
 //!
 //! Real models: when the environment variable [`YCB_DIR_ENV`] names a folder laid out as
-//! `<dir>/<model_id>/collision.stl` (or `.obj`; one convex part, metres, z up, resting on
-//! z = 0 after its own origin), those meshes are used instead, one uniformly per episode;
-//! masses then follow a density of 1000 kg/m³ as in ManiSkill's default.
+//! `<dir>/<model_id>/collision.stl` (or `.obj`, each object of which is one convex part, as in
+//! ManiSkill's YCB decompositions; metres, z up, resting on z = 0 after its own origin), those
+//! meshes are used instead, one uniformly per episode; masses then follow a density of
+//! 1000 kg/m³ as in ManiSkill's default.
 
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -56,10 +57,13 @@ pub enum Shape {
     Hull {
         points: Vec<V3>,
     },
-    /// A mesh file loaded from disk (real assets).
+    /// A mesh file loaded from disk (real assets): each object of the file is one convex
+    /// part (hull vertices and volume), as ManiSkill loads YCB's decompositions.
     Mesh {
         file: PathBuf,
         points: Vec<V3>,
+        #[serde(skip)]
+        parts: Vec<(Vec<V3>, f64)>,
     },
 }
 
@@ -149,7 +153,8 @@ impl GraspObject {
                 half_height,
             } => PI * radius * radius * (2.0 * half_height + 4.0 / 3.0 * radius),
             Shape::Ellipsoid { half } => ellipsoid_volume(*half),
-            Shape::Hull { .. } | Shape::Mesh { .. } => {
+            Shape::Mesh { parts, .. } => parts.iter().map(|p| p.1).sum(),
+            Shape::Hull { .. } => {
                 let (lo, hi) = self.local_aabb();
                 0.5 * ellipsoid_volume(math::scale(math::sub(hi, lo), 0.5))
             }
@@ -251,8 +256,20 @@ impl GraspObject {
                 }
                 format!("<mesh name=\"{body}_mesh\" vertex=\"{}\"/>\n", v.trim_end())
             }
-            Shape::Mesh { file, .. } => {
-                format!("<mesh name=\"{body}_mesh\" file=\"{}\"/>\n", file.display())
+            Shape::Mesh { parts, .. } => {
+                let mut out = String::new();
+                for (k, (hull, _)) in parts.iter().enumerate() {
+                    let mut v = String::new();
+                    for p in hull {
+                        let _ = write!(v, "{} {} {} ", p[0], p[1], p[2]);
+                    }
+                    let _ = writeln!(
+                        out,
+                        "<mesh name=\"{body}_mesh_{k}\" vertex=\"{}\"/>",
+                        v.trim_end()
+                    );
+                }
+                out
             }
             _ => String::new(),
         }
@@ -277,7 +294,34 @@ impl GraspObject {
                 r#"type="ellipsoid" size="{} {} {}""#,
                 half[0], half[1], half[2]
             ),
-            Shape::Hull { .. } | Shape::Mesh { .. } => format!(r#"type="mesh" mesh="{body}_mesh""#),
+            Shape::Hull { .. } => format!(r#"type="mesh" mesh="{body}_mesh""#),
+            Shape::Mesh { parts, .. } => {
+                // One geom per convex part, the mass shared by volume; the first is `{body}`.
+                let total: f64 = parts.iter().map(|p| p.1).sum();
+                let c = self.rgba;
+                let mut geoms = String::new();
+                for (k, (_, volume)) in parts.iter().enumerate() {
+                    let name = if k == 0 {
+                        body.to_string()
+                    } else {
+                        format!("{body}_{k}")
+                    };
+                    let _ = write!(
+                        geoms,
+                        r#"<geom name="{name}" class="object" type="mesh" mesh="{body}_mesh_{k}" mass="{}" rgba="{} {} {} {}"/>"#,
+                        self.mass * volume / total,
+                        c[0],
+                        c[1],
+                        c[2],
+                        c[3]
+                    );
+                }
+                return format!(
+                    r#"<body name="{body}" pos="{} {} {}"><freejoint name="{body}_free"/>{geoms}</body>
+"#,
+                    pos[0], pos[1], pos[2]
+                );
+            }
         };
         let c = self.rgba;
         format!(
@@ -305,10 +349,22 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
             .map(|f| folder.join(f))
             .find(|f| f.is_file());
         let Some(file) = file else { continue };
-        let points = mesh_vertices(&file)?;
+        let read = super::mesh_file::read_parts(&file)?;
+        let points: Vec<V3> = read.iter().flat_map(|p| p.vertices.clone()).collect();
+        let parts: Vec<(Vec<V3>, f64)> = read
+            .iter()
+            .filter_map(|p| super::partnet::convex_part(&p.vertices))
+            .collect();
+        if parts.is_empty() {
+            return Err(format!("{}: no part spans a volume", file.display()));
+        }
         let mut object = GraspObject {
             model_id: id,
-            shape: Shape::Mesh { file, points },
+            shape: Shape::Mesh {
+                file,
+                points,
+                parts,
+            },
             mass: 0.0,
             rgba: [0.7, 0.6, 0.5, 1.0],
         };
@@ -322,14 +378,6 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
         ));
     }
     Ok(out)
-}
-
-/// Vertices of an OBJ or STL file (all its parts: the object collides as their hull).
-fn mesh_vertices(file: &Path) -> Result<Vec<V3>, String> {
-    Ok(super::mesh_file::read_parts(file)?
-        .into_iter()
-        .flat_map(|p| p.vertices)
-        .collect())
 }
 
 /// The objects an episode draws: real models from [`YCB_DIR_ENV`] if set, else stand-ins.

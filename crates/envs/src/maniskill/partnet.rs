@@ -135,6 +135,11 @@ fn mesh_scale(shape: &GeometryShape) -> V3 {
 
 /// The hull's vertices when the points span a volume (MuJoCo rejects flat hulls).
 fn hull_vertices(points: &[V3]) -> Option<Vec<V3>> {
+    convex_part(points).map(|(v, _)| v)
+}
+
+/// Hull vertices and volume of `points`, or `None` when they are (nearly) flat.
+pub(crate) fn convex_part(points: &[V3]) -> Option<(Vec<V3>, f64)> {
     let pts: Vec<Point3<f64>> = points
         .iter()
         .map(|p| Point3::new(p[0], p[1], p[2]))
@@ -149,8 +154,12 @@ fn hull_vertices(points: &[V3]) -> Option<Vec<V3>> {
     }])?;
     let diag = math::norm(math::sub(hi, lo));
     let volume = parry3d_f64::shape::Shape::mass_properties(&hull, 1.0).mass();
-    (volume > 1e-9 * diag.powi(3).max(1e-12))
-        .then(|| hull.points().iter().map(|p| [p.x, p.y, p.z]).collect())
+    (volume > 1e-9 * diag.powi(3).max(1e-12)).then(|| {
+        (
+            hull.points().iter().map(|p| [p.x, p.y, p.z]).collect(),
+            volume,
+        )
+    })
 }
 
 impl PartNetModel {
