@@ -306,4 +306,23 @@ fn real_ycb_meshes_load_from_a_folder() {
     assert_eq!(model.ngeom(), 2);
     let body = model.require_id(s2v_sim::ObjKind::Body, "obj").unwrap();
     assert!((model.body_mass()[body] - m.mass).abs() < 1e-9);
+
+    // The tasks take the folder as an option; a bad one fails when the env is made.
+    use s2v_envs::maniskill::{make_with_options, ManiSkillOptions};
+    let with = |dir: &std::path::Path| ManiSkillOptions {
+        ycb_dir: Some(dir.to_path_buf()),
+        ..ManiSkillOptions::default()
+    };
+    for task in ["maniskill/pick-single-v0", "maniskill/pick-clutter-v1"] {
+        let mut env = make_with_options(task, with(&dir)).unwrap();
+        env.reset(0).unwrap();
+        let state = env.task_state().to_string();
+        assert!(state.contains("002_master_chef_can"), "{task}: {state}");
+        assert!(!state.contains("stand-in"), "{task} drew a stand-in");
+        match make_with_options(task, with(&dir.join("nope"))) {
+            Err(s2v_envs::EnvError::Assets { reason, .. }) => assert!(reason.contains("nope")),
+            Err(e) => panic!("{task}: wrong error {e}"),
+            Ok(_) => panic!("{task}: a missing folder fell back to stand-ins"),
+        }
+    }
 }

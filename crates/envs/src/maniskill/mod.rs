@@ -165,6 +165,9 @@ pub struct ManiSkillOptions {
     /// Real PartNet-Mobility models for the faucet, cabinet and bucket tasks (layout in
     /// [`partnet`]); `None`: the folder named by `S2V_PARTNET_DIR`, else the stand-ins.
     pub partnet_dir: Option<std::path::PathBuf>,
+    /// Real YCB meshes for the pick tasks (layout in [`objects`]); `None`: the folder named by
+    /// `S2V_YCB_DIR`, else the stand-ins.
+    pub ycb_dir: Option<std::path::PathBuf>,
 }
 
 struct Sim {

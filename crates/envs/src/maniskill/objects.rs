@@ -11,10 +11,13 @@
 //! `<dir>/<model_id>/collision.stl` (or `.obj`, each object of which is one convex part, as in
 //! ManiSkill's YCB decompositions; metres, z up, resting on z = 0 after its own origin), those
 //! meshes are used instead, one uniformly per episode; masses then follow a density of
-//! 1000 kg/m³ as in ManiSkill's default.
+//! 1000 kg/m³ as in ManiSkill's default. [`super::ManiSkillOptions::ycb_dir`] overrides the
+//! variable; the folder is read when the environment is made, and a bad one is an error.
 
+use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use rand::Rng;
 use rand_distr::{Distribution, Uniform};
@@ -380,13 +383,32 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
     Ok(out)
 }
 
-/// The objects an episode draws: real models from [`YCB_DIR_ENV`] if set, else stand-ins.
-pub fn draw_object(rng: &mut TaskRng, model_id: &str) -> Result<GraspObject, String> {
-    match std::env::var_os(YCB_DIR_ENV) {
-        Some(dir) => {
-            let models = real_models(Path::new(&dir))?;
-            Ok(models[rng.gen_range(0..models.len())].clone())
-        }
-        None => Ok(GraspObject::random(rng, model_id)),
+/// Every real model under `dir` (read once per process and shared).
+pub fn load_real_models(dir: &Path) -> Result<Arc<Vec<GraspObject>>, String> {
+    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Vec<GraspObject>>>>> = OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(models) = cache.lock().unwrap().get(dir) {
+        return Ok(models.clone());
+    }
+    let models = Arc::new(real_models(dir)?);
+    cache
+        .lock()
+        .unwrap()
+        .insert(dir.to_path_buf(), models.clone());
+    Ok(models)
+}
+
+/// The folder real models come from: the option, else [`YCB_DIR_ENV`].
+pub fn resolve_dir(option: Option<&Path>) -> Option<PathBuf> {
+    option
+        .map(Path::to_path_buf)
+        .or_else(|| std::env::var_os(YCB_DIR_ENV).map(PathBuf::from))
+}
+
+/// An episode's object: one of `real` uniformly when given, else a stand-in.
+pub fn draw_object(rng: &mut TaskRng, model_id: &str, real: Option<&[GraspObject]>) -> GraspObject {
+    match real {
+        Some(models) => models[rng.gen_range(0..models.len())].clone(),
+        None => GraspObject::random(rng, model_id),
     }
 }

@@ -10,6 +10,8 @@
 //! tcp_to_goal_pos 3, obj_pose 7 (COM), tcp_to_obj_pos 3, obj_to_goal_pos 3. The rgbd extra
 //! keeps tcp_pose, goal_pos and obj_start_pos (38).
 
+use std::sync::Arc;
+
 use rand::Rng;
 use rand_distr::{Distribution, Uniform};
 use s2v_sim::{Data, Model, SimError};
@@ -31,6 +33,8 @@ const REGION: ([f64; 2], [f64; 2]) = ([-0.12, -0.2], [0.12, 0.2]);
 
 pub struct PickClutter {
     pub objects: Vec<(GraspObject, V3, f64)>,
+    /// Real models to draw from instead of stand-ins.
+    real: Option<Arc<Vec<GraspObject>>>,
     bound: Vec<BoundObject>,
     robot: Option<Panda>,
     pub target: usize,
@@ -42,6 +46,7 @@ impl PickClutter {
     pub fn new() -> Self {
         let mut task = Self {
             objects: Vec::new(),
+            real: None,
             bound: Vec::new(),
             robot: None,
             target: 0,
@@ -52,13 +57,24 @@ impl PickClutter {
         task
     }
 
+    /// The task on real models (see [`objects::load_real_models`]).
+    pub fn with_models(models: Arc<Vec<GraspObject>>) -> Self {
+        let mut task = Self::new();
+        task.real = Some(models);
+        task.draw_objects(&mut crate::rng::task_rng(0));
+        task
+    }
+
     fn draw_objects(&mut self, rng: &mut TaskRng) {
         let count = rng.gen_range(MIN_OBJECTS..=MAX_OBJECTS);
         self.objects.clear();
         let mut placed: Vec<([f64; 2], f64)> = Vec::new();
         for k in 0..count {
-            let object = objects::draw_object(rng, &format!("stand-in-{k}"))
-                .unwrap_or_else(|_| GraspObject::random(rng, "stand-in"));
+            let object = objects::draw_object(
+                rng,
+                &format!("stand-in-{k}"),
+                self.real.as_deref().map(|v| &v[..]),
+            );
             let size = object.bbox_size();
             let radius = 0.5 * (size[0] * size[0] + size[1] * size[1]).sqrt();
             for _ in 0..200 {

@@ -5,6 +5,8 @@
 //! obj_pose 7 (centre-of-mass frame, principal axes), tcp_to_obj_pos 3, obj_to_goal_pos 3.
 //! The rgbd extra keeps tcp_pose and goal_pos (35).
 
+use std::sync::Arc;
+
 use rand_distr::{Distribution, Uniform};
 use s2v_sim::{Data, Model, SimError};
 
@@ -112,6 +114,8 @@ pub fn pick_reward_v0(
 
 pub struct PickSingle {
     pub object: GraspObject,
+    /// Real models to draw from instead of stand-ins.
+    real: Option<Arc<Vec<GraspObject>>>,
     bound: Option<BoundObject>,
     pub goal: V3,
     robot: Option<super::robot::Panda>,
@@ -121,10 +125,18 @@ impl PickSingle {
     pub fn new() -> Self {
         Self {
             object: GraspObject::random(&mut crate::rng::task_rng(0), "stand-in"),
+            real: None,
             bound: None,
             goal: [0.0, 0.0, 0.1],
             robot: None,
         }
+    }
+    /// The task on real models (see [`objects::load_real_models`]).
+    pub fn with_models(models: Arc<Vec<GraspObject>>) -> Self {
+        let mut task = Self::new();
+        task.object = models[0].clone();
+        task.real = Some(models);
+        task
     }
     pub fn bound(&self) -> &BoundObject {
         self.bound.as_ref().expect("task is bound")
@@ -163,10 +175,7 @@ impl ManiTask for PickSingle {
         }
     }
     fn reconfigure(&mut self, rng: &mut TaskRng) -> bool {
-        // An unreadable S2V_YCB_DIR falls back to a stand-in rather than failing the reset;
-        // the registry entry validates the folder up front.
-        self.object = objects::draw_object(rng, "stand-in")
-            .unwrap_or_else(|_| GraspObject::random(rng, "stand-in"));
+        self.object = objects::draw_object(rng, "stand-in", self.real.as_deref().map(|v| &v[..]));
         true
     }
     fn bind(&mut self, model: &Model) -> Result<(), SimError> {

@@ -80,8 +80,33 @@ pub fn build(
                 })
                 .map(|e| Box::new(e) as Box<dyn Env>)
         }
-        "pick-single" => boxed(super::pick_single::PickSingle::new(), version, options),
-        "pick-clutter" => boxed(super::pick_clutter::PickClutter::new(), version, options),
+        "pick-single" | "pick-clutter" => {
+            let real = match super::objects::resolve_dir(options.ycb_dir.as_deref()) {
+                None => None,
+                Some(dir) => match super::objects::load_real_models(&dir) {
+                    Ok(models) => Some(models),
+                    Err(reason) => {
+                        return Some(Err(EnvError::Assets {
+                            task: id.clone(),
+                            reason,
+                        }))
+                    }
+                },
+            };
+            if name == "pick-single" {
+                let task = match real {
+                    Some(models) => super::pick_single::PickSingle::with_models(models),
+                    None => super::pick_single::PickSingle::new(),
+                };
+                boxed(task, version, options)
+            } else {
+                let task = match real {
+                    Some(models) => super::pick_clutter::PickClutter::with_models(models),
+                    None => super::pick_clutter::PickClutter::new(),
+                };
+                boxed(task, version, options)
+            }
+        }
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
         "turn-faucet" if version == RewardVersion::V0 => match real(Category::Faucet) {
             Err(e) => Err(e),
