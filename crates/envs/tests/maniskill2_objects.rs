@@ -1,6 +1,8 @@
 //! Stand-in objects, PickSingle and PickClutter against the spec's formulas (sections 8, 9a,
 //! 10).
 
+mod common;
+
 use s2v_envs::maniskill::math;
 use s2v_envs::maniskill::objects::{GraspObject, MAX_GRASP_WIDTH, MAX_MASS, MIN_MASS};
 use s2v_envs::maniskill::pick_clutter::PickClutter;
@@ -245,33 +247,10 @@ fn real_ycb_meshes_load_from_a_folder() {
         .unwrap_err()
         .contains("collision.stl or collision.obj"));
     // A 6 x 6 x 10 cm box as two OBJ objects (two halves).
-    let mut obj = String::new();
-    for (k, z0) in [0.0, 0.05].iter().enumerate() {
-        obj.push_str(&format!("o half{k}\n"));
-        for i in 0..8 {
-            let x = if i & 1 == 0 { -0.03 } else { 0.03 };
-            let y = if i & 2 == 0 { -0.03 } else { 0.03 };
-            let z = if i & 4 == 0 { *z0 } else { z0 + 0.05 };
-            obj.push_str(&format!("v {x} {y} {z}\n"));
-        }
-        let b = 8 * k + 1;
-        for q in [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ] {
-            obj.push_str(&format!(
-                "f {} {} {} {}\n",
-                b + q[0],
-                b + q[1],
-                b + q[2],
-                b + q[3]
-            ));
-        }
-    }
+    let obj = common::boxes_obj(&[
+        ("lower", [0.0, 0.0, 0.025], [0.03, 0.03, 0.025]),
+        ("upper", [0.0, 0.0, 0.075], [0.03, 0.03, 0.025]),
+    ]);
     std::fs::write(dir.join("002_master_chef_can/collision.obj"), obj).unwrap();
     let models = real_models(&dir).unwrap();
     assert_eq!(models.len(), 1, "folders without a mesh are skipped");

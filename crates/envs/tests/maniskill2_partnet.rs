@@ -3,7 +3,11 @@
 //! mani_skill2 wheel, `dataset/<id>/mobility_cvx.urdf` and OBJ meshes with several convex
 //! objects per file, as PartNet's decompositions have.
 
+mod common;
+
 use std::path::{Path, PathBuf};
+
+use common::boxes_obj;
 use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
@@ -14,41 +18,6 @@ use s2v_envs::{Env, EnvError};
 use s2v_sim::{Data, Model, ObjKind};
 
 type V3 = [f64; 3];
-
-/// An OBJ file holding one box object per `(name, centre, half extents)`.
-fn boxes_obj(boxes: &[(&str, V3, V3)]) -> String {
-    let mut out = String::new();
-    for (k, (name, c, h)) in boxes.iter().enumerate() {
-        out.push_str(&format!("o {name}\n"));
-        for i in 0..8 {
-            let s = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-            out.push_str(&format!(
-                "v {} {} {}\n",
-                c[0] + s(1) * h[0],
-                c[1] + s(2) * h[1],
-                c[2] + s(4) * h[2]
-            ));
-        }
-        let b = 8 * k + 1;
-        for q in [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ] {
-            out.push_str(&format!(
-                "f {} {} {} {}\n",
-                b + q[0],
-                b + q[1],
-                b + q[2],
-                b + q[3]
-            ));
-        }
-    }
-    out
-}
 
 fn write(path: &Path, text: &str) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
@@ -441,7 +410,12 @@ fn cabinet_drawers_on_real_models_follow_the_spec() {
         let HandleShape::Hull(hull) = &h.shape else {
             panic!("real handles use their hull")
         };
-        let (lo, hi) = bounds(hull.vertices());
+        let (lo, hi) =
+            s2v_envs::maniskill::mesh_file::bounds(&[s2v_envs::maniskill::mesh_file::Part {
+                vertices: hull.vertices().to_vec(),
+                triangles: vec![],
+            }])
+            .unwrap();
         for _ in 0..50 {
             let p: V3 = std::array::from_fn(|k| rng.gen_range(lo[k] - 0.02..hi[k] + 0.02));
             let want = s2v_envs::maniskill::articulated::box_signed_distance(lo, hi, p);
@@ -475,18 +449,6 @@ fn cabinet_drawers_on_real_models_follow_the_spec() {
     st.qvel.iter_mut().for_each(|v| *v = 0.0);
     e.set_state(&st.qpos, &st.qvel).unwrap();
     assert!(e.evaluate().success, "{:?}", e.evaluate().checks);
-}
-
-fn bounds(points: &[V3]) -> (V3, V3) {
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in points {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    (lo, hi)
 }
 
 /// Bucket 4100: a body (floor and four walls, bottom at z = −0.3) fixed under an empty root,

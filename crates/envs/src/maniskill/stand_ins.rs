@@ -4,6 +4,7 @@
 
 use std::sync::Arc;
 
+use super::objects::{self, GraspObject};
 use super::partnet::{self, Category, PartNetModel};
 use super::scripted::ScriptedPolicy;
 use super::{boxed, entry, ManiSkillOptions, RewardVersion};
@@ -22,6 +23,15 @@ pub fn build(
             reason: "mobile tasks have one control mode, base_pd_joint_vel_arm_pd_joint_vel".into(),
         }));
     }
+    let known = [
+        "open-cabinet-drawer",
+        "move-bucket",
+        "pick-single",
+        "pick-clutter",
+    ];
+    if !(known.contains(&name) || (name == "turn-faucet" && version == RewardVersion::V0)) {
+        return None;
+    }
     let id = format!(
         "maniskill/{name}-{}",
         if version == RewardVersion::V0 {
@@ -30,96 +40,81 @@ pub fn build(
             "v1"
         }
     );
-    let real = |category: Category| -> Result<Option<Arc<Vec<PartNetModel>>>, EnvError> {
-        let Some(dir) = partnet::resolve_dir(options.partnet_dir.as_deref()) else {
-            return Ok(None);
-        };
-        partnet::load_category(&dir, category)
-            .map(Some)
-            .map_err(|reason| EnvError::Assets {
-                task: id.clone(),
-                reason,
-            })
+    Some(build_task(name, &id, version, options))
+}
+
+fn build_task(
+    name: &str,
+    id: &str,
+    version: RewardVersion,
+    options: ManiSkillOptions,
+) -> Result<Box<dyn Env>, EnvError> {
+    use super::mobile::MobileEnv;
+    use super::move_bucket::MoveBucket;
+    use super::open_cabinet_drawer::OpenCabinetDrawer;
+    use super::pick_clutter::PickClutter;
+    use super::pick_single::PickSingle;
+    use super::turn_faucet::TurnFaucet;
+
+    let assets = |reason: String| EnvError::Assets {
+        task: id.to_string(),
+        reason,
     };
-    Some(match name {
+    // Real models of a category when a folder is given, `None` for the stand-ins.
+    let partnet = |category: Category| -> Result<Option<Arc<Vec<PartNetModel>>>, EnvError> {
+        partnet::resolve_dir(options.partnet_dir.as_deref())
+            .map(|dir| partnet::load_category(&dir, category).map_err(assets))
+            .transpose()
+    };
+    let ycb = || -> Result<Option<Arc<Vec<GraspObject>>>, EnvError> {
+        objects::resolve_dir(options.ycb_dir.as_deref())
+            .map(|dir| objects::load_real_models(&dir).map_err(assets))
+            .transpose()
+    };
+    let unified = version == RewardVersion::V1;
+    match name {
         "open-cabinet-drawer" => {
-            use super::open_cabinet_drawer::OpenCabinetDrawer;
-            let unified = version == RewardVersion::V1;
-            real(Category::CabinetDrawer)
-                .and_then(|models| match models {
-                    None => Ok(OpenCabinetDrawer::new(unified)),
-                    Some(models) => {
-                        OpenCabinetDrawer::with_models(unified, models).map_err(|reason| {
-                            EnvError::Assets {
-                                task: id.clone(),
-                                reason,
-                            }
-                        })
-                    }
-                })
-                .and_then(|task| {
-                    super::mobile::MobileEnv::new(task, &id, options.reward_mode, options.pixels)
-                })
-                .map(|e| Box::new(e) as Box<dyn Env>)
+            let task = match partnet(Category::CabinetDrawer)? {
+                None => OpenCabinetDrawer::new(unified),
+                Some(m) => OpenCabinetDrawer::with_models(unified, m).map_err(assets)?,
+            };
+            Ok(Box::new(MobileEnv::new(
+                task,
+                id,
+                options.reward_mode,
+                options.pixels,
+            )?))
         }
         "move-bucket" => {
-            use super::move_bucket::MoveBucket;
-            let unified = version == RewardVersion::V1;
-            real(Category::Bucket)
-                .and_then(|models| match models {
-                    None => Ok(MoveBucket::new(unified)),
-                    Some(models) => MoveBucket::with_models(unified, models).map_err(|reason| {
-                        EnvError::Assets {
-                            task: id.clone(),
-                            reason,
-                        }
-                    }),
-                })
-                .and_then(|task| {
-                    super::mobile::MobileEnv::new(task, &id, options.reward_mode, options.pixels)
-                })
-                .map(|e| Box::new(e) as Box<dyn Env>)
-        }
-        "pick-single" | "pick-clutter" => {
-            let real = match super::objects::resolve_dir(options.ycb_dir.as_deref()) {
-                None => None,
-                Some(dir) => match super::objects::load_real_models(&dir) {
-                    Ok(models) => Some(models),
-                    Err(reason) => {
-                        return Some(Err(EnvError::Assets {
-                            task: id.clone(),
-                            reason,
-                        }))
-                    }
-                },
+            let task = match partnet(Category::Bucket)? {
+                None => MoveBucket::new(unified),
+                Some(m) => MoveBucket::with_models(unified, m).map_err(assets)?,
             };
-            if name == "pick-single" {
-                let task = match real {
-                    Some(models) => super::pick_single::PickSingle::with_models(models),
-                    None => super::pick_single::PickSingle::new(),
-                };
-                boxed(task, version, options)
-            } else {
-                let task = match real {
-                    Some(models) => super::pick_clutter::PickClutter::with_models(models),
-                    None => super::pick_clutter::PickClutter::new(),
-                };
-                boxed(task, version, options)
-            }
+            Ok(Box::new(MobileEnv::new(
+                task,
+                id,
+                options.reward_mode,
+                options.pixels,
+            )?))
+        }
+        "pick-single" => {
+            let task = ycb()?.map_or_else(PickSingle::new, PickSingle::with_models);
+            boxed(task, version, options)
+        }
+        "pick-clutter" => {
+            let task = ycb()?.map_or_else(PickClutter::new, PickClutter::with_models);
+            boxed(task, version, options)
         }
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
-        "turn-faucet" if version == RewardVersion::V0 => match real(Category::Faucet) {
-            Err(e) => Err(e),
-            Ok(None) => boxed(super::turn_faucet::TurnFaucet::new(), version, options),
-            Ok(Some(models)) => super::turn_faucet::TurnFaucet::with_models(models)
-                .map_err(|reason| EnvError::Assets {
-                    task: id.clone(),
-                    reason,
-                })
-                .and_then(|task| boxed(task, version, options)),
-        },
-        _ => return None,
-    })
+        "turn-faucet" => {
+            let task = match partnet(Category::Faucet)? {
+                None => TurnFaucet::new(),
+                Some(m) => TurnFaucet::with_models(m).map_err(assets)?,
+            };
+            boxed(task, version, options)
+        }
+        _ => unreachable!("build() matched the name"),
+    }
 }
 
 /// Tasks on the mobile Panda (their only control mode is the MS1 one).
