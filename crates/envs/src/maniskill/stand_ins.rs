@@ -49,7 +49,6 @@ fn build_task(
     version: RewardVersion,
     options: ManiSkillOptions,
 ) -> Result<Box<dyn Env>, EnvError> {
-    use super::mobile::MobileEnv;
     use super::move_bucket::MoveBucket;
     use super::open_cabinet_drawer::OpenCabinetDrawer;
     use super::pick_clutter::PickClutter;
@@ -78,24 +77,14 @@ fn build_task(
                 None => OpenCabinetDrawer::new(unified),
                 Some(m) => OpenCabinetDrawer::with_models(unified, m).map_err(assets)?,
             };
-            Ok(Box::new(MobileEnv::new(
-                task,
-                id,
-                options.reward_mode,
-                options.pixels,
-            )?))
+            mobile_env(task, id, options)
         }
         "move-bucket" => {
             let task = match partnet(Category::Bucket)? {
                 None => MoveBucket::new(unified),
                 Some(m) => MoveBucket::with_models(unified, m).map_err(assets)?,
             };
-            Ok(Box::new(MobileEnv::new(
-                task,
-                id,
-                options.reward_mode,
-                options.pixels,
-            )?))
+            mobile_env(task, id, options)
         }
         "pick-single" => {
             let task = ycb()?.map_or_else(PickSingle::new, PickSingle::with_models);
@@ -115,6 +104,15 @@ fn build_task(
         }
         _ => unreachable!("build() matched the name"),
     }
+}
+
+fn mobile_env<T: super::mobile::MobileTask>(
+    task: T,
+    id: &str,
+    options: ManiSkillOptions,
+) -> Result<Box<dyn Env>, EnvError> {
+    let env = super::mobile::MobileEnv::new(task, id, options.reward_mode, options.pixels)?;
+    Ok(Box::new(env))
 }
 
 /// Tasks on the mobile Panda (their only control mode is the MS1 one).
