@@ -243,9 +243,7 @@ fn real_ycb_meshes_load_from_a_folder() {
     assert!(real_models(&dir).is_err(), "a missing folder is an error");
     std::fs::create_dir_all(dir.join("002_master_chef_can")).unwrap();
     std::fs::create_dir_all(dir.join("001_empty")).unwrap();
-    assert!(real_models(&dir)
-        .unwrap_err()
-        .contains("collision.stl or collision.obj"));
+    assert!(real_models(&dir).unwrap_err().contains("collision.obj|stl"));
     // A 6 x 6 x 10 cm box as two OBJ objects (two halves).
     let obj = common::boxes_obj(&[
         ("lower", [0.0, 0.0, 0.025], [0.03, 0.03, 0.025]),
@@ -254,7 +252,11 @@ fn real_ycb_meshes_load_from_a_folder() {
     std::fs::write(dir.join("002_master_chef_can/collision.obj"), obj).unwrap();
     let models = real_models(&dir).unwrap();
     assert_eq!(models.len(), 1, "folders without a mesh are skipped");
-    let m = &models[0];
+    assert_eq!(
+        (models[0].scales.clone(), models[0].density),
+        (vec![1.0], 1000.0)
+    );
+    let m = &models[0].object;
     assert_eq!(m.model_id, "002_master_chef_can");
     assert!(matches!(m.shape, Shape::Mesh { .. }));
     assert_eq!(m.surface_points().len(), 16, "both parts' vertices");
@@ -304,4 +306,36 @@ fn real_ycb_meshes_load_from_a_folder() {
             Ok(_) => panic!("{task}: a missing folder fell back to stand-ins"),
         }
     }
+    // ManiSkill's own layout: info_pick_v0.json lists the models, their scales and density.
+    let ms = dir.join("mani_skill2_ycb");
+    std::fs::create_dir_all(ms.join("models")).unwrap();
+    std::fs::rename(
+        dir.join("002_master_chef_can"),
+        ms.join("models/002_master_chef_can"),
+    )
+    .unwrap();
+    std::fs::write(
+        ms.join("info_pick_v0.json"),
+        r#"{"002_master_chef_can": {"scales": [0.5], "density": 500}}"#,
+    )
+    .unwrap();
+    let models = real_models(&ms).unwrap();
+    let mut rng = <s2v_envs::TaskRng as rand::SeedableRng>::seed_from_u64(0);
+    let drawn = s2v_envs::maniskill::objects::draw_object(&mut rng, "x", Some(&models));
+    assert!(
+        (drawn.mass - 500.0 * 0.06 * 0.06 * 0.1 * 0.125).abs() < 1e-12,
+        "{}",
+        drawn.mass
+    );
+    assert!((drawn.bbox_size()[2] - 0.05).abs() < 1e-12, "scaled bbox");
+    std::fs::write(
+        ms.join("info_pick_v0.json"),
+        r#"{"002_master_chef_can": {}, "003_cracker_box": {}}"#,
+    )
+    .unwrap();
+    let err = real_models(&ms).unwrap_err();
+    assert!(
+        err.contains("003_cracker_box"),
+        "a listed model that is missing: {err}"
+    );
 }

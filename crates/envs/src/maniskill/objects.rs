@@ -7,12 +7,11 @@
 //! horizontal side at most 7 cm across so the 8 cm Panda gripper can close on it, as on the
 //! graspable YCB subset.
 //!
-//! Real models: when the environment variable [`YCB_DIR_ENV`] names a folder laid out as
-//! `<dir>/<model_id>/collision.stl` (or `.obj`, each object of which is one convex part, as in
-//! ManiSkill's YCB decompositions; metres, z up, resting on z = 0 after its own origin), those
-//! meshes are used instead, one uniformly per episode; masses then follow a density of
-//! 1000 kg/m³ as in ManiSkill's default. [`super::ManiSkillOptions::ycb_dir`] overrides the
-//! variable; the folder is read when the environment is made, and a bad one is an error.
+//! Real models: when [`super::ManiSkillOptions::ycb_dir`] or the environment variable
+//! [`YCB_DIR_ENV`] names a folder, its meshes are used instead (layouts in [`real_models`]):
+//! each object of a collision OBJ is one convex part, as ManiSkill loads YCB's
+//! decompositions; metres, z up, resting on z = 0 after its own origin. The folder is read when
+//! the environment is made, and a bad one is an error.
 
 use std::collections::HashMap;
 use std::fmt::Write;
@@ -335,8 +334,107 @@ impl GraspObject {
     }
 }
 
-/// Loads the real models under `dir` (`<model_id>/collision.stl|obj`), sorted by id.
-pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
+/// A real model and what ManiSkill's `info_pick_v0.json` says of it.
+#[derive(Clone, Debug)]
+pub struct RealObject {
+    /// At scale 1, density 1000.
+    pub object: GraspObject,
+    /// Scales an episode draws from uniformly (`[1.0]` without a meta file).
+    pub scales: Vec<f64>,
+    pub density: f64,
+}
+
+impl RealObject {
+    /// The model at `scale`, its mass from the density.
+    pub fn at_scale(&self, scale: f64) -> GraspObject {
+        let mut object = self.object.clone();
+        if let Shape::Mesh { points, parts, .. } = &mut object.shape {
+            points.iter_mut().for_each(|p| *p = math::scale(*p, scale));
+            for (hull, volume) in parts.iter_mut() {
+                hull.iter_mut().for_each(|p| *p = math::scale(*p, scale));
+                *volume *= scale.powi(3);
+            }
+        }
+        object.mass = self.density * object.volume_estimate();
+        object
+    }
+}
+
+fn mesh_object(id: &str, file: PathBuf) -> Result<GraspObject, String> {
+    let read = super::mesh_file::read_parts(&file)?;
+    let points: Vec<V3> = read.iter().flat_map(|p| p.vertices.clone()).collect();
+    let parts: Vec<(Vec<V3>, f64)> = read
+        .iter()
+        .filter_map(|p| super::partnet::convex_part(&p.vertices))
+        .collect();
+    if parts.is_empty() {
+        return Err(format!("{}: no part spans a volume", file.display()));
+    }
+    let mut object = GraspObject {
+        model_id: id.to_string(),
+        shape: Shape::Mesh {
+            file,
+            points,
+            parts,
+        },
+        mass: 0.0,
+        rgba: [0.7, 0.6, 0.5, 1.0],
+    };
+    object.mass = 1000.0 * object.volume_estimate();
+    Ok(object)
+}
+
+fn collision_file(folder: &Path) -> Option<PathBuf> {
+    ["collision.obj", "collision.stl"]
+        .iter()
+        .map(|f| folder.join(f))
+        .find(|f| f.is_file())
+}
+
+/// Loads the real models under `dir`, sorted by id. Two layouts:
+/// - ManiSkill's `mani_skill2_ycb` folder: `info_pick_v0.json` (model ids, optional "scales"
+///   and "density") and `models/<id>/collision.obj`; every listed model must be there;
+/// - a bare folder of `<model_id>/collision.obj|stl` (scale 1, density 1000).
+pub fn real_models(dir: &Path) -> Result<Vec<RealObject>, String> {
+    let meta_path = dir.join("info_pick_v0.json");
+    if meta_path.is_file() {
+        let text = std::fs::read_to_string(&meta_path)
+            .map_err(|e| format!("{}: {e}", meta_path.display()))?;
+        let meta: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", meta_path.display()))?;
+        let mut ids: Vec<&String> = meta.keys().collect();
+        ids.sort();
+        let mut out = Vec::new();
+        for id in ids {
+            let folder = dir.join("models").join(id);
+            let file = collision_file(&folder)
+                .ok_or_else(|| format!("{}: no collision.obj for model {id}", folder.display()))?;
+            let info = &meta[id];
+            let scales = match info.get("scales") {
+                None => vec![1.0],
+                Some(v) => v
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|x| x.as_f64()).collect::<Vec<_>>())
+                    .filter(|a| !a.is_empty() && a.iter().all(|s| *s > 0.0))
+                    .ok_or_else(|| {
+                        format!("{}: model {id}: bad \"scales\"", meta_path.display())
+                    })?,
+            };
+            let density = info
+                .get("density")
+                .and_then(|d| d.as_f64())
+                .unwrap_or(1000.0);
+            out.push(RealObject {
+                object: mesh_object(id, file)?,
+                scales,
+                density,
+            });
+        }
+        if out.is_empty() {
+            return Err(format!("{} lists no models", meta_path.display()));
+        }
+        return Ok(out);
+    }
     let mut ids: Vec<_> = std::fs::read_dir(dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
         .filter_map(|e| e.ok())
@@ -346,37 +444,18 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
     ids.sort();
     let mut out = Vec::new();
     for id in ids {
-        let folder = dir.join(&id);
-        let file = ["collision.stl", "collision.obj"]
-            .iter()
-            .map(|f| folder.join(f))
-            .find(|f| f.is_file());
-        let Some(file) = file else { continue };
-        let read = super::mesh_file::read_parts(&file)?;
-        let points: Vec<V3> = read.iter().flat_map(|p| p.vertices.clone()).collect();
-        let parts: Vec<(Vec<V3>, f64)> = read
-            .iter()
-            .filter_map(|p| super::partnet::convex_part(&p.vertices))
-            .collect();
-        if parts.is_empty() {
-            return Err(format!("{}: no part spans a volume", file.display()));
-        }
-        let mut object = GraspObject {
-            model_id: id,
-            shape: Shape::Mesh {
-                file,
-                points,
-                parts,
-            },
-            mass: 0.0,
-            rgba: [0.7, 0.6, 0.5, 1.0],
+        let Some(file) = collision_file(&dir.join(&id)) else {
+            continue;
         };
-        object.mass = (1000.0 * object.volume_estimate()).clamp(MIN_MASS, 2.0);
-        out.push(object);
+        out.push(RealObject {
+            object: mesh_object(&id, file)?,
+            scales: vec![1.0],
+            density: 1000.0,
+        });
     }
     if out.is_empty() {
         return Err(format!(
-            "{} has no <model_id>/collision.stl or collision.obj",
+            "{} has neither info_pick_v0.json nor <model_id>/collision.obj|stl",
             dir.display()
         ));
     }
@@ -384,8 +463,8 @@ pub fn real_models(dir: &Path) -> Result<Vec<GraspObject>, String> {
 }
 
 /// Every real model under `dir` (read once per process and shared).
-pub fn load_real_models(dir: &Path) -> Result<Arc<Vec<GraspObject>>, String> {
-    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Vec<GraspObject>>>>> = OnceLock::new();
+pub fn load_real_models(dir: &Path) -> Result<Arc<Vec<RealObject>>, String> {
+    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Vec<RealObject>>>>> = OnceLock::new();
     let cache = CACHE.get_or_init(Default::default);
     if let Some(models) = cache.lock().unwrap().get(dir) {
         return Ok(models.clone());
@@ -405,10 +484,14 @@ pub fn resolve_dir(option: Option<&Path>) -> Option<PathBuf> {
         .or_else(|| std::env::var_os(YCB_DIR_ENV).map(PathBuf::from))
 }
 
-/// An episode's object: one of `real` uniformly when given, else a stand-in.
-pub fn draw_object(rng: &mut TaskRng, model_id: &str, real: Option<&[GraspObject]>) -> GraspObject {
+/// An episode's object: a real model uniformly, at one of its scales, when `real` is given;
+/// else a stand-in.
+pub fn draw_object(rng: &mut TaskRng, model_id: &str, real: Option<&[RealObject]>) -> GraspObject {
     match real {
-        Some(models) => models[rng.gen_range(0..models.len())].clone(),
+        Some(models) => {
+            let m = &models[rng.gen_range(0..models.len())];
+            m.at_scale(m.scales[rng.gen_range(0..m.scales.len())])
+        }
         None => GraspObject::random(rng, model_id),
     }
 }

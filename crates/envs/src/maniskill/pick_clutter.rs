@@ -34,7 +34,7 @@ const REGION: ([f64; 2], [f64; 2]) = ([-0.12, -0.2], [0.12, 0.2]);
 pub struct PickClutter {
     pub objects: Vec<(GraspObject, V3, f64)>,
     /// Real models to draw from instead of stand-ins.
-    real: Option<Arc<Vec<GraspObject>>>,
+    real: Option<Arc<Vec<objects::RealObject>>>,
     bound: Vec<BoundObject>,
     robot: Option<Panda>,
     pub target: usize,
@@ -58,7 +58,7 @@ impl PickClutter {
     }
 
     /// The task on real models (see [`objects::load_real_models`]).
-    pub fn with_models(models: Arc<Vec<GraspObject>>) -> Self {
+    pub fn with_models(models: Arc<Vec<objects::RealObject>>) -> Self {
         let mut task = Self::new();
         task.real = Some(models);
         task.draw_objects(&mut crate::rng::task_rng(0));

@@ -115,7 +115,7 @@ pub fn pick_reward_v0(
 pub struct PickSingle {
     pub object: GraspObject,
     /// Real models to draw from instead of stand-ins.
-    real: Option<Arc<Vec<GraspObject>>>,
+    real: Option<Arc<Vec<objects::RealObject>>>,
     bound: Option<BoundObject>,
     pub goal: V3,
     robot: Option<super::robot::Panda>,
@@ -132,9 +132,9 @@ impl PickSingle {
         }
     }
     /// The task on real models (see [`objects::load_real_models`]).
-    pub fn with_models(models: Arc<Vec<GraspObject>>) -> Self {
+    pub fn with_models(models: Arc<Vec<objects::RealObject>>) -> Self {
         let mut task = Self::new();
-        task.object = models[0].clone();
+        task.object = models[0].object.clone();
         task.real = Some(models);
         task
     }

@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use super::objects::{self, GraspObject};
+use super::objects;
 use super::partnet::{self, Category, PartNetModel};
 use super::scripted::ScriptedPolicy;
 use super::{boxed, entry, ManiSkillOptions, RewardVersion};
@@ -65,7 +65,7 @@ fn build_task(
             .map(|dir| partnet::load_category(&dir, category).map_err(assets))
             .transpose()
     };
-    let ycb = || -> Result<Option<Arc<Vec<GraspObject>>>, EnvError> {
+    let ycb = || -> Result<Option<Arc<Vec<objects::RealObject>>>, EnvError> {
         objects::resolve_dir(options.ycb_dir.as_deref())
             .map(|dir| objects::load_real_models(&dir).map_err(assets))
             .transpose()
