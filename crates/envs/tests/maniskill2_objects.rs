@@ -296,6 +296,7 @@ fn real_ycb_meshes_load_from_a_folder() {
     };
     for task in ["maniskill/pick-single-v0", "maniskill/pick-clutter-v1"] {
         let mut env = make_with_options(task, with(&dir)).unwrap();
+        assert!(env.spec().description.contains("(YCB models)"), "{task}");
         env.reset(0).unwrap();
         let state = env.task_state().to_string();
         assert!(state.contains("002_master_chef_can"), "{task}: {state}");

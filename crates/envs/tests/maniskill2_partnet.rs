@@ -200,6 +200,10 @@ fn turn_faucet_runs_on_real_models_with_the_specs_targets() {
     let dir = faucet_dir("t3");
     let mut env = make_with_options("maniskill/turn-faucet-v0", options(&dir)).unwrap();
     assert_eq!(env.spec().state_dim, 40);
+    assert!(env
+        .spec()
+        .description
+        .contains("(PartNet-Mobility faucets)"));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let mut seen = std::collections::BTreeSet::new();
     for seed in 0..6 {
@@ -373,12 +377,11 @@ fn cabinet_drawers_on_real_models_follow_the_spec() {
         ("maniskill/open-cabinet-drawer-v0", 75),
         ("maniskill/open-cabinet-drawer-v1", 51),
     ] {
-        assert_eq!(
-            make_with_options(id, options(&dir))
-                .unwrap()
-                .spec()
-                .state_dim,
-            dim
+        let spec = make_with_options(id, options(&dir)).unwrap().spec().clone();
+        assert_eq!(spec.state_dim, dim);
+        assert!(
+            spec.description.contains("(PartNet-Mobility cabinets)"),
+            "{id}"
         );
     }
     let task = OpenCabinetDrawer::with_models(false, models).unwrap();
@@ -504,12 +507,11 @@ fn buckets_on_real_models_follow_the_spec() {
         ("maniskill/move-bucket-v0", 98),
         ("maniskill/move-bucket-v1", 54),
     ] {
-        assert_eq!(
-            make_with_options(id, options(&dir))
-                .unwrap()
-                .spec()
-                .state_dim,
-            dim
+        let spec = make_with_options(id, options(&dir)).unwrap().spec().clone();
+        assert_eq!(spec.state_dim, dim);
+        assert!(
+            spec.description.contains("(PartNet-Mobility buckets)"),
+            "{id}"
         );
     }
     let models = partnet::load_category(&dir, Category::Bucket).unwrap();

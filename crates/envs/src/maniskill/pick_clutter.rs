@@ -115,7 +115,11 @@ impl ManiTask for PickClutter {
         "pick-clutter"
     }
     fn reference(&self) -> &'static str {
-        "PickClutterYCB-v0 (procedural stand-in objects)"
+        if self.real.is_some() {
+            "PickClutterYCB-v0 (YCB models)"
+        } else {
+            "PickClutterYCB-v0 (procedural stand-in objects)"
+        }
     }
     fn default_control(&self) -> ControlMode {
         ControlMode::PdEeDeltaPos

@@ -157,7 +157,11 @@ impl ManiTask for PickSingle {
         "pick-single"
     }
     fn reference(&self) -> &'static str {
-        "PickSingleYCB-v0 (procedural stand-in objects)"
+        if self.real.is_some() {
+            "PickSingleYCB-v0 (YCB models)"
+        } else {
+            "PickSingleYCB-v0 (procedural stand-in objects)"
+        }
     }
     fn default_control(&self) -> ControlMode {
         ControlMode::PdEeDeltaPos
