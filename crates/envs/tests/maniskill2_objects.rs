@@ -340,3 +340,82 @@ fn real_ycb_meshes_load_from_a_folder() {
         "a listed model that is missing: {err}"
     );
 }
+
+#[test]
+fn pick_clutter_replays_maniskill_episode_files() {
+    use s2v_envs::maniskill::pick_clutter::SHIFT_X;
+    use s2v_envs::maniskill::{make_with_options, ManiSkillOptions};
+    use std::io::Write;
+    let root = std::env::temp_dir().join(format!("s2v_clutter_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let ycb = root.join("mani_skill2_ycb");
+    for (id, half) in [
+        ("011_banana", [0.03, 0.05, 0.02]),
+        ("077_rubiks_cube", [0.03; 3]),
+    ] {
+        std::fs::create_dir_all(ycb.join("models").join(id)).unwrap();
+        std::fs::write(
+            ycb.join("models").join(id).join("collision.obj"),
+            common::boxes_obj(&[("part", [0.0, 0.0, half[2]], half)]),
+        )
+        .unwrap();
+    }
+    std::fs::write(
+        ycb.join("info_pick_v0.json"),
+        r#"{"011_banana": {}, "077_rubiks_cube": {"scales": [0.8]}}"#,
+    )
+    .unwrap();
+    let episodes = r#"[{"actors": [
+        {"model_id": "011_banana", "scale": 1.0, "pose": [0.0, 0.0, 0.0, 1, 0, 0, 0], "rep_pts": [[0.0, 0.0, 0.04], [0.01, 0.0, 0.04]]},
+        {"model_id": "077_rubiks_cube", "scale": 0.8, "pose": [0.1, 0.1, 0.0, 1, 0, 0, 0], "rep_pts": null}]}]"#;
+    let write_episodes = |text: &str| {
+        std::fs::create_dir_all(root.join("pick_clutter")).unwrap();
+        let file = std::fs::File::create(root.join("pick_clutter/ycb_train_5k.json.gz")).unwrap();
+        let mut gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+        gz.write_all(text.as_bytes()).unwrap();
+        gz.finish().unwrap();
+    };
+    write_episodes(episodes);
+    let options = ManiSkillOptions {
+        ycb_dir: Some(ycb.clone()),
+        ..ManiSkillOptions::default()
+    };
+    let mut env = make_with_options("maniskill/pick-clutter-v0", options.clone()).unwrap();
+    assert!(env.spec().description.contains("episode file"));
+    for seed in 0..3 {
+        let ts = env.reset(seed).unwrap();
+        let state = env.task_state();
+        assert_eq!(state["target"], 0, "the only visible object is the target");
+        let start: Vec<f64> = ts.obs.state[35..38].to_vec();
+        let on_rep_pt = [[0.0, 0.0, 0.04], [0.01, 0.0, 0.04]].iter().any(|p| {
+            (start[0] - (p[0] + SHIFT_X)).abs() < 1e-12 && (start[1] - p[1]).abs() < 1e-12
+        });
+        assert!(on_rep_pt, "obj_start_pos {start:?} is a shifted rep_pt");
+        let objects = state["objects"].as_array().unwrap();
+        assert_eq!(objects.len(), 2);
+        assert_eq!(objects[1]["model_id"], "077_rubiks_cube");
+        // The banana's COM stays where the episode put it (+ the shift) after settling.
+        let com = &ts.obs.state[41..44];
+        assert!(
+            (com[0] - SHIFT_X).abs() < 0.005 && com[1].abs() < 0.005,
+            "{com:?}"
+        );
+    }
+    // An episode naming a model the folder lacks is an error that names it.
+    write_episodes(&episodes.replace("077_rubiks_cube\", \"scale", "999_ghost\", \"scale"));
+    let root2 = root.join("copy");
+    std::fs::create_dir_all(&root2).unwrap();
+    std::fs::rename(root.join("pick_clutter"), root2.join("pick_clutter")).unwrap();
+    std::fs::rename(&ycb, root2.join("mani_skill2_ycb")).unwrap();
+    let options = ManiSkillOptions {
+        ycb_dir: Some(root2.join("mani_skill2_ycb")),
+        ..ManiSkillOptions::default()
+    };
+    match make_with_options("maniskill/pick-clutter-v0", options) {
+        Err(s2v_envs::EnvError::Assets { reason, .. }) => {
+            assert!(reason.contains("999_ghost"), "{reason}")
+        }
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("an unknown model in the episode file was accepted"),
+    }
+}

@@ -462,6 +462,130 @@ pub fn real_models(dir: &Path) -> Result<Vec<RealObject>, String> {
     Ok(out)
 }
 
+/// One episode of ManiSkill's PickClutter episode file: the objects and where they start.
+#[derive(Clone, Debug)]
+pub struct ClutterEpisode {
+    pub actors: Vec<ClutterActor>,
+}
+
+#[derive(Clone, Debug)]
+pub struct ClutterActor {
+    /// Index into the real models.
+    pub model: usize,
+    pub scale: f64,
+    /// `[x, y, z, qw, qx, qy, qz]` in ManiSkill's frame (robot base at x = −0.544).
+    pub pose: [f64; 7],
+    /// Visible surface points; `None` when the object cannot be seen (never a target).
+    pub rep_pts: Option<Vec<V3>>,
+}
+
+/// Where ManiSkill keeps the PickClutter episodes, beside its `mani_skill2_ycb` folder.
+pub fn clutter_episode_file(ycb_dir: &Path) -> Option<PathBuf> {
+    let root = ycb_dir.parent()?.join("pick_clutter");
+    ["ycb_train_5k.json.gz", "ycb_train_5k.json"]
+        .iter()
+        .map(|f| root.join(f))
+        .find(|f| f.is_file())
+}
+
+/// The episodes of `file` (read once per process and shared).
+pub fn clutter_episodes(
+    file: &Path,
+    models: &[RealObject],
+) -> Result<Arc<Vec<ClutterEpisode>>, String> {
+    type Cache = Mutex<HashMap<PathBuf, Arc<Vec<ClutterEpisode>>>>;
+    static CACHE: OnceLock<Cache> = OnceLock::new();
+    let cache = CACHE.get_or_init(Default::default);
+    if let Some(e) = cache.lock().unwrap().get(file) {
+        return Ok(e.clone());
+    }
+    let episodes = Arc::new(load_clutter_episodes(file, models)?);
+    cache
+        .lock()
+        .unwrap()
+        .insert(file.to_path_buf(), episodes.clone());
+    Ok(episodes)
+}
+
+/// Reads a PickClutter episode file (JSON, gzipped or not) against the loaded models.
+pub fn load_clutter_episodes(
+    file: &Path,
+    models: &[RealObject],
+) -> Result<Vec<ClutterEpisode>, String> {
+    use std::io::Read;
+    let bad = |why: String| format!("{}: {why}", file.display());
+    let bytes = std::fs::read(file).map_err(|e| bad(e.to_string()))?;
+    let text = if file.extension().is_some_and(|e| e == "gz") {
+        let mut out = String::new();
+        flate2::read::GzDecoder::new(&bytes[..])
+            .read_to_string(&mut out)
+            .map_err(|e| bad(e.to_string()))?;
+        out
+    } else {
+        String::from_utf8(bytes).map_err(|e| bad(e.to_string()))?
+    };
+    let raw: Vec<serde_json::Value> =
+        serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    let index: HashMap<&str, usize> = models
+        .iter()
+        .enumerate()
+        .map(|(k, m)| (m.object.model_id.as_str(), k))
+        .collect();
+    let v3 = |v: &serde_json::Value| -> Option<V3> {
+        let a = v.as_array()?;
+        Some([
+            a.first()?.as_f64()?,
+            a.get(1)?.as_f64()?,
+            a.get(2)?.as_f64()?,
+        ])
+    };
+    let mut episodes = Vec::with_capacity(raw.len());
+    for (e, episode) in raw.iter().enumerate() {
+        let actors = episode["actors"]
+            .as_array()
+            .ok_or_else(|| bad(format!("episode {e} has no actors")))?;
+        let mut out = Vec::with_capacity(actors.len());
+        for actor in actors {
+            let id = actor["model_id"].as_str().unwrap_or("");
+            let model = *index.get(id).ok_or_else(|| {
+                bad(format!(
+                    "episode {e}: model '{id}' is not in the YCB folder"
+                ))
+            })?;
+            let pose: Vec<f64> = actor["pose"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+                .unwrap_or_default();
+            let pose: [f64; 7] = pose
+                .try_into()
+                .map_err(|_| bad(format!("episode {e}: a pose is not 7 numbers")))?;
+            let rep_pts = match &actor["rep_pts"] {
+                serde_json::Value::Null => None,
+                pts => Some(
+                    pts.as_array()
+                        .and_then(|a| a.iter().map(v3).collect::<Option<Vec<V3>>>())
+                        .filter(|p| !p.is_empty())
+                        .ok_or_else(|| bad(format!("episode {e}: bad rep_pts")))?,
+                ),
+            };
+            out.push(ClutterActor {
+                model,
+                scale: actor["scale"].as_f64().unwrap_or(1.0),
+                pose,
+                rep_pts,
+            });
+        }
+        if !out.iter().any(|a| a.rep_pts.is_some()) {
+            return Err(bad(format!("episode {e} has no visible object")));
+        }
+        episodes.push(ClutterEpisode { actors: out });
+    }
+    if episodes.is_empty() {
+        return Err(bad("no episodes".into()));
+    }
+    Ok(episodes)
+}
+
 /// Every real model under `dir` (read once per process and shared).
 pub fn load_real_models(dir: &Path) -> Result<Arc<Vec<RealObject>>, String> {
     static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Vec<RealObject>>>>> = OnceLock::new();

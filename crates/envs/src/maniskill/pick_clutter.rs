@@ -3,6 +3,11 @@
 //! overlap and settle under gravity; the target is a random one of them, and
 //! `obj_start_pos` a random point on its upper surface (ManiSkill's visible `rep_pts`).
 //!
+//! With real YCB models in ManiSkill's layout and its episode file beside them
+//! ([`objects::clutter_episode_file`]), episodes come from that file instead, as in ManiSkill:
+//! one uniformly, each object at its scale and pose (+1 mm), 20 settling substeps, the target
+//! a random visible one and `obj_start_pos` one of its `rep_pts`.
+//!
 //! ManiSkill's robot base is at x = −0.544 here; as in TurnFaucet the scene is shifted by
 //! [`SHIFT_X`] instead so the shared Panda keeps x = −0.615.
 //!
@@ -26,13 +31,19 @@ use crate::TaskRng;
 
 pub const SHIFT_X: f64 = super::robot::BASE_POS[0] + 0.544;
 pub const GOAL_THRESHOLD: f64 = 0.025;
+/// Settling of an episode file's stored poses: one control period of scene steps.
+const EPISODE_SETTLE_SUBSTEPS: usize = 20;
 pub const MIN_OBJECTS: usize = 4;
 pub const MAX_OBJECTS: usize = 8;
 /// Region the objects are scattered over (before the shift).
 const REGION: ([f64; 2], [f64; 2]) = ([-0.12, -0.2], [0.12, 0.2]);
 
 pub struct PickClutter {
-    pub objects: Vec<(GraspObject, V3, f64)>,
+    /// Objects with their start position and orientation.
+    pub objects: Vec<(GraspObject, V3, [f64; 4])>,
+    /// Episodes from ManiSkill's file, and the visible points of this episode's objects.
+    episodes: Option<Arc<Vec<objects::ClutterEpisode>>>,
+    rep_pts: Vec<Option<Vec<V3>>>,
     /// Real models to draw from instead of stand-ins.
     real: Option<Arc<Vec<objects::RealObject>>>,
     bound: Vec<BoundObject>,
@@ -46,6 +57,8 @@ impl PickClutter {
     pub fn new() -> Self {
         let mut task = Self {
             objects: Vec::new(),
+            episodes: None,
+            rep_pts: Vec::new(),
             real: None,
             bound: Vec::new(),
             robot: None,
@@ -65,9 +78,37 @@ impl PickClutter {
         task
     }
 
+    /// The task on ManiSkill's episodes over real models.
+    pub fn with_episodes(
+        models: Arc<Vec<objects::RealObject>>,
+        episodes: Arc<Vec<objects::ClutterEpisode>>,
+    ) -> Self {
+        let mut task = Self::with_models(models);
+        task.episodes = Some(episodes);
+        task.draw_objects(&mut crate::rng::task_rng(0));
+        task
+    }
+
     fn draw_objects(&mut self, rng: &mut TaskRng) {
-        let count = rng.gen_range(MIN_OBJECTS..=MAX_OBJECTS);
         self.objects.clear();
+        self.rep_pts.clear();
+        if let (Some(episodes), Some(models)) = (&self.episodes, &self.real) {
+            let episode = &episodes[rng.gen_range(0..episodes.len())];
+            let shift = |p: V3| [p[0] + SHIFT_X, p[1], p[2]];
+            for a in &episode.actors {
+                let object = models[a.model].at_scale(a.scale);
+                let p = shift([a.pose[0], a.pose[1], a.pose[2] + 1e-3]);
+                self.objects
+                    .push((object, p, [a.pose[3], a.pose[4], a.pose[5], a.pose[6]]));
+                self.rep_pts.push(
+                    a.rep_pts
+                        .as_ref()
+                        .map(|pts| pts.iter().map(|&q| shift(q)).collect()),
+                );
+            }
+            return;
+        }
+        let count = rng.gen_range(MIN_OBJECTS..=MAX_OBJECTS);
         let mut placed: Vec<([f64; 2], f64)> = Vec::new();
         for k in 0..count {
             let object = objects::draw_object(
@@ -89,7 +130,7 @@ impl PickClutter {
                     placed.push((xy, radius));
                     let yaw = rng.gen_range(0.0..std::f64::consts::TAU);
                     let pos = [xy[0], xy[1], object.rest_height() + 0.001];
-                    self.objects.push((object, pos, yaw));
+                    self.objects.push((object, pos, math::yaw_quat(yaw)));
                     break;
                 }
             }
@@ -115,7 +156,9 @@ impl ManiTask for PickClutter {
         "pick-clutter"
     }
     fn reference(&self) -> &'static str {
-        if self.real.is_some() {
+        if self.episodes.is_some() {
+            "PickClutterYCB-v0 (YCB models, ManiSkill episode file)"
+        } else if self.real.is_some() {
             "PickClutterYCB-v0 (YCB models)"
         } else {
             "PickClutterYCB-v0 (procedural stand-in objects)"
@@ -154,10 +197,26 @@ impl ManiTask for PickClutter {
         HIGH_QPOS
     }
     fn initialize_episode(&mut self, data: &mut Data, rng: &mut TaskRng) {
-        for (b, (_, pos, yaw)) in self.bound.iter().zip(&self.objects) {
-            b.free.set_pose(data, *pos, math::yaw_quat(*yaw));
+        for (b, (_, pos, quat)) in self.bound.iter().zip(&self.objects) {
+            b.free.set_pose(data, *pos, *quat);
         }
         data.forward();
+        if self.episodes.is_some() {
+            // ManiSkill settles an episode's stored poses for one control period.
+            settle(data, self.robot.as_ref().unwrap(), EPISODE_SETTLE_SUBSTEPS);
+            let visible: Vec<usize> = (0..self.rep_pts.len())
+                .filter(|&k| self.rep_pts[k].is_some())
+                .collect();
+            self.target = visible[rng.gen_range(0..visible.len())];
+            let pts = self.rep_pts[self.target].as_ref().unwrap();
+            self.obj_start_pos = pts[rng.gen_range(0..pts.len())];
+            self.goal = [
+                Uniform::new(-0.15, 0.15).sample(rng) + SHIFT_X,
+                Uniform::new(-0.25, 0.25).sample(rng),
+                Uniform::new(0.35, 0.45).sample(rng),
+            ];
+            return;
+        }
         settle(data, self.robot.as_ref().unwrap(), SETTLE_SUBSTEPS);
         self.target = rng.gen_range(0..self.bound.len());
         // A random point of the target's upper surface (what a camera above sees).

@@ -91,7 +91,20 @@ fn build_task(
             boxed(task, version, options)
         }
         "pick-clutter" => {
-            let task = ycb()?.map_or_else(PickClutter::new, PickClutter::with_models);
+            let task = match ycb()? {
+                None => PickClutter::new(),
+                Some(models) => {
+                    let dir = objects::resolve_dir(options.ycb_dir.as_deref()).unwrap();
+                    match objects::clutter_episode_file(&dir) {
+                        None => PickClutter::with_models(models),
+                        Some(file) => {
+                            let episodes =
+                                objects::clutter_episodes(&file, &models).map_err(assets)?;
+                            PickClutter::with_episodes(models, episodes)
+                        }
+                    }
+                }
+            };
             boxed(task, version, options)
         }
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
