@@ -7,6 +7,9 @@
 
 use std::path::Path;
 
+use parry3d_f64::na::Point3;
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::ConvexPolyhedron;
 use rand::Rng;
 
 use super::math::{self, Pose, V3};
@@ -328,6 +331,94 @@ pub fn bounds(parts: &[Part]) -> Option<(V3, V3)> {
     lo[0].is_finite().then_some((lo, hi))
 }
 
+/// Hull vertices and volume of `points`, or `None` when they are (nearly) flat: MuJoCo
+/// rejects flat hulls.
+pub fn convex_part(points: &[V3]) -> Option<(Vec<V3>, f64)> {
+    let hull = ConvexHull::of(points)?;
+    let (lo, hi) = bounds(&[Part {
+        vertices: points.to_vec(),
+        triangles: vec![],
+    }])?;
+    let diag = math::norm(math::sub(hi, lo));
+    let volume = parry3d_f64::shape::Shape::mass_properties(&hull.poly, 1.0).mass();
+    (volume > 1e-9 * diag.powi(3).max(1e-12)).then_some((hull.surface.vertices, volume))
+}
+
+/// A convex hull with trimesh's signed distance (positive inside) and surface samples.
+#[derive(Clone, Debug)]
+pub struct ConvexHull {
+    poly: ConvexPolyhedron,
+    surface: Part,
+    /// Outward unit normal and offset of each facet: inside, the depth is the smallest gap.
+    planes: Vec<(V3, f64)>,
+}
+
+impl ConvexHull {
+    pub fn of(points: &[V3]) -> Option<Self> {
+        let pts: Vec<Point3<f64>> = points
+            .iter()
+            .map(|p| Point3::new(p[0], p[1], p[2]))
+            .collect();
+        if pts.len() < 4 {
+            return None;
+        }
+        let (vertices, faces) = parry3d_f64::transformation::try_convex_hull(&pts).ok()?;
+        let poly = ConvexPolyhedron::from_convex_mesh(vertices.clone(), &faces)?;
+        let surface = Part {
+            vertices: vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            triangles: faces.iter().map(|f| f.map(|i| i as usize)).collect(),
+        };
+        let n = surface.vertices.len() as f64;
+        let centroid = surface
+            .vertices
+            .iter()
+            .fold([0.0; 3], |c, v| math::add(c, math::scale(*v, 1.0 / n)));
+        let planes = surface
+            .triangles
+            .iter()
+            .filter_map(|t| {
+                let [a, b, c] = t.map(|i| surface.vertices[i]);
+                let normal = math::cross(math::sub(b, a), math::sub(c, a));
+                let len = math::norm(normal);
+                (len > 1e-15).then(|| {
+                    let mut n = math::scale(normal, 1.0 / len);
+                    if math::dot(n, math::sub(centroid, a)) > 0.0 {
+                        n = math::scale(n, -1.0);
+                    }
+                    (n, math::dot(n, a))
+                })
+            })
+            .collect();
+        Some(Self {
+            poly,
+            surface,
+            planes,
+        })
+    }
+
+    pub fn signed_distance(&self, p: V3) -> f64 {
+        let depth = self
+            .planes
+            .iter()
+            .map(|(n, d)| d - math::dot(*n, p))
+            .fold(f64::INFINITY, f64::min);
+        if depth >= 0.0 {
+            return depth;
+        }
+        let q = Point3::new(p[0], p[1], p[2]);
+        let proj = self.poly.project_local_point(&q, true);
+        -(proj.point - q).norm()
+    }
+
+    pub fn sample_surface(&self, n: usize, rng: &mut TaskRng) -> Vec<V3> {
+        sample_surface(std::slice::from_ref(&self.surface), n, rng)
+    }
+
+    pub fn vertices(&self) -> &[V3] {
+        &self.surface.vertices
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,5 +456,33 @@ mod tests {
             (70..=130).contains(&top),
             "one face in six gets {top} of 600"
         );
+    }
+
+    #[test]
+    fn hull_signed_distance_is_positive_inside() {
+        let cube = Part::cuboid([0.1, 0.2, 0.3]);
+        let hull = ConvexHull::of(&cube.vertices).unwrap();
+        assert!((hull.signed_distance([0.0, 0.0, 0.0]) - 0.1).abs() < 1e-9);
+        assert!((hull.signed_distance([0.15, 0.0, 0.0]) + 0.05).abs() < 1e-9);
+        assert!((hull.signed_distance([0.0, 0.19, 0.0]) - 0.01).abs() < 1e-9);
+        // Outside past an edge: the distance to the edge, not to either face plane.
+        let edge = hull.signed_distance([0.13, 0.24, 0.0]);
+        assert!((edge + 0.05).abs() < 1e-9, "{edge}");
+        let mut rng = crate::rng::task_rng(0);
+        for p in hull.sample_surface(50, &mut rng) {
+            assert!(hull.signed_distance(p).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn flat_pieces_have_no_hull() {
+        let flat = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+        ];
+        assert!(convex_part(&flat).is_none());
+        assert!(convex_part(&Part::cuboid([0.01; 3]).vertices).is_some());
     }
 }

@@ -365,7 +365,7 @@ fn mesh_object(id: &str, file: PathBuf) -> Result<GraspObject, String> {
     let points: Vec<V3> = read.iter().flat_map(|p| p.vertices.clone()).collect();
     let parts: Vec<(Vec<V3>, f64)> = read
         .iter()
-        .filter_map(|p| super::partnet::convex_part(&p.vertices))
+        .filter_map(|p| super::mesh_file::convex_part(&p.vertices))
         .collect();
     if parts.is_empty() {
         return Err(format!("{}: no part spans a volume", file.display()));

@@ -17,10 +17,11 @@ use s2v_sim::{Data, Model, ObjKind, SimError};
 
 use super::articulated::{box_signed_distance, Cabinet};
 use super::math::{self, Pose, V3};
+use super::mesh_file::ConvexHull;
 use super::mobile::{
     MobileCtx, MobileObjects, MobileRobot, MobileTask, StaticCheck, ARM_VEL_BOUND, BASE_VEL_BOUNDS,
 };
-use super::partnet::{ConvexHull, PartNetModel, Placement};
+use super::partnet::{PartNetModel, Placement};
 use super::urdf::JointKind;
 use super::Evaluation;
 use crate::TaskRng;

@@ -26,14 +26,9 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
-use parry3d_f64::na::Point3;
-use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::ConvexPolyhedron;
-
 use super::math::{self, Pose, Q, V3};
 use super::mesh_file::{self, Part};
 use super::urdf::{GeometryShape, Joint, JointKind, Urdf};
-use crate::TaskRng;
 
 /// Folder of real PartNet-Mobility models (see the module documentation).
 pub const PARTNET_DIR_ENV: &str = "S2V_PARTNET_DIR";
@@ -87,8 +82,10 @@ pub struct PartNetModel {
     pub info: serde_json::Value,
     /// Joint origins and prismatic limits already scaled.
     pub urdf: Urdf,
-    /// Per link: convex collision parts.
+    /// Per link: convex collision parts, and each part's hull vertices (what MuJoCo gets;
+    /// computed once here, not at every scene rebuild).
     pub collision: Vec<Vec<Part>>,
+    collision_hulls: Vec<Vec<Vec<V3>>>,
     /// Per link: visual elements.
     pub visual: Vec<Vec<Visual>>,
 }
@@ -133,35 +130,6 @@ fn mesh_scale(shape: &GeometryShape) -> V3 {
     }
 }
 
-/// The hull's vertices when the points span a volume (MuJoCo rejects flat hulls).
-fn hull_vertices(points: &[V3]) -> Option<Vec<V3>> {
-    convex_part(points).map(|(v, _)| v)
-}
-
-/// Hull vertices and volume of `points`, or `None` when they are (nearly) flat.
-pub(crate) fn convex_part(points: &[V3]) -> Option<(Vec<V3>, f64)> {
-    let pts: Vec<Point3<f64>> = points
-        .iter()
-        .map(|p| Point3::new(p[0], p[1], p[2]))
-        .collect();
-    if pts.len() < 4 {
-        return None;
-    }
-    let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
-    let (lo, hi) = mesh_file::bounds(&[Part {
-        vertices: points.to_vec(),
-        triangles: vec![],
-    }])?;
-    let diag = math::norm(math::sub(hi, lo));
-    let volume = parry3d_f64::shape::Shape::mass_properties(&hull, 1.0).mass();
-    (volume > 1e-9 * diag.powi(3).max(1e-12)).then(|| {
-        (
-            hull.points().iter().map(|p| [p.x, p.y, p.z]).collect(),
-            volume,
-        )
-    })
-}
-
 impl PartNetModel {
     /// Reads one model's URDF and meshes at `scale`.
     pub fn load(
@@ -178,21 +146,25 @@ impl PartNetModel {
             }
         }
         let mut collision = Vec::with_capacity(urdf.links.len());
+        let mut collision_hulls = Vec::with_capacity(urdf.links.len());
         let mut visual = Vec::with_capacity(urdf.links.len());
         for link in &urdf.links {
             let mut parts = Vec::new();
+            let mut hulls = Vec::new();
             for g in &link.collisions {
                 let pose = Pose::new(math::scale(g.origin.pos, scale), g.origin.pose().r);
                 let s = math::scale(mesh_scale(&g.shape), scale);
                 for part in geometry_parts(&g.shape)? {
                     let placed = part.transformed(&pose, s);
                     // Flat pieces cannot be convex collision shapes; SAPIEN drops them too.
-                    if hull_vertices(&placed.vertices).is_some() {
+                    if let Some((hull, _)) = mesh_file::convex_part(&placed.vertices) {
                         parts.push(placed);
+                        hulls.push(hull);
                     }
                 }
             }
             collision.push(parts);
+            collision_hulls.push(hulls);
             let mut visuals = Vec::new();
             for g in &link.visuals {
                 let pose = Pose::new(math::scale(g.origin.pos, scale), g.origin.pose().r);
@@ -214,6 +186,7 @@ impl PartNetModel {
             info,
             urdf,
             collision,
+            collision_hulls,
             visual,
         })
     }
@@ -296,10 +269,7 @@ impl PartNetModel {
         let write_link = |out: &mut ModelXml, l: usize, moving: bool| {
             let class = if moving { "object" } else { "static" };
             let body = self.body_name(prefix, l);
-            for (k, part) in self.collision[l].iter().enumerate() {
-                let Some(hull) = hull_vertices(&part.vertices) else {
-                    continue;
-                };
+            for (k, hull) in self.collision_hulls[l].iter().enumerate() {
                 let mesh = format!("{body}_c{k}");
                 let mut v = String::new();
                 for p in hull {
@@ -464,78 +434,6 @@ pub fn trimmed(limits: (f64, f64), margin: f64) -> (f64, f64) {
     (limits.0 + cut, limits.1 - cut)
 }
 
-/// A convex hull with trimesh's signed distance (positive inside) and surface samples.
-#[derive(Clone, Debug)]
-pub struct ConvexHull {
-    poly: ConvexPolyhedron,
-    surface: Part,
-    /// Outward unit normal and offset of each facet: inside, the depth is the smallest gap.
-    planes: Vec<(V3, f64)>,
-}
-
-impl ConvexHull {
-    pub fn of(points: &[V3]) -> Option<Self> {
-        let pts: Vec<Point3<f64>> = points
-            .iter()
-            .map(|p| Point3::new(p[0], p[1], p[2]))
-            .collect();
-        let poly = ConvexPolyhedron::from_convex_hull(&pts)?;
-        let (vertices, faces) = parry3d_f64::transformation::try_convex_hull(&pts).ok()?;
-        let surface = Part {
-            vertices: vertices.iter().map(|p| [p.x, p.y, p.z]).collect(),
-            triangles: faces.iter().map(|f| f.map(|i| i as usize)).collect(),
-        };
-        let n = surface.vertices.len() as f64;
-        let centroid = surface
-            .vertices
-            .iter()
-            .fold([0.0; 3], |c, v| math::add(c, math::scale(*v, 1.0 / n)));
-        let planes = surface
-            .triangles
-            .iter()
-            .filter_map(|t| {
-                let [a, b, c] = t.map(|i| surface.vertices[i]);
-                let normal = math::cross(math::sub(b, a), math::sub(c, a));
-                let len = math::norm(normal);
-                (len > 1e-15).then(|| {
-                    let mut n = math::scale(normal, 1.0 / len);
-                    if math::dot(n, math::sub(centroid, a)) > 0.0 {
-                        n = math::scale(n, -1.0);
-                    }
-                    (n, math::dot(n, a))
-                })
-            })
-            .collect();
-        Some(Self {
-            poly,
-            surface,
-            planes,
-        })
-    }
-
-    pub fn signed_distance(&self, p: V3) -> f64 {
-        let depth = self
-            .planes
-            .iter()
-            .map(|(n, d)| d - math::dot(*n, p))
-            .fold(f64::INFINITY, f64::min);
-        if depth >= 0.0 {
-            return depth;
-        }
-        let q = Point3::new(p[0], p[1], p[2]);
-        let proj = self.poly.project_local_point(&q, true);
-        -(proj.point - q).norm()
-    }
-
-    pub fn sample_surface(&self, n: usize, rng: &mut TaskRng) -> Vec<V3> {
-        mesh_file::sample_surface(std::slice::from_ref(&self.surface), n, rng)
-    }
-
-    pub fn vertices(&self) -> &[V3] {
-        &self.surface.vertices
-    }
-}
-
 type ModelSet = Arc<Vec<PartNetModel>>;
 
 fn cache() -> &'static Mutex<HashMap<(PathBuf, Category), ModelSet>> {
@@ -620,37 +518,4 @@ pub fn resolve_dir(option: Option<&Path>) -> Option<PathBuf> {
     option
         .map(Path::to_path_buf)
         .or_else(|| std::env::var_os(PARTNET_DIR_ENV).map(PathBuf::from))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn hull_signed_distance_is_positive_inside() {
-        let cube = Part::cuboid([0.1, 0.2, 0.3]);
-        let hull = ConvexHull::of(&cube.vertices).unwrap();
-        assert!((hull.signed_distance([0.0, 0.0, 0.0]) - 0.1).abs() < 1e-9);
-        assert!((hull.signed_distance([0.15, 0.0, 0.0]) + 0.05).abs() < 1e-9);
-        assert!((hull.signed_distance([0.0, 0.19, 0.0]) - 0.01).abs() < 1e-9);
-        // Outside past an edge: the distance to the edge, not to either face plane.
-        let edge = hull.signed_distance([0.13, 0.24, 0.0]);
-        assert!((edge + 0.05).abs() < 1e-9, "{edge}");
-        let mut rng = crate::rng::task_rng(0);
-        for p in hull.sample_surface(50, &mut rng) {
-            assert!(hull.signed_distance(p).abs() < 1e-9);
-        }
-    }
-
-    #[test]
-    fn flat_pieces_have_no_hull() {
-        let flat = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [1.0, 1.0, 0.0],
-        ];
-        assert!(hull_vertices(&flat).is_none());
-        assert!(hull_vertices(&Part::cuboid([0.01; 3]).vertices).is_some());
-    }
 }
