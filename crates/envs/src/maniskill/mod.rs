@@ -35,6 +35,7 @@ pub mod stand_ins;
 pub mod turn_faucet;
 pub mod urdf;
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
 use rand_distr::{Distribution, Normal};
@@ -143,6 +144,31 @@ pub trait ManiTask: Send + 'static {
     fn reward_scale(&self) -> f64;
     /// What the episode randomised, as JSON.
     fn task_state(&self) -> serde_json::Value;
+}
+
+/// Real assets read once per process, by their source, and shared by every environment (a
+/// `VecEnv` of 16 reads a folder once).
+pub(crate) struct LoadOnce<K, T>(std::sync::OnceLock<std::sync::Mutex<HashMap<K, Arc<T>>>>);
+
+impl<K: Eq + std::hash::Hash, T> LoadOnce<K, T> {
+    pub(crate) const fn new() -> Self {
+        Self(std::sync::OnceLock::new())
+    }
+
+    /// The cached value of `key`, else `load()` (failures are not cached).
+    pub(crate) fn get_or_load(
+        &self,
+        key: K,
+        load: impl FnOnce() -> Result<T, String>,
+    ) -> Result<Arc<T>, String> {
+        let map = self.0.get_or_init(Default::default);
+        if let Some(v) = map.lock().unwrap().get(&key) {
+            return Ok(v.clone());
+        }
+        let v = Arc::new(load()?);
+        map.lock().unwrap().insert(key, v.clone());
+        Ok(v)
+    }
 }
 
 /// The real-asset folders the environment variables name, for run metadata: a run on real

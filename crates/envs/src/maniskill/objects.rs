@@ -16,12 +16,13 @@
 use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Arc;
 
 use rand::Rng;
 use rand_distr::{Distribution, Uniform};
 
 use super::math::{self, V3};
+use super::LoadOnce;
 use crate::TaskRng;
 
 /// Folder of real object meshes (see the module documentation).
@@ -493,18 +494,8 @@ pub fn clutter_episodes(
     file: &Path,
     models: &[RealObject],
 ) -> Result<Arc<Vec<ClutterEpisode>>, String> {
-    type Cache = Mutex<HashMap<PathBuf, Arc<Vec<ClutterEpisode>>>>;
-    static CACHE: OnceLock<Cache> = OnceLock::new();
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(e) = cache.lock().unwrap().get(file) {
-        return Ok(e.clone());
-    }
-    let episodes = Arc::new(load_clutter_episodes(file, models)?);
-    cache
-        .lock()
-        .unwrap()
-        .insert(file.to_path_buf(), episodes.clone());
-    Ok(episodes)
+    static EPISODES: LoadOnce<PathBuf, Vec<ClutterEpisode>> = LoadOnce::new();
+    EPISODES.get_or_load(file.to_path_buf(), || load_clutter_episodes(file, models))
 }
 
 /// Reads a PickClutter episode file (JSON, gzipped or not) against the loaded models.
@@ -588,17 +579,8 @@ pub fn load_clutter_episodes(
 
 /// Every real model under `dir` (read once per process and shared).
 pub fn load_real_models(dir: &Path) -> Result<Arc<Vec<RealObject>>, String> {
-    static CACHE: OnceLock<Mutex<HashMap<PathBuf, Arc<Vec<RealObject>>>>> = OnceLock::new();
-    let cache = CACHE.get_or_init(Default::default);
-    if let Some(models) = cache.lock().unwrap().get(dir) {
-        return Ok(models.clone());
-    }
-    let models = Arc::new(real_models(dir)?);
-    cache
-        .lock()
-        .unwrap()
-        .insert(dir.to_path_buf(), models.clone());
-    Ok(models)
+    static MODELS: LoadOnce<PathBuf, Vec<RealObject>> = LoadOnce::new();
+    MODELS.get_or_load(dir.to_path_buf(), || real_models(dir))
 }
 
 /// The folder real models come from: the option, else [`YCB_DIR_ENV`].

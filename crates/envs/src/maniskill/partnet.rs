@@ -21,14 +21,14 @@
 //! collide (inline meshes: MuJoCo's OBJ reader keeps only a file's first object); masses
 //! come from a density, not the URDF inertials (as in ManiSkill).
 
-use std::collections::HashMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Arc;
 
 use super::math::{self, Pose, Q, V3};
 use super::mesh_file::{self, Part};
 use super::urdf::{GeometryShape, Joint, JointKind, Urdf};
+use super::LoadOnce;
 
 /// Folder of real PartNet-Mobility models (see the module documentation).
 pub const PARTNET_DIR_ENV: &str = "S2V_PARTNET_DIR";
@@ -436,17 +436,15 @@ pub fn trimmed(limits: (f64, f64), margin: f64) -> (f64, f64) {
 
 type ModelSet = Arc<Vec<PartNetModel>>;
 
-fn cache() -> &'static Mutex<HashMap<(PathBuf, Category), ModelSet>> {
-    static CACHE: OnceLock<Mutex<HashMap<(PathBuf, Category), ModelSet>>> = OnceLock::new();
-    CACHE.get_or_init(Default::default)
-}
-
 /// Every model of `category` under `dir`, sorted by id (read once per process).
 pub fn load_category(dir: &Path, category: Category) -> Result<ModelSet, String> {
-    let key = (dir.to_path_buf(), category);
-    if let Some(set) = cache().lock().unwrap().get(&key) {
-        return Ok(set.clone());
-    }
+    static MODELS: LoadOnce<(PathBuf, Category), Vec<PartNetModel>> = LoadOnce::new();
+    MODELS.get_or_load((dir.to_path_buf(), category), || {
+        read_category(dir, category)
+    })
+}
+
+fn read_category(dir: &Path, category: Category) -> Result<Vec<PartNetModel>, String> {
     let meta_path = dir.join("meta").join(category.meta_file());
     let text = std::fs::read_to_string(&meta_path).map_err(|e| {
         format!(
@@ -508,9 +506,7 @@ pub fn load_category(dir: &Path, category: Category) -> Result<ModelSet, String>
         }
         models.push(PartNetModel::load(id, &urdf, scale, info)?);
     }
-    let set = Arc::new(models);
-    cache().lock().unwrap().insert(key, set.clone());
-    Ok(set)
+    Ok(models)
 }
 
 /// The folder a task reads real models from: the option, else [`PARTNET_DIR_ENV`].
