@@ -277,10 +277,12 @@ impl ManiTask for TurnFaucet {
             let m = &models[model];
             let switches = switch_links(m);
             let (link, joint) = switches[rng.gen_range(0..switches.len())];
-            // The meta file's offset is the scaled -bbox_min; 1 cm of clearance on top.
+            // The meta file's offset, else -bbox_min * scale (`_set_model`); 1 cm of
+            // clearance on top.
             let offset_z = m.info["offset"][2]
                 .as_f64()
-                .unwrap_or_else(|| -m.bounds_at(&m.lower_limits()).map_or(0.0, |b| b.0[2]));
+                .or_else(|| Some(-m.info["bbox"]["min"][2].as_f64()? * m.scale))
+                .unwrap_or_else(|| -m.bounds_at(&m.rest_qpos()).map_or(0.0, |b| b.0[2]));
             self.base_pos = [u.sample(rng) + SHIFT_X, u.sample(rng), offset_z + 0.01];
             self.base_yaw = yaw.sample(rng);
             self.switch_points = super::mesh_file::sample_surface(&m.collision[link], 256, rng);
@@ -328,15 +330,11 @@ impl ManiTask for TurnFaucet {
     }
     fn initialize_episode(&mut self, data: &mut Data, _rng: &mut TaskRng) {
         if let Some((m, _)) = self.real_model() {
-            // The qpos after loading: every joint at 0 clamped into its limits.
+            // The qpos after loading (the target switch is set to its init angle below).
             let model = data.model().clone();
-            for (j, joint) in m.urdf.joints.iter().enumerate() {
-                if joint.kind == JointKind::Fixed {
-                    continue;
-                }
+            for (&j, q) in m.urdf.active_joints().iter().zip(m.rest_qpos()) {
                 if let Some(id) = model.id(ObjKind::Joint, &m.joint_name(REAL_PREFIX, j)) {
-                    let (lo, hi) = joint.limits;
-                    data.qpos_mut()[model.jnt_qposadr()[id] as usize] = 0.0f64.clamp(lo, hi);
+                    data.qpos_mut()[model.jnt_qposadr()[id] as usize] = q;
                 }
             }
         }
