@@ -23,15 +23,6 @@ pub fn build(
             reason: "mobile tasks have one control mode, base_pd_joint_vel_arm_pd_joint_vel".into(),
         }));
     }
-    let known = [
-        "open-cabinet-drawer",
-        "move-bucket",
-        "pick-single",
-        "pick-clutter",
-    ];
-    if !(known.contains(&name) || (name == "turn-faucet" && version == RewardVersion::V0)) {
-        return None;
-    }
     let id = format!(
         "maniskill/{name}-{}",
         if version == RewardVersion::V0 {
@@ -40,15 +31,16 @@ pub fn build(
             "v1"
         }
     );
-    Some(build_task(name, &id, version, options))
+    build_task(name, &id, version, options).transpose()
 }
 
+/// `Ok(None)` for a name that is not a stand-in task.
 fn build_task(
     name: &str,
     id: &str,
     version: RewardVersion,
     options: ManiSkillOptions,
-) -> Result<Box<dyn Env>, EnvError> {
+) -> Result<Option<Box<dyn Env>>, EnvError> {
     use super::move_bucket::MoveBucket;
     use super::open_cabinet_drawer::OpenCabinetDrawer;
     use super::pick_clutter::PickClutter;
@@ -65,13 +57,20 @@ fn build_task(
             .map(|dir| partnet::load_category(&dir, category).map_err(assets))
             .transpose()
     };
-    let ycb = || -> Result<Option<Arc<Vec<objects::RealObject>>>, EnvError> {
+    // The YCB folder and its models when one is given.
+    type Ycb = (std::path::PathBuf, Arc<Vec<objects::RealObject>>);
+    let ycb = || -> Result<Option<Ycb>, EnvError> {
         objects::resolve_dir(options.ycb_dir.as_deref())
-            .map(|dir| objects::load_real_models(&dir).map_err(assets))
+            .map(|dir| {
+                Ok((
+                    dir.clone(),
+                    objects::load_real_models(&dir).map_err(assets)?,
+                ))
+            })
             .transpose()
     };
     let unified = version == RewardVersion::V1;
-    match name {
+    let env = match name {
         "open-cabinet-drawer" => {
             let task = match partnet(Category::CabinetDrawer)? {
                 None => OpenCabinetDrawer::new(unified),
@@ -87,36 +86,33 @@ fn build_task(
             mobile_env(task, id, options)
         }
         "pick-single" => {
-            let task = ycb()?.map_or_else(PickSingle::new, PickSingle::with_models);
+            let task = ycb()?.map_or_else(PickSingle::new, |(_, m)| PickSingle::with_models(m));
             boxed(task, version, options)
         }
         "pick-clutter" => {
             let task = match ycb()? {
                 None => PickClutter::new(),
-                Some(models) => {
-                    let dir = objects::resolve_dir(options.ycb_dir.as_deref()).unwrap();
-                    match objects::clutter_episode_file(&dir) {
-                        None => PickClutter::with_models(models),
-                        Some(file) => {
-                            let episodes =
-                                objects::clutter_episodes(&file, &models).map_err(assets)?;
-                            PickClutter::with_episodes(models, episodes)
-                        }
+                Some((dir, models)) => match objects::clutter_episode_file(&dir) {
+                    None => PickClutter::with_models(models),
+                    Some(file) => {
+                        let episodes = objects::clutter_episodes(&file, &models).map_err(assets)?;
+                        PickClutter::with_episodes(models, episodes)
                     }
-                }
+                },
             };
             boxed(task, version, options)
         }
         // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
-        "turn-faucet" => {
+        "turn-faucet" if version == RewardVersion::V0 => {
             let task = match partnet(Category::Faucet)? {
                 None => TurnFaucet::new(),
                 Some(m) => TurnFaucet::with_models(m).map_err(assets)?,
             };
             boxed(task, version, options)
         }
-        _ => unreachable!("build() matched the name"),
-    }
+        _ => return Ok(None),
+    };
+    env.map(Some)
 }
 
 fn mobile_env<T: super::mobile::MobileTask>(
