@@ -240,6 +240,10 @@ impl MoveBucket {
         task.reconfigure(&mut crate::rng::task_rng(0));
         Ok(task)
     }
+    /// This episode's real model, if the task runs on real ones.
+    fn real_model(&self) -> Option<&PartNetModel> {
+        Some(&self.models.as_ref()?[self.real?])
+    }
     fn bound(&self) -> &Bound {
         self.bound.as_ref().expect("task is bound")
     }
@@ -357,7 +361,7 @@ impl MobileTask for MoveBucket {
         );
         let mut assets = String::new();
         let mut contact = String::new();
-        match self.real.map(|m| &self.models.as_ref().unwrap()[m]) {
+        match self.real_model() {
             None => bodies.push_str(&self.bucket.xml([1.0, 0.0, 0.001])),
             Some(m) => {
                 let xml = m.mjcf(
@@ -532,7 +536,7 @@ impl MobileTask for MoveBucket {
         20.0
     }
     fn task_state(&self) -> serde_json::Value {
-        match self.real.map(|m| &self.models.as_ref().unwrap()[m]) {
+        match self.real_model() {
             Some(m) => serde_json::json!({ "model_id": m.id, "com_z_init": self.com_z_init }),
             None => serde_json::json!({ "bucket": self.bucket, "com_z_init": self.com_z_init }),
         }
