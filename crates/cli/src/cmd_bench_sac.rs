@@ -72,7 +72,7 @@ fn bench_tch(a: &Args) -> f64 {
     let mut last = UpdateStats::default();
     let mut step = |last: &mut UpdateStats| {
         let batch = buffer.sample(a.batch, &mut rng, tch::Device::Cpu);
-        *last = agent.update(&batch, last);
+        *last = agent.update(&batch.as_sac(), last);
     };
     for _ in 0..20 {
         step(&mut last);

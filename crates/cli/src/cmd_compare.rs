@@ -78,6 +78,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         sac: args.set_sac.clone(),
         dagger: args.set_dagger.clone(),
         aac: args.set_aac.clone(),
+        ppo: Vec::new(),
     };
     budget(&mut sets.sac, args.budget_sac);
     budget(&mut sets.dagger, args.budget_dagger);

@@ -49,9 +49,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let policy = PolicyCheckpoint::load(&args.checkpoint, rt.torch_device)?;
     let side = &policy.sidecar;
-    let action_repeat = side.training["config"]["env"]["action_repeat"]
-        .as_u64()
-        .unwrap_or(1) as usize;
+    let action_repeat = side.action_repeat;
     let factory = registry_factory(&side.task_id, action_repeat);
     let probe = factory(0)?;
     policy.check_task(probe.spec())?;
@@ -114,10 +112,10 @@ fn episode_gif(policy: &PolicyCheckpoint, action_repeat: usize, args: &Args) -> 
 fn run_visual(args: &Args, device: tch::Device) -> Result<()> {
     let ckpt = VisualCheckpoint::load(&args.checkpoint, device)?;
     let side = &ckpt.sidecar;
-    let factory = side.pixels.factory(&side.task_id);
+    let factory = ckpt.pixels.factory(&side.task_id);
     let probe = factory(0)?;
     ckpt.check_task(probe.spec())?;
-    let cameras = side.pixels.camera_count(probe.spec());
+    let cameras = ckpt.pixels.camera_count(probe.spec());
     drop(probe);
     let result = evaluate_with(factory, args.episodes, 1, args.seed, &|b| ckpt.act(b))?;
     println!(
@@ -131,7 +129,7 @@ fn run_visual(args: &Args, device: tch::Device) -> Result<()> {
         }))?
     );
     if args.pixels {
-        let mut env = s2v_envs::make_with(&side.task_id, &side.pixels.env_options())?;
+        let mut env = s2v_envs::make_with(&side.task_id, &ckpt.pixels.env_options())?;
         let mut ts = env.reset(args.seed)?;
         let mut frames = Vec::new();
         loop {

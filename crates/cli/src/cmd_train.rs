@@ -1,14 +1,17 @@
 //! `s2v train {sac,dagger,aac} ...`: resolves the config (preset, file, overrides) and runs
-//! the trainer.
+//! the trainer through the shared run loop; `--resume DIR` continues a run with its own
+//! config (flags that would change it are refused; `--set run.total_env_steps=N` is the one
+//! explicit, recorded change: a budget extension).
 
-use s2v_learn::toml_config::TomlConfig;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-use s2v_learn::aac::{train_aac, AacConfig, AacOptions};
+use anyhow::{bail, Context, Result};
+use s2v_learn::aac::{train_aac, AacConfig};
 use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::{train_dagger, DaggerConfig, DaggerOptions};
-use s2v_learn::train::{train, TrainOptions};
+use s2v_learn::dagger::{train_dagger, DaggerConfig};
+use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary};
+use s2v_learn::toml_config::TomlConfig;
+use s2v_learn::train::train;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,8 +32,9 @@ enum Algo {
 #[derive(clap::Args)]
 pub struct DaggerArgs {
     /// The stage-1 checkpoint: a run directory, a sidecar (.json) or a .safetensors file.
-    #[arg(long)]
-    teacher: PathBuf,
+    /// Not needed with --resume (the run records its teacher).
+    #[arg(long, required_unless_present = "resume")]
+    teacher: Option<PathBuf>,
     #[command(flatten)]
     common: SacArgs,
 }
@@ -43,10 +47,11 @@ pub struct SacArgs {
     /// TOML file merged over the preset.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Overrides, applied last, e.g. --set sac.gamma=0.98 --set run.device=cuda.
+    /// Overrides, applied last, e.g. --set sac.gamma=0.98 --set run.device=cuda. With
+    /// --resume only `run.total_env_steps=N` (extends the run's budget; recorded).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Run directory (default: runs/sac/<task>/seed<N>).
+    /// Run directory (default: runs/<sac|dagger|aac>/<task>/seed<N>).
     #[arg(long)]
     out: Option<PathBuf>,
     #[arg(long)]
@@ -59,27 +64,8 @@ pub struct SacArgs {
     print_config: bool,
 }
 
-/// Preset for the task, then the file, then `--seed`, then each `--set`.
-pub fn resolve_config(
-    task: &str,
-    file: Option<&PathBuf>,
-    seed: Option<u64>,
-    sets: &[String],
-) -> Result<SacConfig> {
-    let mut cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
-    if let Some(f) = file {
-        cfg = cfg.merge_file(f)?;
-    }
-    if let Some(s) = seed {
-        cfg.run.seed = s;
-    }
-    for s in sets {
-        cfg = cfg.set(s)?;
-    }
-    Ok(cfg)
-}
-
 pub fn run(args: Args) -> Result<()> {
+    s2v_learn::run_loop::stop_on_signals().context("installing the SIGTERM/SIGINT handlers")?;
     match args.algo {
         Algo::Sac(a) => sac(a),
         Algo::Dagger(a) => dagger(a),
@@ -87,48 +73,113 @@ pub fn run(args: Args) -> Result<()> {
     }
 }
 
+/// Preset for the task, then the file, then `--seed`, then each `--set`.
+pub fn resolve_config(
+    task: &str,
+    file: Option<&PathBuf>,
+    seed: Option<u64>,
+    sets: &[String],
+) -> Result<SacConfig> {
+    let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
+    overlay(cfg, task, file, seed, sets, |c| &mut c.run.seed, |c| &c.task)
+}
+
+/// Applies `--config FILE`, `--seed` and `--set`s over a preset, refusing a file or `--set`
+/// that names another task than `--task`.
+fn overlay<C: TomlConfig>(
+    mut cfg: C,
+    task: &str,
+    file: Option<&PathBuf>,
+    seed: Option<u64>,
+    sets: &[String],
+    seed_of: impl Fn(&mut C) -> &mut u64,
+    task_of: impl Fn(&C) -> &String,
+) -> Result<C> {
+    let preset_task = task_of(&cfg).clone();
+    if let Some(f) = file {
+        cfg = cfg.merge_file(f)?;
+        if task_of(&cfg) != &preset_task {
+            bail!(
+                "--config {} is for task '{}' but --task is '{task}'; remove `task` from the file \
+                 or pass --task {}",
+                f.display(),
+                task_of(&cfg),
+                task_of(&cfg)
+            );
+        }
+    }
+    if let Some(s) = seed {
+        *seed_of(&mut cfg) = s;
+    }
+    for s in sets {
+        cfg = cfg.set(s)?;
+        if task_of(&cfg) != &preset_task {
+            bail!("--set {s}: the task is chosen with --task, not --set");
+        }
+    }
+    Ok(cfg)
+}
+
+/// On `--resume`: refuses flags that would change the run; returns a budget extension.
+fn resume_extension(a: &SacArgs) -> Result<Option<u64>> {
+    let dir = a.resume.as_ref().expect("resuming");
+    let refused = [
+        ("--task", a.task.is_some()),
+        ("--config", a.config.is_some()),
+        ("--seed", a.seed.is_some()),
+        ("--out", a.out.is_some()),
+    ];
+    if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
+        bail!(
+            "--resume {} continues that run with its own config; {flag} would change it \
+             (start a new run with --out to train differently)",
+            dir.display()
+        );
+    }
+    let mut extension = None;
+    for s in &a.set {
+        match s.split_once('=') {
+            Some((k, v)) if k.trim() == "run.total_env_steps" => {
+                extension = Some(v.trim().replace('_', "").parse::<u64>().with_context(|| {
+                    format!("--set {s}: run.total_env_steps must be a whole number of env steps")
+                })?);
+            }
+            _ => bail!(
+                "--resume {}: --set {s} would change the run's config; only \
+                 `--set run.total_env_steps=N` (a budget extension) is allowed on resume",
+                dir.display()
+            ),
+        }
+    }
+    Ok(extension)
+}
+
+fn options<C>(a: &SacArgs, kind: &str, fresh: impl FnOnce() -> Result<(C, String, u64)>) -> Result<Option<RunOptions<C>>>
+where
+    C: TomlConfig,
+{
+    if let Some(dir) = &a.resume {
+        if a.print_config {
+            bail!("--print-config with --resume: the config is {}", dir.join("config.toml").display());
+        }
+        let mut o = RunOptions::resume(dir.clone());
+        o.extend_total_env_steps = resume_extension(a)?;
+        return Ok(Some(o));
+    }
+    let (cfg, task, seed) = fresh()?;
+    if a.print_config {
+        print!("{}", cfg.to_toml());
+        return Ok(None);
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!("runs/{kind}/{}/seed{seed}", task.replace('/', "_")))
+    });
+    Ok(Some(RunOptions::new(cfg, out)))
+}
+
 /// The task's spec, for presets that depend on it (image size, cameras).
 fn task_spec(task: &str) -> Result<s2v_envs::TaskSpec> {
     Ok(s2v_envs::make(task)?.spec().clone())
-}
-
-/// Preset, file, seed, `--set`s for a visual config; or, on resume, the run's own config.
-fn visual_config<C: TomlConfig>(
-    a: &SacArgs,
-    kind: &str,
-    preset: impl FnOnce(&s2v_envs::TaskSpec) -> Result<C, String>,
-    seed_of: impl Fn(&C) -> u64,
-    set_seed: impl FnOnce(&mut C, u64),
-) -> Result<(C, PathBuf, bool)> {
-    if let Some(dir) = &a.resume {
-        let path = dir.join("config.toml");
-        let toml = std::fs::read_to_string(&path)
-            .with_context(|| format!("--resume {}: no config.toml there", dir.display()))?;
-        return Ok((
-            C::from_toml(&toml, &path.display().to_string())?,
-            dir.clone(),
-            true,
-        ));
-    }
-    let task = a.task.as_deref().expect("clap requires --task");
-    let mut cfg = preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-    if let Some(f) = &a.config {
-        cfg = cfg.merge_file(f)?;
-    }
-    if let Some(s) = a.seed {
-        set_seed(&mut cfg, s);
-    }
-    for s in &a.set {
-        cfg = cfg.set(s)?;
-    }
-    let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from(format!(
-            "runs/{kind}/{}/seed{}",
-            task.replace('/', "_"),
-            seed_of(&cfg)
-        ))
-    });
-    Ok((cfg, out, false))
 }
 
 fn eval_text(e: Option<&s2v_learn::eval::EvalResult>) -> String {
@@ -142,153 +193,125 @@ fn eval_text(e: Option<&s2v_learn::eval::EvalResult>) -> String {
     .unwrap_or_else(|| "n/a".into())
 }
 
-/// The action repeat a stage-1 checkpoint was trained with.
-fn teacher_action_repeat(teacher: &std::path::Path) -> Result<usize> {
-    let sidecar = s2v_learn::checkpoint::read_sidecar(&s2v_learn::checkpoint::resolve(teacher)?)?;
-    Ok(sidecar.training["config"]["env"]["action_repeat"]
-        .as_u64()
-        .unwrap_or(1) as usize)
+/// Prints the closing line; a run stopped by a signal exits with 128 + the signal.
+fn finish(s: &RunSummary, extra: &str) -> Result<()> {
+    if let Some(msg) = s.interrupted_message() {
+        eprintln!("{msg}");
+        if let Some(Interruption::Signal(sig)) = s.interrupted {
+            std::process::exit(128 + sig);
+        }
+        return Ok(());
+    }
+    let t = &s.timers;
+    println!(
+        "done: {} env steps, {} updates{extra}, {:.0} s wall ({:.0} collect, {:.0} render, {:.0} \
+         update, {:.0} eval); final eval return {}; run dir {}",
+        s.env_steps,
+        s.updates,
+        t.wall,
+        t.collect,
+        t.render,
+        t.update,
+        t.eval,
+        eval_text(s.last_eval.as_ref()),
+        s.run_dir.display()
+    );
+    Ok(())
+}
+
+fn announce(what: &str, o: &RunOptions<impl s2v_learn::run_loop::TrainConfig>) {
+    match &o.config {
+        Some(c) => eprintln!(
+            "training {what} on {} (seed {}, {} env steps) into {}",
+            c.task(),
+            c.run().seed,
+            c.run().total_env_steps,
+            o.out_dir.display()
+        ),
+        None => eprintln!("resuming {what} in {}", o.out_dir.display()),
+    }
+}
+
+/// The checkpoint sidecar a `--teacher` path names, as an absolute path.
+fn teacher_sidecar(path: &Path) -> Result<PathBuf> {
+    let sidecar = s2v_learn::checkpoint::resolve(path)?;
+    sidecar
+        .canonicalize()
+        .with_context(|| format!("--teacher {}", path.display()))
 }
 
 fn dagger(a: DaggerArgs) -> Result<()> {
-    // The student repeats each action as long as the teacher did, so that every label is the
-    // teacher's action for exactly that control interval; `--set env.pixels.action_repeat`
-    // still wins.
-    let repeat = teacher_action_repeat(&a.teacher)?;
-    let preset = |spec: &s2v_envs::TaskSpec| {
-        s2v_exp::presets::dagger_preset(spec).map(|mut c| {
-            c.env.pixels.action_repeat = repeat;
-            c
-        })
-    };
-    let (config, out, resume) = visual_config(
-        &a.common,
-        "dagger",
-        preset,
-        |c: &DaggerConfig| c.run.seed,
-        |c, s| c.run.seed = s,
-    )?;
-    if a.common.print_config {
-        print!("{}", config.to_toml());
-        return Ok(());
+    let common = &a.common;
+    if let (Some(dir), Some(t)) = (&common.resume, &a.teacher) {
+        // The run records its teacher; a different one is refused.
+        let cfg = DaggerConfig::from_toml(
+            &std::fs::read_to_string(dir.join("config.toml"))
+                .with_context(|| format!("--resume {}: reading config.toml", dir.display()))?,
+            &dir.join("config.toml").display().to_string(),
+        )?;
+        if Path::new(&cfg.teacher) != teacher_sidecar(t)? {
+            bail!(
+                "--teacher {}: the run in {} learns from {}; resume it without --teacher",
+                t.display(),
+                dir.display(),
+                cfg.teacher
+            );
+        }
     }
-    eprintln!(
-        "training the DAgger student on {} (seed {}, {} env steps) into {}",
-        config.task,
-        config.run.seed,
-        config.run.total_env_steps,
-        out.display()
+    let Some(o) = options(common, "dagger", || {
+        let task = common.task.as_deref().expect("clap requires --task");
+        let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
+        // The student repeats each action as long as the teacher did, so that every label is
+        // the teacher's action for exactly that control interval; `--set` still wins.
+        let repeat = s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
+        let mut preset = s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
+        preset.env.pixels.action_repeat = repeat;
+        preset.teacher = teacher.display().to_string();
+        let cfg = overlay(preset, task, common.config.as_ref(), common.seed, &common.set, |c| &mut c.run.seed, |c| &c.task)?;
+        let (t, s) = (cfg.task.clone(), cfg.run.seed);
+        Ok((cfg, t, s))
+    })?
+    else {
+        return Ok(());
+    };
+    announce("the DAgger student", &o);
+    let (s, stats) = train_dagger(o)?;
+    let extra = format!(
+        ", {} rounds ({:.1}% of the allowed updates used), final BC loss {:.4}",
+        stats.rounds,
+        100.0 * stats.mean_update_fraction(),
+        stats.last_bc_loss
     );
-    let s = train_dagger(DaggerOptions {
-        config,
-        teacher: a.teacher,
-        out_dir: out,
-        resume,
-        stop_after_env_steps: None,
-    })?;
-    let t = &s.timers;
-    println!(
-        "done: {} env steps, {} rounds, {} updates ({:.1}% of those allowed), final BC loss {:.4}, {:.0} s wall \
-         ({:.0} collect, {:.0} render, {:.0} update, {:.0} eval); final eval return {}; run dir {}",
-        s.env_steps, s.rounds, s.updates, 100.0 * s.mean_update_fraction, s.last_bc_loss, t.wall, t.collect, t.render, t.update, t.eval,
-        eval_text(s.last_eval.as_ref()), s.run_dir.display()
-    );
-    Ok(())
+    finish(&s, &extra)
 }
 
 fn aac(a: SacArgs) -> Result<()> {
-    let (config, out, resume) = visual_config(
-        &a,
-        "aac",
-        s2v_exp::presets::aac_preset,
-        |c: &AacConfig| c.run.seed,
-        |c, s| c.run.seed = s,
-    )?;
-    if a.print_config {
-        print!("{}", config.to_toml());
+    let Some(o) = options(&a, "aac", || {
+        let task = a.task.as_deref().expect("clap requires --task");
+        let preset = s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
+        let cfg = overlay(preset, task, a.config.as_ref(), a.seed, &a.set, |c: &mut AacConfig| &mut c.run.seed, |c| &c.task)?;
+        let (t, s) = (cfg.task.clone(), cfg.run.seed);
+        Ok((cfg, t, s))
+    })?
+    else {
         return Ok(());
-    }
-    eprintln!(
-        "training AAC on {} (seed {}, {} env steps) into {}",
-        config.task,
-        config.run.seed,
-        config.run.total_env_steps,
-        out.display()
-    );
-    let s = train_aac(AacOptions {
-        config,
-        out_dir: out,
-        resume,
-        stop_after_env_steps: None,
-    })?;
-    let t = &s.timers;
-    println!(
-        "done: {} env steps, {} updates, {:.0} s wall ({:.0} collect, {:.0} render, {:.0} update, {:.0} eval); \
-         final eval return {}; run dir {}",
-        s.env_steps, s.updates, t.wall, t.collect, t.render, t.update, t.eval, eval_text(s.last_eval.as_ref()), s.run_dir.display()
-    );
-    Ok(())
+    };
+    announce("AAC", &o);
+    let (s, _) = train_aac(o)?;
+    finish(&s, "")
 }
 
 fn sac(a: SacArgs) -> Result<()> {
-    let (config, out, resume) = if let Some(dir) = &a.resume {
-        let toml = std::fs::read_to_string(dir.join("config.toml"))
-            .with_context(|| format!("--resume {}: no config.toml there", dir.display()))?;
-        let cfg = SacConfig::from_toml(&toml, &dir.join("config.toml").display().to_string())?;
-        (cfg, dir.clone(), true)
-    } else {
+    let Some(o) = options(&a, "sac", || {
         let task = a.task.as_deref().expect("clap requires --task");
         let cfg = resolve_config(task, a.config.as_ref(), a.seed, &a.set)?;
-        let out = a.out.clone().unwrap_or_else(|| {
-            PathBuf::from(format!(
-                "runs/sac/{}/seed{}",
-                cfg.task.replace('/', "_"),
-                cfg.run.seed
-            ))
-        });
-        (cfg, out, false)
-    };
-    if a.print_config {
-        print!("{}", config.to_toml());
+        let (t, s) = (cfg.task.clone(), cfg.run.seed);
+        Ok((cfg, t, s))
+    })?
+    else {
         return Ok(());
-    }
-    eprintln!(
-        "training SAC on {} (seed {}, {} env steps) into {}",
-        config.task,
-        config.run.seed,
-        config.run.total_env_steps,
-        out.display()
-    );
-    let summary = train(TrainOptions {
-        config,
-        out_dir: out,
-        resume,
-        factory: None,
-        stop_after_env_steps: None,
-        visual_preset: None,
-    })?;
-    let t = &summary.timers;
-    let eval = summary
-        .last_eval
-        .as_ref()
-        .map(|e| {
-            format!(
-                "{:.1} (success {:.0}%)",
-                e.mean_return,
-                100.0 * e.success_rate
-            )
-        })
-        .unwrap_or_else(|| "n/a".into());
-    println!(
-        "done: {} env steps, {} updates, {:.0} s wall ({:.0} collect, {:.0} update, {:.0} eval); \
-         final eval return {eval}; run dir {}",
-        summary.env_steps,
-        summary.updates,
-        t.wall,
-        t.collect,
-        t.update,
-        t.eval,
-        summary.run_dir.display()
-    );
-    Ok(())
+    };
+    announce("SAC", &o);
+    let s = train(o)?;
+    finish(&s, "")
 }

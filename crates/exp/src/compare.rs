@@ -59,12 +59,15 @@ pub struct MethodSets {
     pub sac: Vec<String>,
     pub dagger: Vec<String>,
     pub aac: Vec<String>,
+    #[serde(default)]
+    pub ppo: Vec<String>,
 }
 
 impl MethodSets {
     fn of(&self, m: Method) -> &[String] {
         match m {
             Method::Sac => &self.sac,
+            Method::Ppo => &self.ppo,
             Method::Dagger => &self.dagger,
             Method::Aac => &self.aac,
         }
@@ -89,11 +92,7 @@ pub fn task_dir(out: &Path, task: &str) -> PathBuf {
 }
 
 fn method_name(m: Method) -> &'static str {
-    match m {
-        Method::Sac => "sac",
-        Method::Dagger => "dagger",
-        Method::Aac => "aac",
-    }
+    m.as_str()
 }
 
 /// The jobs for `tasks` × `seeds`, in dependency order.

@@ -213,7 +213,7 @@ fn method_color(m: Method) -> plotters::style::RGBColor {
     match m {
         Method::Dagger => PALETTE[0],
         Method::Aac => PALETTE[1],
-        Method::Sac => PALETTE[2],
+        Method::Sac | Method::Ppo => PALETTE[2],
     }
 }
 
@@ -405,7 +405,7 @@ fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
     let mut rows = Vec::new();
     for t in tasks {
         for m in &t.methods {
-            if m.method == Method::Sac {
+            if m.method.is_teacher() {
                 continue;
             }
             let secs = PHASES
@@ -416,6 +416,7 @@ fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
                 Method::Dagger => "S2V",
                 Method::Aac => "AAC",
                 Method::Sac => "SAC",
+                Method::Ppo => "PPO",
             };
             rows.push((
                 format!("{} {short}", t.task.split('/').nth(1).unwrap_or(&t.task)),

@@ -4,40 +4,12 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
+use s2v_learn::record::{read_metrics, RunMeta};
 
 use crate::metrics::EvalPoint;
 
-/// The three kinds of run a comparison is made of.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    /// Stage 1: state SAC (the teacher; a reference curve, not a visual method).
-    Sac,
-    /// Stage 2: State-to-Visual DAgger student.
-    Dagger,
-    /// Visual RL baseline: asymmetric actor-critic.
-    Aac,
-}
-
-impl Method {
-    pub fn label(self) -> &'static str {
-        match self {
-            Method::Sac => "State SAC (stage 1)",
-            Method::Dagger => "S2V DAgger (stage 1 + 2)",
-            Method::Aac => "Visual RL (AAC)",
-        }
-    }
-    pub fn parse(kind: &str) -> Option<Self> {
-        match kind {
-            "sac" => Some(Method::Sac),
-            "dagger" => Some(Method::Dagger),
-            "aac" => Some(Method::Aac),
-            _ => None,
-        }
-    }
-}
+/// What a run trains (the typed record shared with the trainers).
+pub use s2v_learn::record::Method;
 
 /// Cumulative seconds per phase at the end of a run.
 pub type Phases = BTreeMap<String, f64>;
@@ -71,83 +43,62 @@ impl RunRecord {
     }
 }
 
-fn read_json(path: &Path) -> Result<Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
-}
-
-/// Loads one run directory.
+/// Loads one run directory through the typed records: a missing or misspelt field in
+/// `meta.json` or `metrics.jsonl` is an error naming the file (and line).
 pub fn load_run(dir: &Path) -> Result<RunRecord> {
-    let meta = read_json(&dir.join("meta.json"))?;
-    let kind = meta["kind"].as_str().unwrap_or_default();
-    let Some(method) = Method::parse(kind) else {
-        bail!("{}: unknown run kind '{kind}' in meta.json", dir.display());
-    };
-    let task = meta["task"]["id"]
-        .as_str()
-        .context("meta.json has no task.id")?
-        .to_string();
-    let reports_success = meta["task"]["reports_success"].as_bool().unwrap_or(false);
-    let seed = meta["seed"].as_u64().unwrap_or(0);
-    let teacher_cost = meta
-        .get("teacher")
-        .and_then(|t| Some((t["env_steps"].as_u64()?, t["wall_s"].as_f64()?)));
-    let metrics_path = dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&metrics_path)
-        .with_context(|| format!("reading {}", metrics_path.display()))?;
+    let meta = RunMeta::read(dir)?;
+    let (rows, issues) = read_metrics(dir)?;
+    if let Some(line) = issues.torn_last_line {
+        eprintln!(
+            "warning: {} line {line} is cut short (the run was killed mid-write); it is left out",
+            s2v_learn::record::metrics_path(dir).display()
+        );
+    }
+    let reports_success = meta.task.reports_success;
     let mut curve = Vec::new();
     let (mut total, mut wall) = (0u64, 0.0f64);
     let mut phases = Phases::new();
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
+    for row in &rows {
+        if row.task != meta.task.id || row.seed != meta.seed || row.method.is_some_and(|m| m != meta.method) {
+            bail!(
+                "{}: a row for {} seed {} does not belong to this run ({} {} seed {})",
+                s2v_learn::record::metrics_path(dir).display(),
+                row.task,
+                row.seed,
+                meta.method,
+                meta.task.id,
+                meta.seed
+            );
         }
-        let Ok(v) = serde_json::from_str::<Value>(line) else {
-            // A run killed mid-write can leave a torn last line; anything else is corrupt.
-            if i + 1 == text.lines().count() {
-                continue;
-            }
-            bail!("{} line {}: not valid JSON", metrics_path.display(), i + 1);
-        };
-        let steps = v["env_steps"].as_u64().unwrap_or(0);
-        let w = v["wall_s"].as_f64().unwrap_or(0.0);
-        total = total.max(steps);
-        wall = wall.max(w);
-        if let Some(obj) = v.as_object() {
-            for (k, x) in obj {
-                if let (Some(name), Some(x)) = (
-                    k.strip_prefix("time_").and_then(|k| k.strip_suffix("_s")),
-                    x.as_f64(),
-                ) {
-                    phases.insert(name.to_string(), x);
-                }
-            }
+        total = total.max(row.env_steps);
+        wall = wall.max(row.wall_s);
+        for (name, x) in row.phases() {
+            phases.insert(name.to_string(), x);
         }
         let value = if reports_success {
-            v["eval_success"].as_f64().map(|s| s * 100.0)
+            row.eval_success.map(|s| s * 100.0)
         } else {
-            v["eval_return"].as_f64()
+            row.eval_return
         };
         if let Some(value) = value {
             curve.push(EvalPoint {
-                env_steps: steps,
-                wall_s: w,
+                env_steps: row.env_steps,
+                wall_s: row.wall_s,
                 value,
             });
         }
     }
     Ok(RunRecord {
         path: dir.to_path_buf(),
-        method,
-        task,
-        seed,
+        method: meta.method,
+        task: meta.task.id.clone(),
+        seed: meta.seed,
         reports_success,
         curve,
         total_env_steps: total,
         wall_s: wall,
         phases,
-        teacher_cost,
+        teacher_cost: meta.teacher.as_ref().map(|t| (t.env_steps, t.wall_s)),
     })
 }
 

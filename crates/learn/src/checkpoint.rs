@@ -1,22 +1,32 @@
-//! Checkpoints: tensors in a safetensors file plus a JSON sidecar that says what they are.
+//! One checkpoint format for every trainer: tensors in a safetensors file plus a JSON sidecar
+//! that says what they are ([`Sidecar`], whose [`CheckpointKind`] names the kind of policy).
 //!
-//! A run's `checkpoints/` folder holds `ckpt-<steps>.safetensors` (all training tensors),
-//! optionally `replay-<steps>.safetensors`, the sidecar `ckpt-<steps>.json`, and `latest.json`
-//! (a copy of the newest sidecar). Each file is written to a temporary name and renamed; the
-//! sidecar goes last, so a sidecar only ever names complete files.
+//! A run's `checkpoints/` folder holds `ckpt-<steps>.safetensors` (all training tensors, each
+//! agent naming its own), optionally `replay-<steps>.safetensors`, the sidecar
+//! `ckpt-<steps>.json`, and `latest.json` (a copy of the newest sidecar). Each file is written
+//! to a temporary name and renamed; the sidecar goes last, so a sidecar only ever names
+//! complete files. The sidecar's file names are plain names inside its own folder; anything
+//! else is refused. Loading checks every tensor's shape and that float tensors are finite.
+//!
+//! Sidecars written before this format (`s2v-sac-checkpoint` v1 and `s2v-visual-policy` v1)
+//! still load as policies (for `eval` and as teachers); resuming such a run is refused.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use tch::{Device, Tensor};
+use tch::{Device, Kind, Tensor};
 
 use crate::config::NetworkConfig;
 use crate::fsutil::atomic_write_with;
 use crate::nets::{init_rng, GaussianActor};
+use crate::record::Method;
+use crate::visual::{PixelEnvConfig, VisualPolicyConfig};
 use s2v_envs::TaskSpec;
 
-pub const FORMAT: &str = "s2v-sac-checkpoint";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT: &str = "s2v-checkpoint";
+pub const FORMAT_VERSION: u32 = 2;
+const LEGACY_SAC: &str = "s2v-sac-checkpoint";
+const LEGACY_VISUAL: &str = "s2v-visual-policy";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
@@ -26,35 +36,128 @@ pub enum CheckpointError {
     Corrupt { path: String, reason: String },
     #[error("checkpoint {path} does not fit: {reason}")]
     Mismatch { path: String, reason: String },
+    #[error("checkpoint {path} is {found}, not {wanted}")]
+    WrongKind {
+        path: String,
+        found: String,
+        wanted: String,
+    },
     #[error("writing checkpoint {path}: {reason}")]
     Write { path: String, reason: String },
 }
 
+/// What a checkpoint's policy is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CheckpointKind {
+    /// Stage 1: a state SAC agent (its actor is a teacher).
+    SacTeacher,
+    /// Stage 1: a state PPO agent (its mean action, normalisation applied, is a teacher).
+    PpoTeacher,
+    /// Stage 2: a DAgger student (a visual policy).
+    DaggerStudent,
+    /// The visual-RL baseline's actor (a visual policy) with its state critics.
+    AacActor,
+}
+
+impl CheckpointKind {
+    /// "a state SAC teacher", "an AAC actor (visual policy)", ...
+    pub fn describe(self) -> &'static str {
+        match self {
+            CheckpointKind::SacTeacher => "a state SAC teacher",
+            CheckpointKind::PpoTeacher => "a state PPO teacher",
+            CheckpointKind::DaggerStudent => "a DAgger student (visual policy)",
+            CheckpointKind::AacActor => "an AAC actor (visual policy)",
+        }
+    }
+    pub fn method(self) -> Method {
+        match self {
+            CheckpointKind::SacTeacher => Method::Sac,
+            CheckpointKind::PpoTeacher => Method::Ppo,
+            CheckpointKind::DaggerStudent => Method::Dagger,
+            CheckpointKind::AacActor => Method::Aac,
+        }
+    }
+    pub fn is_state_policy(self) -> bool {
+        matches!(self, CheckpointKind::SacTeacher | CheckpointKind::PpoTeacher)
+    }
+}
+
+/// How to rebuild the acting policy from the tensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum PolicySpec {
+    /// SAC's tanh-Gaussian MLP on the state (tensors `actor.*`).
+    StateSac { network: NetworkConfig },
+    /// PPO's Gaussian MLP on the normalised state (its own parameters, as `ppo.rs` names them).
+    StatePpo { params: serde_json::Value },
+    /// An encoder + head on pixels (tensors `encoder.*`, `head.*`).
+    Visual {
+        pixels: PixelEnvConfig,
+        policy: VisualPolicyConfig,
+        /// Whether the head outputs mean and log-std (AAC) or the action (DAgger).
+        gaussian: bool,
+    },
+}
+
 /// What a checkpoint holds, readable without loading any tensor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Sidecar {
     pub format: String,
     pub format_version: u32,
+    pub kind: CheckpointKind,
     pub task_id: String,
     pub state_dim: usize,
     pub action_dim: usize,
     pub action_low: Vec<f64>,
     pub action_high: Vec<f64>,
-    pub network: NetworkConfig,
+    /// The agent action repeat the policy acts with (its control interval).
+    pub action_repeat: usize,
+    pub policy: PolicySpec,
     pub env_steps: u64,
     pub updates: u64,
     pub versions: serde_json::Value,
-    /// Weights file, relative to the sidecar's folder.
+    /// Weights file: a plain file name in the sidecar's folder.
     pub weights: String,
-    /// Replay buffer file, when saved.
+    /// Replay buffer file (same folder), when saved.
     pub replay: Option<String>,
     /// Tensor names and shapes in `weights`, checked on load.
     pub tensors: Vec<(String, Vec<i64>)>,
-    /// Whatever the trainer needs to continue (config, counters, RNG positions, timers).
+    /// What the trainer needs to continue (resolved config, loop progress, algorithm state);
+    /// `null` in checkpoints that cannot be resumed (converted older formats).
     pub training: serde_json::Value,
 }
 
 impl Sidecar {
+    /// A sidecar for `kind` on `spec`; `write` fills in the file names and tensor list.
+    pub fn new(
+        kind: CheckpointKind,
+        spec: &TaskSpec,
+        action_repeat: usize,
+        policy: PolicySpec,
+    ) -> Self {
+        Self {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            kind,
+            task_id: spec.id.clone(),
+            state_dim: spec.state_dim,
+            action_dim: spec.action_dim,
+            action_low: spec.action_low.clone(),
+            action_high: spec.action_high.clone(),
+            action_repeat,
+            policy,
+            env_steps: 0,
+            updates: 0,
+            versions: crate::runtime::VERSIONS.to_json(),
+            weights: String::new(),
+            replay: None,
+            tensors: Vec::new(),
+            training: serde_json::Value::Null,
+        }
+    }
+
     /// Refuses a checkpoint made for another task or with other dims or bounds.
     pub fn check_task(&self, spec: &TaskSpec, path: &Path) -> Result<(), CheckpointError> {
         let mismatch = |reason: String| CheckpointError::Mismatch {
@@ -101,21 +204,117 @@ pub fn resolve(path: &Path) -> Result<PathBuf, CheckpointError> {
         .ok_or_else(|| CheckpointError::NotFound(path.display().to_string()))
 }
 
+/// Reads a sidecar (converting the older formats).
 pub fn read_sidecar(path: &Path) -> Result<Sidecar, CheckpointError> {
     let corrupt = |reason: String| CheckpointError::Corrupt {
         path: path.display().to_string(),
         reason,
     };
     let text = std::fs::read_to_string(path).map_err(|e| corrupt(e.to_string()))?;
-    let sidecar: Sidecar =
+    let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| corrupt(format!("sidecar JSON: {e}")))?;
-    if sidecar.format != FORMAT || sidecar.format_version != FORMAT_VERSION {
-        return Err(corrupt(format!(
-            "format '{}' v{}, expected '{FORMAT}' v{FORMAT_VERSION}",
-            sidecar.format, sidecar.format_version
-        )));
+    let format = value["format"].as_str().unwrap_or_default().to_string();
+    let version = value["format_version"].as_u64().unwrap_or(0);
+    let sidecar = match (format.as_str(), version) {
+        (FORMAT, v) if v == FORMAT_VERSION as u64 => {
+            serde_json::from_value(value).map_err(|e| corrupt(format!("sidecar: {e}")))?
+        }
+        (LEGACY_SAC, 1) | (LEGACY_VISUAL, 1) => {
+            legacy_sidecar(&value, &format).map_err(|e| corrupt(format!("{format} v1: {e}")))?
+        }
+        _ => {
+            return Err(corrupt(format!(
+                "format '{format}' v{version}, expected '{FORMAT}' v{FORMAT_VERSION}"
+            )))
+        }
+    };
+    for name in std::iter::once(&sidecar.weights).chain(sidecar.replay.as_ref()) {
+        if !is_plain_file_name(name) {
+            return Err(corrupt(format!(
+                "it names the file '{name}', which is not a plain file name in its own folder"
+            )));
+        }
     }
     Ok(sidecar)
+}
+
+fn is_plain_file_name(name: &str) -> bool {
+    !name.is_empty()
+        && name != "."
+        && name != ".."
+        && !name.contains('/')
+        && !name.contains('\\')
+        && !name.contains('\0')
+}
+
+/// The v1 sidecars of the SAC and visual trainers, as a policy-only [`Sidecar`].
+fn legacy_sidecar(v: &serde_json::Value, format: &str) -> Result<Sidecar, String> {
+    #[derive(Deserialize)]
+    struct Common {
+        task_id: String,
+        state_dim: usize,
+        action_dim: usize,
+        action_low: Vec<f64>,
+        action_high: Vec<f64>,
+        env_steps: u64,
+        updates: u64,
+        versions: serde_json::Value,
+        weights: String,
+        tensors: Vec<(String, Vec<i64>)>,
+    }
+    let c: Common = serde_json::from_value(v.clone()).map_err(|e| e.to_string())?;
+    let (kind, policy, action_repeat) = if format == LEGACY_SAC {
+        let network: NetworkConfig =
+            serde_json::from_value(v["network"].clone()).map_err(|e| format!("network: {e}"))?;
+        let repeat = v["training"]["config"]["env"]["action_repeat"]
+            .as_u64()
+            .ok_or("training.config.env.action_repeat is missing")?;
+        (
+            CheckpointKind::SacTeacher,
+            PolicySpec::StateSac { network },
+            repeat as usize,
+        )
+    } else {
+        let kind = match v["kind"].as_str() {
+            Some("dagger_student") => CheckpointKind::DaggerStudent,
+            Some("aac_actor") => CheckpointKind::AacActor,
+            other => return Err(format!("unknown kind {other:?}")),
+        };
+        let pixels: PixelEnvConfig =
+            serde_json::from_value(v["pixels"].clone()).map_err(|e| format!("pixels: {e}"))?;
+        let policy: VisualPolicyConfig =
+            serde_json::from_value(v["policy"].clone()).map_err(|e| format!("policy: {e}"))?;
+        let gaussian = v["gaussian"].as_bool().ok_or("gaussian is missing")?;
+        let repeat = pixels.action_repeat;
+        (
+            kind,
+            PolicySpec::Visual {
+                pixels,
+                policy,
+                gaussian,
+            },
+            repeat,
+        )
+    };
+    Ok(Sidecar {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        kind,
+        task_id: c.task_id,
+        state_dim: c.state_dim,
+        action_dim: c.action_dim,
+        action_low: c.action_low,
+        action_high: c.action_high,
+        action_repeat,
+        policy,
+        env_steps: c.env_steps,
+        updates: c.updates,
+        versions: c.versions,
+        weights: c.weights,
+        replay: None,
+        tensors: c.tensors,
+        training: serde_json::Value::Null,
+    })
 }
 
 /// Tensors of a checkpoint, checked against the sidecar's list.
@@ -131,14 +330,11 @@ impl Loaded {
         let sidecar = read_sidecar(&sidecar_path)?;
         let dir = sidecar_path.parent().unwrap_or(Path::new("."));
         let weights = dir.join(&sidecar.weights);
+        let tensors = read_tensors(&weights)?;
         let corrupt = |reason: String| CheckpointError::Corrupt {
             path: weights.display().to_string(),
             reason,
         };
-        if !weights.is_file() {
-            return Err(corrupt("weights file is missing".into()));
-        }
-        let tensors = Tensor::read_safetensors(&weights).map_err(|e| corrupt(e.to_string()))?;
         for (name, shape) in &sidecar.tensors {
             match tensors.iter().find(|(n, _)| n == name) {
                 None => return Err(corrupt(format!("tensor '{name}' is missing"))),
@@ -167,6 +363,25 @@ impl Loaded {
         })
     }
 
+    /// Opens a checkpoint that must be one of `wanted` (what the caller needs, in words, for
+    /// the message: "a state teacher").
+    pub fn open_kind(
+        path: &Path,
+        wanted: &[CheckpointKind],
+        wanted_words: &str,
+    ) -> Result<Self, CheckpointError> {
+        let sidecar_path = resolve(path)?;
+        let sidecar = read_sidecar(&sidecar_path)?;
+        if !wanted.contains(&sidecar.kind) {
+            return Err(CheckpointError::WrongKind {
+                path: sidecar_path.display().to_string(),
+                found: sidecar.kind.describe().to_string(),
+                wanted: wanted_words.to_string(),
+            });
+        }
+        Self::open(&sidecar_path)
+    }
+
     /// A tensor by name with the expected shape, or a message saying what is wrong.
     pub fn get(&self, name: &str, shape: &[i64]) -> Result<Tensor, String> {
         let (_, t) = self
@@ -188,13 +403,7 @@ impl Loaded {
             return Ok(None);
         };
         let dir = self.sidecar_path.parent().unwrap_or(Path::new("."));
-        let path = dir.join(file);
-        Tensor::read_safetensors(&path)
-            .map(Some)
-            .map_err(|e| CheckpointError::Corrupt {
-                path: path.display().to_string(),
-                reason: e.to_string(),
-            })
+        read_tensors(&dir.join(file)).map(Some)
     }
 
     pub fn corrupt(&self, reason: String) -> CheckpointError {
@@ -203,6 +412,29 @@ impl Loaded {
             reason,
         }
     }
+}
+
+/// Reads a safetensors file, refusing NaN or infinite values (naming the tensor).
+fn read_tensors(path: &Path) -> Result<Vec<(String, Tensor)>, CheckpointError> {
+    let corrupt = |reason: String| CheckpointError::Corrupt {
+        path: path.display().to_string(),
+        reason,
+    };
+    if !path.is_file() {
+        return Err(corrupt("the file is missing".into()));
+    }
+    let tensors = Tensor::read_safetensors(path).map_err(|e| corrupt(e.to_string()))?;
+    for (name, t) in &tensors {
+        if t.is_floating_point() && t.numel() > 0 {
+            let finite = t.isfinite().all().int64_value(&[]) != 0;
+            if !finite {
+                return Err(corrupt(format!(
+                    "tensor '{name}' holds NaN or infinite values"
+                )));
+            }
+        }
+    }
+    Ok(tensors)
 }
 
 fn write_tensors(path: &Path, tensors: &[(String, Tensor)]) -> Result<(), CheckpointError> {
@@ -272,7 +504,7 @@ pub fn write(
     Ok(step_sidecar)
 }
 
-/// A trained policy, ready to act: what `s2v eval` and a DAgger teacher load.
+/// A trained state policy, ready to act: what `s2v eval` and a DAgger teacher load.
 pub struct PolicyCheckpoint {
     pub sidecar: Sidecar,
     pub path: PathBuf,
@@ -281,9 +513,13 @@ pub struct PolicyCheckpoint {
 }
 
 impl PolicyCheckpoint {
+    /// Loads a state SAC teacher (any other kind is refused with what it is).
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
-        let loaded = Loaded::open(path)?;
+        let loaded = Loaded::open_kind(path, &[CheckpointKind::SacTeacher], "a state SAC teacher")?;
         let s = &loaded.sidecar;
+        let PolicySpec::StateSac { network } = &s.policy else {
+            return Err(loaded.corrupt("a SAC teacher without a state_sac policy".into()));
+        };
         if s.action_low.len() != s.action_dim || s.action_high.len() != s.action_dim {
             return Err(loaded.corrupt("action bounds do not match action_dim".into()));
         }
@@ -292,8 +528,8 @@ impl PolicyCheckpoint {
             s.state_dim,
             &s.action_low,
             &s.action_high,
-            &s.network.actor,
-            (s.network.log_std_min, s.network.log_std_max),
+            &network.actor,
+            (network.log_std_min, network.log_std_max),
             &mut rng,
             device,
         );
@@ -311,7 +547,10 @@ impl PolicyCheckpoint {
 
     /// Deterministic actions (tanh of the mean) for `[n, state_dim]` states.
     pub fn act(&self, states: &Tensor) -> Tensor {
-        tch::no_grad(|| self.actor.deterministic(&states.to_device(self.device)))
+        tch::no_grad(|| {
+            self.actor
+                .deterministic(&states.to_device(self.device).to_kind(Kind::Float))
+        })
     }
 
     pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {

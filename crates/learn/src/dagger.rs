@@ -12,37 +12,39 @@
 //! The student's action repeat defaults to the teacher's, so that every label is the action
 //! the teacher would have taken for exactly that control interval.
 //!
-//! **Resume** continues from the latest checkpoint's student weights, Adam moments, counters
-//! and clock with an empty replay (image buffers are too large to checkpoint); the run goes on
-//! but is not bit-identical to an uninterrupted one.
+//! Rounds count env steps: a round ends once `n_collect` env steps are collected, and the last
+//! round is cut short at the run's budget (so a budget not a multiple of `n_collect` is kept,
+//! not rounded up). Each round's updates are logged to `rounds.jsonl`, once.
+//!
+//! **Resume** (through the shared run loop) continues from the latest checkpoint's student
+//! weights, Adam moments and counters with the teacher recorded in the run's own config
+//! (checked to be the same checkpoint), and an empty replay (image buffers are too large to
+//! checkpoint); the run goes on but is not bit-identical to an uninterrupted one.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use serde_json::json;
 use tch::{Kind, Tensor};
 
-use s2v_envs::{TaskSpec, VecEnv};
+use s2v_envs::{BatchStep, EnvFactory, TaskSpec};
 
 use crate::adam::Adam;
-use crate::checkpoint::PolicyCheckpoint;
+use crate::checkpoint::{CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::eval::EvalResult;
+use crate::image_replay::ImageReplay;
 use crate::nets::{Activation, MlpConfig};
-use crate::run_dir::{git_commit, machine_info, RunDir};
-use crate::runtime::{self, VERSIONS};
+use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
+use crate::run_loop::{AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig};
 use crate::toml_config::TomlConfig;
-use crate::train::{progress_bar, Timers};
 use crate::visual::{
-    observations_to_input, open_image_replay, write_visual_checkpoint, PixelEnvConfig,
-    VisualCheckpoint, VisualEnvConfig, VisualPolicy, VisualPolicyConfig, VisualSidecar,
-    VISUAL_FORMAT, VISUAL_FORMAT_VERSION,
+    observations_to_input, open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualPolicy,
+    VisualPolicyConfig,
 };
-use crate::visual_run::{add_eval, advance, timed, Clock, Counters};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -76,6 +78,10 @@ pub struct DaggerParams {
 #[serde(deny_unknown_fields)]
 pub struct DaggerConfig {
     pub task: String,
+    /// The stage-1 teacher: its checkpoint sidecar (`s2v train dagger --teacher` sets it; a
+    /// resumed run reads it from here).
+    #[serde(default)]
+    pub teacher: String,
     pub run: RunConfig,
     pub env: VisualEnvConfig,
     pub dagger: DaggerParams,
@@ -91,6 +97,7 @@ impl DaggerConfig {
         run.save_buffer = false;
         Self {
             task: spec.id.clone(),
+            teacher: String::new(),
             run,
             env: VisualEnvConfig {
                 num_envs: 8,
@@ -155,401 +162,372 @@ impl TomlConfig for DaggerConfig {
     }
 }
 
-pub struct DaggerOptions {
-    pub config: DaggerConfig,
-    /// The stage-1 checkpoint (file, sidecar or run directory).
-    pub teacher: PathBuf,
-    pub out_dir: PathBuf,
-    pub resume: bool,
-    /// Stop (as if killed) once this many env steps are done; for tests.
-    pub stop_after_env_steps: Option<u64>,
-}
-
-#[derive(Clone, Debug)]
-pub struct DaggerSummary {
-    pub run_dir: PathBuf,
-    pub env_steps: u64,
-    pub updates: u64,
-    pub rounds: u64,
-    pub last_eval: Option<EvalResult>,
-    pub timers: Timers,
-    pub last_bc_loss: f64,
-    /// Mean fraction of the allowed updates that rounds used.
-    pub mean_update_fraction: f64,
-}
-
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-struct DaggerProgress {
-    counters: Counters,
-    rounds: u64,
-    last_bc_loss: f64,
-    fraction_sum: f64,
-    trained_rounds: u64,
-}
-
-/// The teacher run's own totals (env steps, wall-clock), from its run directory if found.
-pub fn teacher_totals(teacher: &PolicyCheckpoint) -> (u64, f64) {
-    let run = teacher.path.parent().and_then(Path::parent);
-    let last = run
-        .and_then(|r| crate::run_dir::read_metrics(r).ok())
-        .and_then(|lines| lines.into_iter().rev().find(|l| l["env_steps"].is_u64()));
-    match last {
-        Some(l) => (
-            l["env_steps"].as_u64().unwrap_or(teacher.sidecar.env_steps),
-            l["wall_s"].as_f64().unwrap_or(0.0),
-        ),
-        None => (teacher.sidecar.env_steps, 0.0),
+impl TrainConfig for DaggerConfig {
+    const METHOD: Method = Method::Dagger;
+    fn task(&self) -> &str {
+        &self.task
+    }
+    fn run(&self) -> &RunConfig {
+        &self.run
+    }
+    fn run_mut(&mut self) -> &mut RunConfig {
+        &mut self.run
+    }
+    fn eval(&self) -> &EvalConfig {
+        &self.eval
+    }
+    fn num_envs(&self) -> usize {
+        self.env.num_envs
+    }
+    fn action_repeat(&self) -> usize {
+        self.env.pixels.action_repeat
+    }
+    fn factory(&self) -> EnvFactory {
+        self.env.pixels.factory(&self.task)
+    }
+    fn visual_preset(&self) -> Option<String> {
+        Some(self.env.pixels.preset.as_str().to_string())
     }
 }
 
-/// Runs stage 2 and returns what it did.
-pub fn train_dagger(opts: DaggerOptions) -> Result<DaggerSummary> {
-    let mut cfg = opts.config.clone();
-    let ckpt_dir = opts.out_dir.join("checkpoints");
-    let resumed = if opts.resume {
-        let ckpt = VisualCheckpoint::load(&ckpt_dir, tch::Device::Cpu).with_context(|| {
-            format!("--resume {}: no usable checkpoint", opts.out_dir.display())
-        })?;
-        cfg = serde_json::from_value(ckpt.sidecar.training["config"].clone())
-            .context("checkpoint has no readable config")?;
-        Some(ckpt)
-    } else {
-        None
-    };
-    cfg.validate()?;
-    let (rt, env_threads) = runtime::init_for_run(&cfg.run).map_err(anyhow::Error::msg)?;
-    let device = rt.torch_device;
+/// What labels the student's states: a stage-1 state policy's deterministic action.
+pub struct Teacher {
+    pub policy: PolicyCheckpoint,
+    /// The teacher run's own env steps and wall-clock (stage-1 cost).
+    pub info: TeacherInfo,
+}
 
-    let teacher = PolicyCheckpoint::load(&opts.teacher, device)
-        .with_context(|| format!("loading the teacher {}", opts.teacher.display()))?;
-    let pix = cfg.env.pixels.clone();
-    let factory = pix.factory(&cfg.task);
-    let spec = factory(0).context("building the task")?.spec().clone();
-    teacher
-        .check_task(&spec)
-        .context("the teacher does not fit this task")?;
-    let (teacher_steps, teacher_wall) = teacher_totals(&teacher);
+impl Teacher {
+    /// Loads the teacher checkpoint at `path` (file, sidecar or run directory) for `spec`.
+    pub fn load(path: &Path, spec: &TaskSpec, device: tch::Device) -> Result<Self> {
+        let policy = PolicyCheckpoint::load(path, device)
+            .with_context(|| format!("loading the teacher {}", path.display()))?;
+        policy
+            .check_task(spec)
+            .context("the teacher does not fit this task")?;
+        let (env_steps, wall_s) = teacher_totals(&policy)?;
+        let info = TeacherInfo {
+            checkpoint: policy.path.display().to_string(),
+            method: Some(policy.sidecar.kind.method()),
+            task: policy.sidecar.task_id.clone(),
+            env_steps,
+            wall_s,
+        };
+        Ok(Self { policy, info })
+    }
 
-    let mut replay = open_image_replay(&pix, &spec, cfg.dagger.buffer_size, cfg.env.num_envs)?;
-    let student = VisualPolicy::new(
-        &cfg.student,
-        pix.input_shape(&spec),
-        &spec.action_low,
-        &spec.action_high,
-        false,
-        cfg.run.seed,
-        device,
-    )?;
-    let mut opt = Adam::new(student.params.tensors(), cfg.dagger.lr);
-    let mut p = DaggerProgress {
-        counters: Counters::new(cfg.run.log_every, cfg.eval.every, cfg.run.checkpoint_every),
-        ..Default::default()
-    };
+    /// Labels for `[n, state_dim]` states.
+    pub fn label(&self, states: &Tensor) -> Tensor {
+        self.policy.act(states)
+    }
+}
 
-    let mut run = match &resumed {
-        Some(ckpt) => {
-            ckpt.check_task(&spec)?;
-            crate::nets::copy_params(&student.params, &ckpt.policy.params);
-            p = serde_json::from_value(ckpt.sidecar.training["progress"].clone())
-                .context("checkpoint has no readable progress")?;
-            let weights = ckpt.path.parent().unwrap().join(&ckpt.sidecar.weights);
-            let tensors = Tensor::read_safetensors(&weights).context("reading optimizer state")?;
-            let get = |name: &str, _shape: &[i64]| {
-                tensors
-                    .iter()
-                    .find(|(n, _)| n == name)
-                    .map(|(_, t)| t.to_device(device))
-                    .ok_or(format!("tensor '{name}' is missing"))
-            };
-            opt.load_state("opt", &get).map_err(anyhow::Error::msg)?;
-            RunDir::open(&opts.out_dir, Some(p.counters.env_steps))?
+/// The teacher run's own totals (env steps, wall-clock), from the last row of its run
+/// directory's `metrics.jsonl`; a bare checkpoint (no run around it) costs its sidecar's env
+/// steps and, said on stderr, no wall-clock.
+pub fn teacher_totals(teacher: &PolicyCheckpoint) -> Result<(u64, f64)> {
+    let run = teacher.path.parent().and_then(Path::parent);
+    match run.filter(|r| crate::record::metrics_path(r).is_file()) {
+        Some(r) => {
+            let (rows, _) = crate::record::read_metrics(r)?;
+            let last = rows.last().with_context(|| {
+                format!("the teacher run {} has no metrics rows", r.display())
+            })?;
+            Ok((last.env_steps, last.wall_s))
         }
         None => {
-            let run = RunDir::open(&opts.out_dir, None)?;
-            run.write_text("config.toml", &cfg.to_toml())?;
-            let meta = json!({
-                "kind": "dagger",
-                "task": spec,
-                "seed": cfg.run.seed,
-                "total_env_steps": cfg.run.total_env_steps,
-                "teacher": {"checkpoint": teacher.path, "env_steps": teacher_steps, "wall_s": teacher_wall, "task": teacher.sidecar.task_id},
-                "versions": VERSIONS.to_json(),
-                "git_commit": git_commit(),
-                "machine": machine_info(),
-                "real_assets": s2v_envs::maniskill::real_asset_dirs(),
-                "runtime": rt,
-                "env_threads": env_threads,
-                "visual_preset": pix.preset.as_str(),
-                "replay_bytes": replay.allocated_bytes(),
-            });
-            run.write_text("meta.json", &serde_json::to_string_pretty(&meta)?)?;
-            run
-        }
-    };
-    let mut rounds_log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(run.path.join("rounds.jsonl"))?;
-
-    let clock = Clock::resume_from(p.counters.timers.wall);
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.run.seed ^ p.counters.env_steps);
-    // Episodes restart on resume: the env seeds move on so no episode is replayed.
-    let mut venv = VecEnv::new(
-        factory.clone(),
-        cfg.env.num_envs,
-        env_threads,
-        cfg.run.seed.wrapping_add(p.rounds),
-    )?;
-    let mut batch = venv.reset()?;
-    replay.start_batch(&batch)?;
-    let n = cfg.env.num_envs;
-    let sd = spec.state_dim;
-    let bar = progress_bar(
-        cfg.run.progress,
-        cfg.run.total_env_steps,
-        p.counters.env_steps,
-    );
-    let max_updates = cfg.max_updates_per_round();
-    // `n_collect` counts env (control) steps: each vectorised step adds num_envs × repeat.
-    let per_vec_step = (n * pix.action_repeat) as u64;
-    let vec_steps_per_round = cfg.dagger.n_collect.div_ceil(per_vec_step).max(1);
-    let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
-    let (mut since_log_loss, mut since_log_taken, mut since_log_rounds) = (0.0, 0u64, 0u64);
-
-    let mut spent = cfg.run.budget_spent(p.counters.env_steps, clock.now());
-    while !spent && p.counters.env_steps < stop_at {
-        p.rounds += 1;
-        let round = p.rounds as u32;
-        for _ in 0..vec_steps_per_round {
-            let mut act_wall = 0.0;
-            let (actions, labels) = timed(&mut act_wall, || {
-                tch::no_grad(|| {
-                    let x = observations_to_input(batch.pixels.as_ref().unwrap(), device);
-                    let actions: Vec<f64> = Vec::try_from(
-                        student
-                            .act(&x)
-                            .to_kind(Kind::Double)
-                            .to_device(tch::Device::Cpu)
-                            .flatten(0, -1),
-                    )
-                    .unwrap();
-                    let states = Tensor::from_slice(&batch.states).reshape([n as i64, sd as i64]);
-                    let labels: Vec<f32> = Vec::try_from(
-                        teacher
-                            .act(&states)
-                            .to_kind(Kind::Float)
-                            .to_device(tch::Device::Cpu)
-                            .flatten(0, -1),
-                    )
-                    .unwrap();
-                    (actions, labels)
-                })
-            });
-            let t = std::time::Instant::now();
-            let next = venv.step(&actions)?;
-            let step_wall = t.elapsed().as_secs_f64();
-            replay.push_batch(&next, &labels, round)?;
-            p.counters
-                .record_collect(&next, step_wall, act_wall, n, pix.action_repeat);
-            batch = next;
-        }
-
-        if p.counters.env_steps >= cfg.dagger.learning_starts && !replay.is_empty() {
-            let mut taken = 0;
-            let mut loss_value = f64::NAN;
-            let mut update_wall = 0.0;
-            timed(&mut update_wall, || {
-                for _ in 0..max_updates {
-                    let b = match cfg.dagger.buffer {
-                        BufferMode::OffPolicy => replay.sample(cfg.dagger.batch_size, &mut rng),
-                        BufferMode::OnPolicy => {
-                            replay.sample_round(cfg.dagger.batch_size, round, &mut rng)
-                        }
-                    };
-                    let x = pixels_to_input(
-                        &b.obs_rgb,
-                        &b.obs_depth_m,
-                        cfg.dagger.batch_size,
-                        pix.height,
-                        pix.width,
-                        device,
-                    );
-                    let target = Tensor::from_slice(&b.actions)
-                        .reshape([cfg.dagger.batch_size as i64, spec.action_dim as i64])
-                        .to_device(device);
-                    let loss = (student.act(&x) - target).square().mean(Kind::Float);
-                    opt.minimize(&loss);
-                    taken += 1;
-                    loss_value = loss.double_value(&[]);
-                    if cfg.dagger.early_stop && loss_value < cfg.dagger.bc_threshold {
-                        break;
-                    }
-                }
-            });
-            p.counters.timers.update += update_wall;
-            p.counters.updates += taken;
-            p.last_bc_loss = loss_value;
-            let fraction = taken as f64 / max_updates as f64;
-            p.fraction_sum += fraction;
-            p.trained_rounds += 1;
-            since_log_loss += loss_value;
-            since_log_taken += taken;
-            since_log_rounds += 1;
-            use std::io::Write;
-            writeln!(
-                rounds_log,
-                "{}",
-                json!({"round": p.rounds, "env_steps": p.counters.env_steps, "bc_loss": loss_value, "updates_taken": taken, "updates_allowed": max_updates, "fraction_used": fraction})
-            )?;
-        }
-
-        let steps = p.counters.env_steps;
-        spent = cfg.run.budget_spent(steps, clock.now());
-        let final_round = spent || steps >= stop_at;
-        let mut eval_now = None;
-        if steps >= p.counters.next_eval_at || spent {
-            let e = timed(&mut p.counters.timers.eval, || {
-                crate::eval::evaluate_with(
-                    factory.clone(),
-                    cfg.eval.episodes,
-                    env_threads,
-                    cfg.run.seed + cfg.eval.seed_offset,
-                    &|b| {
-                        tch::no_grad(|| {
-                            student.act(&observations_to_input(b.pixels.as_ref().unwrap(), device))
-                        })
-                    },
-                )
-            })?;
-            advance(&mut p.counters.next_eval_at, steps, cfg.eval.every);
-            bar.set_message(format!(
-                "eval return {:.1} success {:.2}",
-                e.mean_return, e.success_rate
-            ));
-            p.counters.last_eval = Some(e.clone());
-            eval_now = Some(e);
-        }
-        if steps >= p.counters.next_log_at || eval_now.is_some() || final_round {
-            p.counters.timers.wall = clock.now();
-            let mut line = p.counters.log_line();
-            line["rounds"] = json!(p.rounds);
-            if since_log_rounds > 0 {
-                line["bc_loss"] = json!(since_log_loss / since_log_rounds as f64);
-                line["updates_per_round"] = json!(since_log_taken as f64 / since_log_rounds as f64);
-                line["update_fraction_used"] =
-                    json!(since_log_taken as f64 / (since_log_rounds * max_updates) as f64);
-            }
-            (since_log_loss, since_log_taken, since_log_rounds) = (0.0, 0, 0);
-            if let Some(e) = &eval_now {
-                add_eval(&mut line, e);
-            }
-            line["teacher_env_steps"] = json!(teacher_steps);
-            line["s2v_total_env_steps"] = json!(teacher_steps + steps);
-            line["s2v_total_wall_s"] = json!(teacher_wall + p.counters.timers.wall);
-            run.log(&line)?;
-            advance(&mut p.counters.next_log_at, steps, cfg.run.log_every);
-        }
-        if steps >= p.counters.next_ckpt_at || final_round {
-            let mut ckpt_wall = 0.0;
-            p.counters.timers.wall = clock.now();
-            timed(&mut ckpt_wall, || {
-                save_visual_checkpoint(
-                    &run.checkpoints(),
-                    &cfg,
-                    &spec,
-                    &student,
-                    &opt,
-                    &p,
-                    "dagger_student",
-                    false,
-                    &[],
-                )
-            })?;
-            p.counters.timers.checkpoint += ckpt_wall;
-            advance(
-                &mut p.counters.next_ckpt_at,
-                steps,
-                cfg.run.checkpoint_every,
+            eprintln!(
+                "note: the teacher {} has no run directory with metrics; stage 1 counts its \
+                 {} env steps and 0 s",
+                teacher.path.display(),
+                teacher.sidecar.env_steps
             );
+            Ok((teacher.sidecar.env_steps, 0.0))
         }
-        bar.set_position(steps);
     }
-    bar.finish_and_clear();
-    if !spent && opts.stop_after_env_steps.is_none() {
-        bail!("run ended before its budget");
-    }
-    Ok(DaggerSummary {
-        run_dir: run.path.clone(),
-        env_steps: p.counters.env_steps,
-        updates: p.counters.updates,
-        rounds: p.rounds,
-        last_eval: p.counters.last_eval.clone(),
-        timers: p.counters.timers.clone(),
-        last_bc_loss: p.last_bc_loss,
-        mean_update_fraction: if p.trained_rounds > 0 {
-            p.fraction_sum / p.trained_rounds as f64
-        } else {
-            0.0
-        },
-    })
 }
 
-/// Writes a visual policy checkpoint (weights + Adam moments + everything needed to resume).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn save_visual_checkpoint<C: Serialize, P: Serialize>(
-    dir: &Path,
-    cfg: &C,
-    spec: &TaskSpec,
-    policy: &VisualPolicy,
-    opt: &Adam,
-    progress: &P,
-    kind: &str,
-    gaussian: bool,
-    extra: &[(String, Tensor)],
-) -> Result<()> {
-    let config = serde_json::to_value(cfg)?;
-    let pixels: PixelEnvConfig = serde_json::from_value(config["env"]["pixels"].clone())?;
-    let policy_cfg: VisualPolicyConfig = serde_json::from_value(
-        config[if kind == "aac_actor" {
-            "actor"
+/// The DAgger student, its replay and its round bookkeeping.
+pub struct Dagger {
+    cfg: DaggerConfig,
+    pub student: VisualPolicy,
+    opt: Adam,
+    pub teacher: Teacher,
+    replay: ImageReplay,
+    rng: ChaCha8Rng,
+    rounds_path: PathBuf,
+    spec: TaskSpec,
+    labels: Vec<f32>,
+    /// Env steps collected in the current round.
+    collected: u64,
+    pub stats: DaggerStats,
+    since_log: (f64, u64, u64),
+}
+
+/// DAgger's counters (checkpointed).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DaggerStats {
+    /// Rounds finished.
+    pub rounds: u64,
+    pub last_bc_loss: f64,
+    fraction_sum: f64,
+    trained_rounds: u64,
+    /// ChaCha8 word position of the sampling RNG (decimal: it is a u128).
+    rng_word_pos: String,
+    /// The teacher's env steps when the run started (a resumed run checks it is the same).
+    teacher_env_steps: u64,
+}
+
+impl DaggerStats {
+    /// Mean fraction of the allowed updates that the trained rounds used.
+    pub fn mean_update_fraction(&self) -> f64 {
+        if self.trained_rounds > 0 {
+            self.fraction_sum / self.trained_rounds as f64
         } else {
-            "student"
-        }]
-        .clone(),
-    )?;
-    let mut tensors: Vec<(String, Tensor)> = policy
-        .params
-        .named()
-        .iter()
-        .map(|(n, t)| (n.clone(), t.shallow_clone()))
-        .collect();
-    tensors.extend(opt.state("opt"));
-    tensors.extend(extra.iter().map(|(n, t)| (n.clone(), t.shallow_clone())));
-    let steps = serde_json::to_value(progress)?["counters"]["env_steps"]
-        .as_u64()
-        .unwrap_or(0);
-    let updates = serde_json::to_value(progress)?["counters"]["updates"]
-        .as_u64()
-        .unwrap_or(0);
-    let sidecar = VisualSidecar {
-        format: VISUAL_FORMAT.into(),
-        format_version: VISUAL_FORMAT_VERSION,
-        kind: kind.into(),
-        task_id: spec.id.clone(),
-        state_dim: spec.state_dim,
-        action_dim: spec.action_dim,
-        action_low: spec.action_low.clone(),
-        action_high: spec.action_high.clone(),
-        pixels,
-        policy: policy_cfg,
-        gaussian,
-        env_steps: steps,
-        updates,
-        versions: VERSIONS.to_json(),
-        weights: String::new(),
-        tensors: Vec::new(),
-        training: json!({"config": config, "progress": progress}),
-    };
-    write_visual_checkpoint(dir, sidecar, &tensors)?;
-    Ok(())
+            0.0
+        }
+    }
+}
+
+/// One line of `rounds.jsonl`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoundRow {
+    pub round: u64,
+    pub env_steps: u64,
+    pub bc_loss: f64,
+    pub updates_taken: u64,
+    pub updates_allowed: u64,
+    pub fraction_used: f64,
+}
+
+impl Dagger {
+    /// One round's updates: up to `n_collect × utd` MSE steps, stopping under the threshold.
+    fn train_round(&mut self, env_steps: u64) -> Result<u64> {
+        let (d, pix) = (&self.cfg.dagger, &self.cfg.env.pixels);
+        let max_updates = self.cfg.max_updates_per_round();
+        let round = (self.stats.rounds + 1) as u32;
+        let (mut taken, mut loss_value) = (0u64, f64::NAN);
+        for _ in 0..max_updates {
+            let b = match d.buffer {
+                BufferMode::OffPolicy => self.replay.sample(d.batch_size, &mut self.rng),
+                BufferMode::OnPolicy => self.replay.sample_round(d.batch_size, round, &mut self.rng),
+            };
+            let device = self.student.params.tensors()[0].device();
+            let x = pixels_to_input(&b.obs_rgb, &b.obs_depth_m, d.batch_size, pix.height, pix.width, device);
+            let target = Tensor::from_slice(&b.actions)
+                .reshape([d.batch_size as i64, self.spec.action_dim as i64])
+                .to_device(device);
+            let loss = (self.student.act(&x) - target).square().mean(Kind::Float);
+            self.opt.minimize(&loss);
+            taken += 1;
+            loss_value = loss.double_value(&[]);
+            if !loss_value.is_finite() {
+                bail!("the imitation loss is {loss_value} at env step {env_steps} (round {round})");
+            }
+            if d.early_stop && loss_value < d.bc_threshold {
+                break;
+            }
+        }
+        let fraction = taken as f64 / max_updates as f64;
+        self.stats.last_bc_loss = loss_value;
+        self.stats.fraction_sum += fraction;
+        self.stats.trained_rounds += 1;
+        self.since_log.0 += loss_value;
+        self.since_log.1 += taken;
+        self.since_log.2 += 1;
+        let row = RoundRow {
+            round: round as u64,
+            env_steps,
+            bc_loss: loss_value,
+            updates_taken: taken,
+            updates_allowed: max_updates,
+            fraction_used: fraction,
+        };
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&self.rounds_path)
+            .with_context(|| format!("opening {}", self.rounds_path.display()))?;
+        writeln!(f, "{}", serde_json::to_string(&row)?)
+            .with_context(|| format!("writing {}", self.rounds_path.display()))?;
+        Ok(taken)
+    }
+}
+
+impl Algorithm for Dagger {
+    type Config = DaggerConfig;
+    const KIND: CheckpointKind = CheckpointKind::DaggerStudent;
+
+    fn build(cfg: &DaggerConfig, ctx: &BuildCtx) -> Result<Self> {
+        if cfg.teacher.is_empty() {
+            bail!("no teacher: pass --teacher RUN_DIR (a stage-1 run or checkpoint)");
+        }
+        let teacher = Teacher::load(Path::new(&cfg.teacher), ctx.spec, ctx.device)?;
+        let pix = &cfg.env.pixels;
+        let replay = open_image_replay(pix, ctx.spec, cfg.dagger.buffer_size, cfg.env.num_envs)?;
+        let student = VisualPolicy::new(
+            &cfg.student,
+            pix.input_shape(ctx.spec),
+            &ctx.spec.action_low,
+            &ctx.spec.action_high,
+            false,
+            cfg.run.seed,
+            ctx.device,
+        )?;
+        let opt = Adam::new(student.params.tensors(), cfg.dagger.lr);
+        Ok(Self {
+            stats: DaggerStats {
+                teacher_env_steps: teacher.info.env_steps,
+                ..Default::default()
+            },
+            cfg: cfg.clone(),
+            student,
+            opt,
+            teacher,
+            replay,
+            rng: ChaCha8Rng::seed_from_u64(cfg.run.seed),
+            rounds_path: ctx.run_dir.join("rounds.jsonl"),
+            spec: ctx.spec.clone(),
+            labels: Vec::new(),
+            collected: 0,
+            since_log: (0.0, 0, 0),
+        })
+    }
+
+    fn on_reset(&mut self, obs: &BatchStep) -> Result<()> {
+        self.replay.start_batch(obs)?;
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
+        let n = obs.states.len() / self.spec.state_dim;
+        tch::no_grad(|| {
+            let pixels = obs.pixels.as_ref().context("DAgger needs pixel observations")?;
+            let x = observations_to_input(pixels, ctx.device);
+            let actions: Vec<f64> =
+                Vec::try_from(self.student.act(&x).to_kind(Kind::Double).to_device(tch::Device::Cpu).flatten(0, -1))?;
+            let states = Tensor::from_slice(&obs.states).reshape([n as i64, self.spec.state_dim as i64]);
+            self.labels = Vec::try_from(
+                self.teacher.label(&states).to_kind(Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1),
+            )?;
+            Ok(actions)
+        })
+    }
+
+    fn observe(&mut self, _obs: &BatchStep, _a: &[f64], next: &BatchStep, _: &StepCtx) -> Result<()> {
+        let round = (self.stats.rounds + 1) as u32;
+        self.replay.push_batch(next, &self.labels, round)?;
+        let n = next.states.len() / self.spec.state_dim;
+        self.collected += (n * self.cfg.env.pixels.action_repeat) as u64;
+        Ok(())
+    }
+
+    fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
+        let round_done = self.collected >= self.cfg.dagger.n_collect;
+        if !(round_done || (ctx.finishing && self.collected > 0)) {
+            return Ok(0);
+        }
+        let mut taken = 0;
+        if ctx.env_steps >= self.cfg.dagger.learning_starts && !self.replay.is_empty() {
+            taken = self.train_round(ctx.env_steps)?;
+        }
+        self.stats.rounds += 1;
+        self.collected = 0;
+        Ok(taken)
+    }
+
+    fn eval_action(&self, obs: &BatchStep) -> Tensor {
+        let device = self.student.params.tensors()[0].device();
+        let pixels = obs.pixels.as_ref().expect("DAgger evaluates on pixels");
+        tch::no_grad(|| self.student.act(&observations_to_input(pixels, device)))
+    }
+
+    fn fill_row(&mut self, row: &mut MetricsRow) {
+        row.rounds = Some(self.stats.rounds);
+        let (loss, taken, rounds) = self.since_log;
+        if rounds > 0 {
+            row.bc_loss = Some(loss / rounds as f64);
+            row.updates_per_round = Some(taken as f64 / rounds as f64);
+            row.update_fraction_used =
+                Some(taken as f64 / (rounds * self.cfg.max_updates_per_round()) as f64);
+        }
+        self.since_log = (0.0, 0, 0);
+        let t = &self.teacher.info;
+        row.teacher_env_steps = Some(t.env_steps);
+        row.s2v_total_env_steps = Some(t.env_steps + row.env_steps);
+        row.s2v_total_wall_s = Some(t.wall_s + row.wall_s);
+    }
+
+    fn policy_spec(&self) -> PolicySpec {
+        PolicySpec::Visual {
+            pixels: self.cfg.env.pixels.clone(),
+            policy: self.cfg.student.clone(),
+            gaussian: false,
+        }
+    }
+
+    fn save(&self, _save_replay: bool) -> AlgoState {
+        let mut tensors: Vec<(String, Tensor)> = self
+            .student
+            .params
+            .named()
+            .iter()
+            .map(|(n, t)| (n.clone(), t.shallow_clone()))
+            .collect();
+        tensors.extend(self.opt.state("opt"));
+        let mut stats = self.stats.clone();
+        stats.rng_word_pos = self.rng.get_word_pos().to_string();
+        AlgoState {
+            tensors,
+            replay: None,
+            state: serde_json::json!({"stats": stats, "collected": self.collected}),
+        }
+    }
+
+    fn restore(&mut self, loaded: &Loaded, state: &serde_json::Value) -> Result<()> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Saved {
+            stats: DaggerStats,
+            collected: u64,
+        }
+        let saved: Saved = serde_json::from_value(state.clone())?;
+        if saved.stats.teacher_env_steps != self.teacher.info.env_steps {
+            bail!(
+                "the teacher {} is now at {} env steps, but this run learnt from it at {}; \
+                 resume needs the same teacher",
+                self.teacher.info.checkpoint,
+                self.teacher.info.env_steps,
+                saved.stats.teacher_env_steps
+            );
+        }
+        for (name, t) in self.student.params.named() {
+            let src = loaded.get(name, &t.size()).map_err(|r| loaded.corrupt(r))?;
+            tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(t.device())));
+        }
+        self.opt
+            .load_state("opt", &|n, s| loaded.get(n, s))
+            .map_err(|r| loaded.corrupt(r))?;
+        self.rng.set_word_pos(
+            saved.stats.rng_word_pos.parse().map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
+        );
+        self.stats = saved.stats;
+        self.collected = saved.collected;
+        // Rounds after the checkpoint are trained (and logged) again.
+        crate::record::retain_jsonl_until(&self.rounds_path, loaded.sidecar.env_steps)?;
+        Ok(())
+    }
+
+    fn describe(&self, meta: &mut RunMeta) {
+        meta.teacher = Some(self.teacher.info.clone());
+        meta.replay_bytes = self.replay.allocated_bytes();
+    }
+}
+
+/// Runs stage 2: `run_loop::run::<Dagger>`; also returns DAgger's own counters.
+pub fn train_dagger(opts: RunOptions<DaggerConfig>) -> Result<(RunSummary, DaggerStats)> {
+    let (summary, dagger) = crate::run_loop::run::<Dagger>(opts)?;
+    Ok((summary, dagger.stats))
 }

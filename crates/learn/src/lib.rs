@@ -1,10 +1,9 @@
-//! Learning for s2v on libtorch (through `tch`): networks, replay, SAC, evaluation, checkpoints
-//! and the training loop with its run directory.
+//! Learning for s2v on libtorch (through `tch`): networks, replay, SAC, evaluation, checkpoints,
+//! typed run records and the one training loop ([`run_loop`]) that every trainer shares.
 //!
 //! Tasks are known only through the `s2v-envs` API ([`s2v_envs::Env`], [`s2v_envs::VecEnv`],
-//! [`s2v_envs::TaskSpec`]), so later stages (DAgger, asymmetric actor-critic) reuse the same
-//! pieces: [`nets`] for heads and critics, [`checkpoint`] to load a teacher, [`eval`] for the
-//! evaluation protocol, [`run_dir`] for metrics.
+//! [`s2v_envs::TaskSpec`]). Each algorithm is one file implementing [`run_loop::Algorithm`]:
+//! [`train`] (state SAC teacher), [`dagger`] (S2V stage 2), [`aac`] (visual RL baseline).
 
 pub mod aac;
 pub mod adam;
@@ -16,14 +15,16 @@ pub mod eval;
 pub mod fsutil;
 pub mod image_replay;
 pub mod nets;
+pub mod progress;
+pub mod record;
 pub mod replay;
 pub mod run_dir;
+pub mod run_loop;
 pub mod runtime;
 pub mod sac;
 pub mod toml_config;
 pub mod train;
 pub mod visual;
-pub mod visual_run;
 
 pub use checkpoint::{CheckpointError, PolicyCheckpoint};
 pub use config::{ConfigError, SacConfig};

@@ -213,17 +213,83 @@ pub fn init_rng(seed: u64, tag: &str) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ tag_hash)
 }
 
-/// Tanh-squashed Gaussian policy. The log-std output is squashed into
-/// `[log_std_min, log_std_max]` by a tanh, as in the paper's code.
-pub struct GaussianActor {
-    pub net: Mlp,
-    pub params: Params,
+/// The tanh-squashed Gaussian on a network's `[mean, raw log-std]` output, scaled to the
+/// action bounds. The log-std is squashed into `[log_std_min, log_std_max]` by a tanh, as in
+/// the paper's code. Shared by the state actor and AAC's pixel actor (one SAC).
+pub struct SquashedGaussian {
     action_dim: i64,
     scale: Tensor,
     offset: Tensor,
     log_scale_sum: f64,
     log_std_min: f64,
     log_std_max: f64,
+}
+
+impl SquashedGaussian {
+    pub fn new(low: &[f64], high: &[f64], log_std_bounds: (f64, f64), device: Device) -> Self {
+        let scale: Vec<f32> = low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| ((h - l) / 2.0) as f32)
+            .collect();
+        let offset: Vec<f32> = low
+            .iter()
+            .zip(high)
+            .map(|(l, h)| ((h + l) / 2.0) as f32)
+            .collect();
+        Self {
+            action_dim: low.len() as i64,
+            log_scale_sum: scale.iter().map(|s| (*s as f64).ln()).sum(),
+            scale: Tensor::from_slice(&scale).to_device(device),
+            offset: Tensor::from_slice(&offset).to_device(device),
+            log_std_min: log_std_bounds.0,
+            log_std_max: log_std_bounds.1,
+        }
+    }
+
+    /// Mean and log-std of the Gaussian before the tanh.
+    pub fn distribution(&self, out: &Tensor) -> (Tensor, Tensor) {
+        let parts = out.split(self.action_dim, -1);
+        let (mean, raw) = (&parts[0], &parts[1]);
+        let log_std =
+            (raw.tanh() + 1.0) * (0.5 * (self.log_std_max - self.log_std_min)) + self.log_std_min;
+        (mean.shallow_clone(), log_std)
+    }
+
+    /// The evaluation action: tanh of the mean, scaled to the bounds.
+    pub fn deterministic(&self, out: &Tensor) -> Tensor {
+        let (mean, _) = self.distribution(out);
+        self.squash(&mean.tanh())
+    }
+
+    pub fn squash(&self, y: &Tensor) -> Tensor {
+        y * &self.scale + &self.offset
+    }
+
+    /// A reparameterised sample and its log-probability (summed over action dims).
+    pub fn sample(&self, out: &Tensor) -> ActionSample {
+        let (mean, log_std) = self.distribution(out);
+        let noise = mean.randn_like();
+        let pre = &mean + log_std.exp() * &noise;
+        let action = self.squash(&pre.tanh());
+        let log_prob =
+            gaussian_log_prob(&noise, &log_std) - tanh_log_det(&pre) - self.log_scale_sum;
+        ActionSample { action, log_prob }
+    }
+
+    /// Log-probability of given pre-tanh values.
+    pub fn log_prob_of_pre_tanh(&self, out: &Tensor, pre: &Tensor) -> Tensor {
+        let (mean, log_std) = self.distribution(out);
+        let noise = (pre - &mean) / log_std.exp();
+        gaussian_log_prob(&noise, &log_std) - tanh_log_det(pre) - self.log_scale_sum
+    }
+}
+
+/// Tanh-squashed Gaussian policy on the state: SAC's actor.
+pub struct GaussianActor {
+    pub net: Mlp,
+    pub params: Params,
+    pub head: SquashedGaussian,
 }
 
 /// A sampled action with its log-density under the squashed distribution.
@@ -244,75 +310,40 @@ impl GaussianActor {
         device: Device,
     ) -> Self {
         let mut params = Params::default();
-        let action_dim = low.len();
         let net = Mlp::new(
             &mut params,
             "actor",
             obs_dim,
-            2 * action_dim,
+            2 * low.len(),
             cfg,
             rng,
             device,
         );
-        let scale: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h - l) / 2.0) as f32)
-            .collect();
-        let offset: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h + l) / 2.0) as f32)
-            .collect();
-        let log_scale_sum = scale.iter().map(|s| (*s as f64).ln()).sum();
         Self {
             net,
             params,
-            action_dim: action_dim as i64,
-            scale: Tensor::from_slice(&scale).to_device(device),
-            offset: Tensor::from_slice(&offset).to_device(device),
-            log_scale_sum,
-            log_std_min: log_std_bounds.0,
-            log_std_max: log_std_bounds.1,
+            head: SquashedGaussian::new(low, high, log_std_bounds, device),
         }
     }
 
     /// Mean and log-std of the Gaussian before the tanh.
     pub fn distribution(&self, obs: &Tensor) -> (Tensor, Tensor) {
-        let out = self.net.forward(obs);
-        let parts = out.split(self.action_dim, -1);
-        let (mean, raw) = (&parts[0], &parts[1]);
-        let log_std =
-            (raw.tanh() + 1.0) * (0.5 * (self.log_std_max - self.log_std_min)) + self.log_std_min;
-        (mean.shallow_clone(), log_std)
+        self.head.distribution(&self.net.forward(obs))
     }
 
     /// The evaluation action: tanh of the mean, scaled to the bounds.
     pub fn deterministic(&self, obs: &Tensor) -> Tensor {
-        let (mean, _) = self.distribution(obs);
-        self.squash(&mean.tanh())
-    }
-
-    fn squash(&self, y: &Tensor) -> Tensor {
-        y * &self.scale + &self.offset
+        self.head.deterministic(&self.net.forward(obs))
     }
 
     /// A reparameterised sample and its log-probability (summed over action dims).
     pub fn sample(&self, obs: &Tensor) -> ActionSample {
-        let (mean, log_std) = self.distribution(obs);
-        let noise = mean.randn_like();
-        let pre = &mean + log_std.exp() * &noise;
-        let action = self.squash(&pre.tanh());
-        let log_prob =
-            gaussian_log_prob(&noise, &log_std) - tanh_log_det(&pre) - self.log_scale_sum;
-        ActionSample { action, log_prob }
+        self.head.sample(&self.net.forward(obs))
     }
 
     /// Log-probability of given pre-tanh values, for tests against a numeric reference.
     pub fn log_prob_of_pre_tanh(&self, obs: &Tensor, pre: &Tensor) -> Tensor {
-        let (mean, log_std) = self.distribution(obs);
-        let noise = (pre - &mean) / log_std.exp();
-        gaussian_log_prob(&noise, &log_std) - tanh_log_det(pre) - self.log_scale_sum
+        self.head.log_prob_of_pre_tanh(&self.net.forward(obs), pre)
     }
 }
 

@@ -11,10 +11,18 @@ pub struct RunDir {
 }
 
 impl RunDir {
-    /// Opens `path` for a run; a fresh run refuses a folder that already holds metrics.
-    /// On resume, lines after `keep_until_steps` env steps are dropped (they will be
-    /// logged again from the checkpoint).
-    pub fn open(path: &Path, resume_from_steps: Option<u64>) -> std::io::Result<Self> {
+    /// A fresh run: refuses a folder that already holds one.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        Self::open(path, None)
+    }
+
+    /// Continues the run in `path`; metrics lines after `keep_until_env_steps` are dropped
+    /// (they will be logged again from the checkpoint).
+    pub fn resume(path: &Path, keep_until_env_steps: u64) -> std::io::Result<Self> {
+        Self::open(path, Some(keep_until_env_steps))
+    }
+
+    fn open(path: &Path, resume_from_steps: Option<u64>) -> std::io::Result<Self> {
         std::fs::create_dir_all(path)?;
         let metrics_path = path.join("metrics.jsonl");
         match resume_from_steps {
@@ -32,18 +40,8 @@ impl RunDir {
                 }
             }
             Some(steps) => {
-                let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
-                let kept: String = text
-                    .lines()
-                    .filter(|l| {
-                        serde_json::from_str::<Value>(l)
-                            .ok()
-                            .and_then(|v| v["env_steps"].as_u64())
-                            .is_some_and(|s| s <= steps)
-                    })
-                    .map(|l| format!("{l}\n"))
-                    .collect();
-                crate::fsutil::atomic_write(&metrics_path, kept.as_bytes())?;
+                crate::record::retain_jsonl_until(&metrics_path, steps)
+                    .map_err(std::io::Error::other)?;
             }
         }
         let metrics = std::fs::OpenOptions::new()
@@ -56,8 +54,8 @@ impl RunDir {
         })
     }
 
-    pub fn log(&mut self, line: &Value) -> std::io::Result<()> {
-        let mut text = serde_json::to_string(line)?;
+    pub fn log<T: serde::Serialize>(&mut self, row: &T) -> std::io::Result<()> {
+        let mut text = serde_json::to_string(row)?;
         text.push('\n');
         self.metrics.write_all(text.as_bytes())?;
         self.metrics.flush()
@@ -70,15 +68,6 @@ impl RunDir {
     pub fn checkpoints(&self) -> PathBuf {
         self.path.join("checkpoints")
     }
-}
-
-/// Reads a run's metrics lines.
-pub fn read_metrics(run: &Path) -> std::io::Result<Vec<Value>> {
-    let text = std::fs::read_to_string(run.join("metrics.jsonl"))?;
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
 }
 
 /// What the machine and source were, for `meta.json`.

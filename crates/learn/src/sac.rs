@@ -1,13 +1,36 @@
-//! Soft Actor-Critic: twin critics with target copies, tanh-Gaussian actor, learned temperature.
+//! Soft Actor-Critic, once: twin critics with target copies, a tanh-Gaussian actor, a learned
+//! temperature. The actor is anything that implements [`SacActor`] — the state MLP of a
+//! stage-1 teacher, or AAC's pixel actor — and the critics read their own observation
+//! (`critic_obs`), which for AAC is the privileged state while the actor reads pixels.
 
 use tch::{Device, Kind, Reduction, Tensor};
 
 use crate::adam::{Adam, TensorLookup};
-use crate::config::SacConfig;
-use crate::nets::{init_rng, GaussianActor, Params, TwinCritic};
+use crate::config::{SacConfig, SacParams};
+use crate::nets::{init_rng, ActionSample, GaussianActor, Params, TwinCritic};
 use crate::replay::Batch;
 
-/// Shapes a SAC agent is built for.
+/// A policy SAC can train: reparameterised samples with their log-density.
+pub trait SacActor {
+    fn sample(&self, obs: &Tensor) -> ActionSample;
+    fn deterministic(&self, obs: &Tensor) -> Tensor;
+    /// Trainable parameters, named as the checkpoint stores them.
+    fn params(&self) -> &Params;
+}
+
+impl SacActor for GaussianActor {
+    fn sample(&self, obs: &Tensor) -> ActionSample {
+        GaussianActor::sample(self, obs)
+    }
+    fn deterministic(&self, obs: &Tensor) -> Tensor {
+        GaussianActor::deterministic(self, obs)
+    }
+    fn params(&self) -> &Params {
+        &self.params
+    }
+}
+
+/// Shapes a state SAC agent is built for.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AgentShape {
     pub obs_dim: usize,
@@ -21,8 +44,35 @@ impl AgentShape {
     }
 }
 
-pub struct SacAgent {
-    pub actor: GaussianActor,
+/// One minibatch as SAC reads it: the actor's and the critics' views of each observation.
+pub struct SacBatch<'a> {
+    pub actor_obs: &'a Tensor,
+    pub next_actor_obs: &'a Tensor,
+    pub critic_obs: &'a Tensor,
+    pub next_critic_obs: &'a Tensor,
+    pub actions: &'a Tensor,
+    pub rewards: &'a Tensor,
+    /// 1.0 where the episode reached a terminal state (no bootstrap).
+    pub terminated: &'a Tensor,
+}
+
+impl Batch {
+    /// A state batch: actor and critics see the same observation.
+    pub fn as_sac(&self) -> SacBatch<'_> {
+        SacBatch {
+            actor_obs: &self.obs,
+            next_actor_obs: &self.next_obs,
+            critic_obs: &self.obs,
+            next_critic_obs: &self.next_obs,
+            actions: &self.actions,
+            rewards: &self.rewards,
+            terminated: &self.terminated,
+        }
+    }
+}
+
+pub struct SacAgent<A: SacActor = GaussianActor> {
+    pub actor: A,
     pub critic: TwinCritic,
     pub log_alpha: Tensor,
     pub actor_opt: Adam,
@@ -40,7 +90,7 @@ pub struct SacAgent {
 }
 
 /// Losses of one update (actor/alpha entries repeat the last value on critic-only updates).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct UpdateStats {
     pub critic_loss: f64,
     pub actor_loss: f64,
@@ -51,7 +101,8 @@ pub struct UpdateStats {
     pub q_mean: f64,
 }
 
-impl SacAgent {
+impl SacAgent<GaussianActor> {
+    /// A state SAC agent (stage-1 teacher) for `shape` with `cfg`'s networks.
     pub fn new(shape: &AgentShape, cfg: &SacConfig, device: Device) -> Self {
         let net = &cfg.network;
         let mut rng = init_rng(cfg.run.seed, "actor");
@@ -71,21 +122,30 @@ impl SacAgent {
             cfg.run.seed,
             device,
         );
-        let s = &cfg.sac;
+        Self::from_parts(actor, critic, &cfg.sac, shape.action_dim(), device)
+    }
+}
+
+impl<A: SacActor> SacAgent<A> {
+    /// SAC around a given actor and critics, with `params`' optimisers and temperature.
+    pub fn from_parts(
+        actor: A,
+        critic: TwinCritic,
+        s: &SacParams,
+        action_dim: usize,
+        device: Device,
+    ) -> Self {
         let log_alpha = Tensor::from_slice(&[s.init_alpha.max(1e-30).ln() as f32])
             .to_device(device)
             .set_requires_grad(true);
-        let actor_opt = Adam::new(actor.params.tensors(), s.lr_actor);
-        let critic_opt = Adam::new(critic.online_params(), s.lr_critic);
-        let alpha_opt = Adam::new(vec![log_alpha.shallow_clone()], s.lr_alpha);
         Self {
+            actor_opt: Adam::new(actor.params().tensors(), s.lr_actor),
+            critic_opt: Adam::new(critic.online_params(), s.lr_critic),
+            alpha_opt: Adam::new(vec![log_alpha.shallow_clone()], s.lr_alpha),
             actor,
             critic,
             log_alpha,
-            actor_opt,
-            critic_opt,
-            alpha_opt,
-            target_entropy: s.target_entropy.unwrap_or(-(shape.action_dim() as f64)),
+            target_entropy: s.target_entropy.unwrap_or(-(action_dim as f64)),
             updates: 0,
             gamma: s.gamma,
             tau: s.tau,
@@ -98,39 +158,35 @@ impl SacAgent {
     }
 
     pub fn alpha(&self) -> f64 {
-        if self.autotune {
-            self.log_alpha.exp().double_value(&[0])
-        } else {
-            self.log_alpha.exp().double_value(&[0]).max(0.0)
-        }
+        self.log_alpha.exp().double_value(&[0])
     }
 
     /// Critic target: r * scale + gamma * (1 - terminated) * (min Q' - alpha log pi').
     /// Truncated transitions keep their bootstrap (their `terminated` is 0).
-    pub fn critic_target(&self, batch: &Batch, alpha: f64) -> Tensor {
+    pub fn critic_target(&self, b: &SacBatch, alpha: f64) -> Tensor {
         tch::no_grad(|| {
-            let next = self.actor.sample(&batch.next_obs);
+            let next = self.actor.sample(b.next_actor_obs);
             let soft_q =
-                self.critic.min_target(&batch.next_obs, &next.action) - next.log_prob * alpha;
-            &batch.rewards * self.reward_scale + (1.0 - &batch.terminated) * soft_q * self.gamma
+                self.critic.min_target(b.next_critic_obs, &next.action) - next.log_prob * alpha;
+            b.rewards * self.reward_scale + (1.0 - b.terminated) * soft_q * self.gamma
         })
     }
 
     /// The critics' loss alone (for tests and diagnostics).
-    pub fn critic_loss(&self, batch: &Batch) -> Tensor {
-        let target = self.critic_target(batch, self.alpha());
-        let q1 = self.critic.q1.forward(&batch.obs, &batch.actions);
-        let q2 = self.critic.q2.forward(&batch.obs, &batch.actions);
+    pub fn critic_loss(&self, b: &SacBatch) -> Tensor {
+        let target = self.critic_target(b, self.alpha());
+        let q1 = self.critic.q1.forward(b.critic_obs, b.actions);
+        let q2 = self.critic.q2.forward(b.critic_obs, b.actions);
         q1.mse_loss(&target, Reduction::Mean) + q2.mse_loss(&target, Reduction::Mean)
     }
 
     /// One gradient update of critics, then (on schedule) actor and temperature, then targets.
-    pub fn update(&mut self, batch: &Batch, last: &UpdateStats) -> UpdateStats {
+    pub fn update(&mut self, b: &SacBatch, last: &UpdateStats) -> UpdateStats {
         let mut stats = *last;
         let alpha = self.alpha();
-        let target = self.critic_target(batch, alpha);
-        let q1 = self.critic.q1.forward(&batch.obs, &batch.actions);
-        let q2 = self.critic.q2.forward(&batch.obs, &batch.actions);
+        let target = self.critic_target(b, alpha);
+        let q1 = self.critic.q1.forward(b.critic_obs, b.actions);
+        let q2 = self.critic.q2.forward(b.critic_obs, b.actions);
         let critic_loss =
             q1.mse_loss(&target, Reduction::Mean) + q2.mse_loss(&target, Reduction::Mean);
         self.critic_opt.minimize(&critic_loss);
@@ -139,12 +195,12 @@ impl SacAgent {
         self.updates += 1;
 
         if self.updates.is_multiple_of(self.actor_update_every) {
-            let sample = self.actor.sample(&batch.obs);
+            let sample = self.actor.sample(b.actor_obs);
             let q = self
                 .critic
                 .q1
-                .forward(&batch.obs, &sample.action)
-                .minimum(&self.critic.q2.forward(&batch.obs, &sample.action));
+                .forward(b.critic_obs, &sample.action)
+                .minimum(&self.critic.q2.forward(b.critic_obs, &sample.action));
             let actor_loss = (&sample.log_prob * alpha - q).mean(Kind::Float);
             self.actor_opt.minimize(&actor_loss);
             stats.actor_loss = actor_loss.double_value(&[]);
@@ -165,7 +221,7 @@ impl SacAgent {
         stats
     }
 
-    /// Actions for a batch of observations (`[n, obs_dim]`, f32 on any device).
+    /// Actions for a batch of actor observations (on any device).
     pub fn act(&self, obs: &Tensor, deterministic: bool) -> Tensor {
         tch::no_grad(|| {
             let obs = obs.to_device(self.device);
@@ -177,15 +233,20 @@ impl SacAgent {
         })
     }
 
-    /// Every tensor that defines the training state, by name.
-    pub fn state_tensors(&self) -> Vec<(String, Tensor)> {
+    fn networks(&self) -> Params {
         let mut all = Params::default();
-        all.extend("", &self.actor.params);
+        all.extend("", self.actor.params());
         all.extend("", &self.critic.q1.params);
         all.extend("", &self.critic.q2.params);
         all.extend("target.", &self.critic.q1_target.params);
         all.extend("target.", &self.critic.q2_target.params);
-        let mut out: Vec<(String, Tensor)> = all
+        all
+    }
+
+    /// Every tensor that defines the training state, by name.
+    pub fn state_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut out: Vec<(String, Tensor)> = self
+            .networks()
             .named()
             .iter()
             .map(|(n, t)| (n.clone(), t.shallow_clone()))
@@ -200,18 +261,12 @@ impl SacAgent {
 
     /// Restores [`SacAgent::state_tensors`] (shapes checked).
     pub fn load_state(&mut self, get: &TensorLookup) -> Result<(), String> {
-        let mut all = Params::default();
-        all.extend("", &self.actor.params);
-        all.extend("", &self.critic.q1.params);
-        all.extend("", &self.critic.q2.params);
-        all.extend("target.", &self.critic.q1_target.params);
-        all.extend("target.", &self.critic.q2_target.params);
-        for (name, t) in all.named() {
+        for (name, t) in self.networks().named() {
             let src = get(name, &t.size())?;
-            tch::no_grad(|| t.shallow_clone().copy_(&src));
+            tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(self.device)));
         }
         let la = get("log_alpha", &[1])?;
-        tch::no_grad(|| self.log_alpha.shallow_clone().copy_(&la));
+        tch::no_grad(|| self.log_alpha.shallow_clone().copy_(&la.to_device(self.device)));
         self.actor_opt.load_state("opt.actor", get)?;
         self.critic_opt.load_state("opt.critic", get)?;
         self.alpha_opt.load_state("opt.alpha", get)?;

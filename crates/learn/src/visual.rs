@@ -11,7 +11,7 @@ use tch::{Device, Tensor};
 use s2v_envs::{BatchStep, EnvFactory, EnvOptions, PixelConfig, Pixels, TaskSpec};
 use s2v_sim::VisualPreset;
 
-use crate::checkpoint::CheckpointError;
+use crate::checkpoint::{CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar};
 use crate::encoders::{pixels_to_input, Encoder, EncoderKind};
 use crate::image_replay::{
     available_memory_bytes, FrameShape, ImageReplay, ImageReplayConfig, ImageReplayError,
@@ -247,105 +247,32 @@ impl VisualPolicy {
     }
 }
 
-pub const VISUAL_FORMAT: &str = "s2v-visual-policy";
-pub const VISUAL_FORMAT_VERSION: u32 = 1;
-
-/// Sidecar of a visual policy checkpoint (pixels in, actions out).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VisualSidecar {
-    pub format: String,
-    pub format_version: u32,
-    /// `dagger_student` or `aac_actor`.
-    pub kind: String,
-    pub task_id: String,
-    pub state_dim: usize,
-    pub action_dim: usize,
-    pub action_low: Vec<f64>,
-    pub action_high: Vec<f64>,
-    pub pixels: PixelEnvConfig,
-    pub policy: VisualPolicyConfig,
-    pub gaussian: bool,
-    pub env_steps: u64,
-    pub updates: u64,
-    pub versions: serde_json::Value,
-    pub weights: String,
-    pub tensors: Vec<(String, Vec<i64>)>,
-    pub training: serde_json::Value,
-}
-
-/// Writes `<dir>/policy-<steps>.safetensors` + `.json` and `latest.json`, atomically, and
-/// removes superseded step files.
-pub fn write_visual_checkpoint(
-    dir: &Path,
-    mut sidecar: VisualSidecar,
-    tensors: &[(String, Tensor)],
-) -> Result<PathBuf, CheckpointError> {
-    let werr = |reason: String| CheckpointError::Write {
-        path: dir.display().to_string(),
-        reason,
-    };
-    std::fs::create_dir_all(dir).map_err(|e| werr(e.to_string()))?;
-    let steps = sidecar.env_steps;
-    sidecar.weights = format!("policy-{steps}.safetensors");
-    sidecar.tensors = tensors.iter().map(|(n, t)| (n.clone(), t.size())).collect();
-    let cpu: Vec<(String, Tensor)> = tensors
-        .iter()
-        .map(|(n, t)| (n.clone(), t.detach().to_device(Device::Cpu).contiguous()))
-        .collect();
-    crate::fsutil::atomic_write_with(&dir.join(&sidecar.weights), |tmp| {
-        Tensor::write_safetensors(&cpu, tmp).map_err(std::io::Error::other)
-    })
-    .map_err(|e| werr(e.to_string()))?;
-    let json = serde_json::to_vec_pretty(&sidecar).expect("serialisable");
-    let step_sidecar = dir.join(format!("policy-{steps}.json"));
-    crate::fsutil::atomic_write(&step_sidecar, &json).map_err(|e| werr(e.to_string()))?;
-    crate::fsutil::atomic_write(&dir.join("latest.json"), &json)
-        .map_err(|e| werr(e.to_string()))?;
-    let keep = [sidecar.weights.clone(), format!("policy-{steps}.json")];
-    if let Ok(entries) = std::fs::read_dir(dir) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with("policy-") && !keep.contains(&name) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
-    Ok(step_sidecar)
-}
-
-/// A loaded visual policy, ready to act on pixel observations.
+/// A loaded visual policy (DAgger student or AAC actor), ready to act on pixel observations.
 pub struct VisualCheckpoint {
-    pub sidecar: VisualSidecar,
+    pub sidecar: Sidecar,
     pub path: PathBuf,
     pub policy: VisualPolicy,
+    /// The pixels it was trained on.
+    pub pixels: PixelEnvConfig,
     pub device: Device,
 }
 
 impl VisualCheckpoint {
+    /// Loads a visual policy (a state teacher is refused with what it is).
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
-        let sidecar_path = crate::checkpoint::resolve(path)?;
-        let corrupt = |reason: String| CheckpointError::Corrupt {
-            path: sidecar_path.display().to_string(),
-            reason,
+        let loaded = Loaded::open_kind(
+            path,
+            &[CheckpointKind::DaggerStudent, CheckpointKind::AacActor],
+            "a visual policy (DAgger student or AAC actor)",
+        )?;
+        let PolicySpec::Visual {
+            pixels,
+            policy,
+            gaussian,
+        } = loaded.sidecar.policy.clone()
+        else {
+            return Err(loaded.corrupt("a visual policy without a visual policy spec".into()));
         };
-        let text = std::fs::read_to_string(&sidecar_path).map_err(|e| corrupt(e.to_string()))?;
-        let sidecar: VisualSidecar =
-            serde_json::from_str(&text).map_err(|e| corrupt(format!("sidecar JSON: {e}")))?;
-        if sidecar.format != VISUAL_FORMAT || sidecar.format_version != VISUAL_FORMAT_VERSION {
-            return Err(corrupt(format!(
-                "format '{}' v{}, expected '{VISUAL_FORMAT}' v{VISUAL_FORMAT_VERSION}",
-                sidecar.format, sidecar.format_version
-            )));
-        }
-        let weights = sidecar_path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(&sidecar.weights);
-        let tensors = Tensor::read_safetensors(&weights).map_err(|e| CheckpointError::Corrupt {
-            path: weights.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        let pixels = &sidecar.pixels;
         let cams = if pixels.cameras.is_empty() {
             1
         } else {
@@ -353,61 +280,33 @@ impl VisualCheckpoint {
         };
         let per_frame = 3 * cams + if pixels.depth { cams } else { 0 };
         let input = (per_frame * pixels.frame_stack, pixels.height, pixels.width);
-        let policy = VisualPolicy::new(
-            &sidecar.policy,
+        let s = &loaded.sidecar;
+        let net = VisualPolicy::new(
+            &policy,
             input,
-            &sidecar.action_low,
-            &sidecar.action_high,
-            sidecar.gaussian,
+            &s.action_low,
+            &s.action_high,
+            gaussian,
             0,
             device,
         )
-        .map_err(|e| corrupt(e.to_string()))?;
-        for (name, t) in policy.params.named() {
-            let (_, src) = tensors
-                .iter()
-                .find(|(n, _)| n == name)
-                .ok_or_else(|| corrupt(format!("tensor '{name}' is missing")))?;
-            if src.size() != t.size() {
-                return Err(corrupt(format!(
-                    "tensor '{name}' has shape {:?}, expected {:?}",
-                    src.size(),
-                    t.size()
-                )));
-            }
+        .map_err(|e| loaded.corrupt(e.to_string()))?;
+        for (name, t) in net.params.named() {
+            let src = loaded.get(name, &t.size()).map_err(|r| loaded.corrupt(r))?;
             tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(device)));
         }
         Ok(Self {
-            sidecar,
-            path: sidecar_path,
-            policy,
+            sidecar: loaded.sidecar.clone(),
+            path: loaded.sidecar_path.clone(),
+            policy: net,
+            pixels,
             device,
         })
     }
 
     /// Refuses a checkpoint made for another task or other dims/bounds.
     pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
-        let s = &self.sidecar;
-        let mismatch = |reason: String| CheckpointError::Mismatch {
-            path: self.path.display().to_string(),
-            reason,
-        };
-        if s.task_id != spec.id {
-            return Err(mismatch(format!(
-                "it was trained on task '{}', not '{}'",
-                s.task_id, spec.id
-            )));
-        }
-        if s.action_dim != spec.action_dim
-            || s.action_low != spec.action_low
-            || s.action_high != spec.action_high
-        {
-            return Err(mismatch(format!(
-                "its actions ({} dims, {:?}..{:?}) differ from the task's ({} dims)",
-                s.action_dim, s.action_low, s.action_high, spec.action_dim
-            )));
-        }
-        Ok(())
+        self.sidecar.check_task(spec, &self.path)
     }
 
     pub fn act(&self, batch: &BatchStep) -> Tensor {
@@ -419,11 +318,9 @@ impl VisualCheckpoint {
     }
 }
 
-/// Whether a checkpoint path holds a visual policy (as opposed to a state SAC checkpoint).
+/// Whether a checkpoint path holds a visual policy (as opposed to a state teacher).
 pub fn is_visual_checkpoint(path: &Path) -> bool {
     crate::checkpoint::resolve(path)
-        .ok()
-        .and_then(|p| std::fs::read_to_string(p).ok())
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .is_some_and(|v| v["format"] == VISUAL_FORMAT)
+        .and_then(|p| crate::checkpoint::read_sidecar(&p))
+        .is_ok_and(|s| !s.kind.is_state_policy())
 }

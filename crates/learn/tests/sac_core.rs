@@ -6,12 +6,13 @@ mod common;
 use common::{tiny_config, two_state_factory, two_state_spec, Ending};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2v_learn::checkpoint::{CheckpointError, Loaded, PolicyCheckpoint};
+use s2v_learn::checkpoint::{self, CheckpointError, CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec, Sidecar};
+use s2v_learn::run_loop::RunOptions;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig, TwinCritic};
 use s2v_learn::replay::ReplayBuffer;
 use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};
 use s2v_learn::toml_config::TomlConfig;
-use s2v_learn::train::{train, write_agent_checkpoint, TrainOptions};
+use s2v_learn::train::train;
 use tch::{Device, Kind, Tensor};
 
 fn random_buffer(obs: usize, act: usize, n: usize, seed: u64) -> ReplayBuffer {
@@ -43,13 +44,13 @@ fn critic_loss_decreases_on_a_fixed_batch() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let batch = buffer.sample(64, &mut rng, Device::Cpu);
     tch::manual_seed(0);
-    let before = agent.critic_loss(&batch).double_value(&[]);
+    let before = agent.critic_loss(&batch.as_sac()).double_value(&[]);
     let mut last = UpdateStats::default();
     for _ in 0..200 {
-        last = agent.update(&batch, &last);
+        last = agent.update(&batch.as_sac(), &last);
     }
     tch::manual_seed(0);
-    let after = agent.critic_loss(&batch).double_value(&[]);
+    let after = agent.critic_loss(&batch.as_sac()).double_value(&[]);
     assert!(after < 0.5 * before, "critic loss {before} -> {after}");
     assert!(last.alpha > 0.0 && last.alpha.is_finite());
 }
@@ -184,13 +185,10 @@ fn truncation_bootstraps_and_termination_does_not() {
         cfg.run.checkpoint_every = 0;
         cfg.run.save_buffer = false;
         cfg.eval.every = 0;
-        train(TrainOptions {
-            config: cfg.clone(),
-            out_dir: dir.path().to_path_buf(),
-            resume: false,
-            factory: Some(two_state_factory(ending)),
-            stop_after_env_steps: None,
-            visual_preset: None,
+        train({
+            let mut o = RunOptions::new(cfg.clone(), dir.path().to_path_buf());
+            o.factory = Some(two_state_factory(ending));
+            o
         })
         .unwrap();
         let (qa, qb) = q_values(dir.path(), &cfg);
@@ -213,10 +211,18 @@ fn saved_agent(dir: &std::path::Path, task: &str) -> (SacAgent, s2v_learn::confi
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let mut last = UpdateStats::default();
     for _ in 0..10 {
-        last = agent.update(&buffer.sample(32, &mut rng, Device::Cpu), &last);
+        last = agent.update(&buffer.sample(32, &mut rng, Device::Cpu).as_sac(), &last);
     }
-    let training = serde_json::json!({"config": cfg, "progress": {"env_steps": 123}});
-    write_agent_checkpoint(dir, &cfg, &spec, &agent, None, training).unwrap();
+    let mut sidecar = Sidecar::new(
+        CheckpointKind::SacTeacher,
+        &spec,
+        1,
+        PolicySpec::StateSac {
+            network: cfg.network.clone(),
+        },
+    );
+    sidecar.env_steps = 123;
+    checkpoint::write(dir, sidecar, &agent.state_tensors(), None).unwrap();
     (agent, cfg)
 }
 
@@ -301,24 +307,21 @@ fn a_wall_clock_budget_ends_the_run_like_its_step_budget() {
     cfg.run.save_buffer = false;
     cfg.eval.every = 0;
     cfg.eval.episodes = 1;
-    let summary = train(TrainOptions {
-        config: cfg,
-        out_dir: dir.path().to_path_buf(),
-        resume: false,
-        factory: Some(two_state_factory(Ending::Truncate)),
-        stop_after_env_steps: None,
-        visual_preset: None,
-    })
+    let summary = train({
+            let mut o = RunOptions::new(cfg, dir.path().to_path_buf());
+            o.factory = Some(two_state_factory(Ending::Truncate));
+            o
+        })
     .unwrap();
-    assert!(!summary.interrupted);
+    assert!(summary.interrupted.is_none());
     assert!(summary.timers.wall >= 1.0 && summary.timers.wall < 30.0);
     assert!(summary.env_steps > 0 && summary.env_steps < u64::MAX / 2);
     // As at the end of a step budget: a final evaluation, a metrics line and a checkpoint.
     assert!(summary.last_eval.is_some());
-    let lines = s2v_learn::run_dir::read_metrics(dir.path()).unwrap();
+    let (lines, _) = s2v_learn::record::read_metrics(dir.path()).unwrap();
     let last = lines.last().unwrap();
-    assert_eq!(last["env_steps"].as_u64(), Some(summary.env_steps));
-    assert!(last["eval_return"].is_number());
+    assert_eq!(last.env_steps, summary.env_steps);
+    assert!(last.eval_return.is_some());
     let policy = PolicyCheckpoint::load(dir.path(), Device::Cpu).unwrap();
     assert_eq!(policy.sidecar.env_steps, summary.env_steps);
 

@@ -3,10 +3,11 @@
 use std::path::Path;
 
 use s2v_envs::{Env, TaskSpec, VecEnv};
-use s2v_learn::aac::{train_aac, AacConfig, AacOptions};
-use s2v_learn::checkpoint::{self, PolicyCheckpoint, Sidecar};
+use s2v_learn::aac::{train_aac, Aac, AacConfig};
+use s2v_learn::checkpoint::{self, CheckpointKind, PolicyCheckpoint, PolicySpec, Sidecar};
 use s2v_learn::config::{NetworkConfig, SacConfig};
-use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig, DaggerOptions};
+use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig};
+use s2v_learn::run_loop::RunOptions;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig};
 use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
@@ -57,28 +58,20 @@ fn write_teacher(dir: &Path, task: &TaskSpec) -> std::path::PathBuf {
             }
         }
     });
-    let sidecar = Sidecar {
-        format: checkpoint::FORMAT.into(),
-        format_version: checkpoint::FORMAT_VERSION,
-        task_id: task.id.clone(),
-        state_dim: task.state_dim,
-        action_dim: task.action_dim,
-        action_low: task.action_low.clone(),
-        action_high: task.action_high.clone(),
-        network: NetworkConfig {
-            actor: net.clone(),
-            critic: net,
-            log_std_min: -5.0,
-            log_std_max: 2.0,
+    let mut sidecar = Sidecar::new(
+        CheckpointKind::SacTeacher,
+        task,
+        1,
+        PolicySpec::StateSac {
+            network: NetworkConfig {
+                actor: net.clone(),
+                critic: net,
+                log_std_min: -5.0,
+                log_std_max: 2.0,
+            },
         },
-        env_steps: 1000,
-        updates: 0,
-        versions: serde_json::json!({}),
-        weights: String::new(),
-        replay: None,
-        tensors: vec![],
-        training: serde_json::json!({}),
-    };
+    );
+    sidecar.env_steps = 1000;
     let named: Vec<(String, Tensor)> = actor
         .params
         .named()
@@ -119,6 +112,11 @@ fn tiny_dagger(task: &TaskSpec, steps: u64) -> DaggerConfig {
     cfg
 }
 
+fn with_teacher(mut cfg: DaggerConfig, teacher: &Path) -> DaggerConfig {
+    cfg.teacher = teacher.display().to_string();
+    cfg
+}
+
 fn rounds(dir: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(dir.join("rounds.jsonl"))
         .unwrap()
@@ -134,18 +132,11 @@ fn dagger_student_learns_to_copy_a_fixed_teacher() {
     let teacher = write_teacher(&tmp.path().join("teacher"), &task);
     let out = tmp.path().join("dagger");
     let cfg = tiny_dagger(&task, 2400);
-    let summary = train_dagger(DaggerOptions {
-        config: cfg.clone(),
-        teacher: teacher.clone(),
-        out_dir: out.clone(),
-        resume: false,
-        stop_after_env_steps: None,
-    })
-    .unwrap();
+    let summary = train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
     assert!(
-        summary.last_bc_loss < 0.02,
+        summary.1.last_bc_loss < 0.02,
         "final BC loss {}",
-        summary.last_bc_loss
+        summary.1.last_bc_loss
     );
 
     // Held-out states: a fresh rollout of the student, labelled by the teacher.
@@ -167,10 +158,9 @@ fn dagger_student_learns_to_copy_a_fixed_teacher() {
         "student vs teacher MSE on held-out states {mse}"
     );
 
-    let meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("meta.json")).unwrap()).unwrap();
-    assert_eq!(meta["kind"], "dagger");
-    assert_eq!(meta["teacher"]["env_steps"], 1000);
+    let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
+    assert_eq!(meta.method, s2v_learn::record::Method::Dagger);
+    assert_eq!(meta.teacher.unwrap().env_steps, 1000);
     assert!(std::fs::read_to_string(out.join("config.toml"))
         .unwrap()
         .contains("bc_threshold"));
@@ -185,14 +175,7 @@ fn early_stop_fires_under_the_threshold_and_never_before_one_update() {
     let mut cfg = tiny_dagger(&task, 640);
     cfg.dagger.bc_threshold = 1e9;
     let out = tmp.path().join("stop");
-    train_dagger(DaggerOptions {
-        config: cfg.clone(),
-        teacher: teacher.clone(),
-        out_dir: out.clone(),
-        resume: false,
-        stop_after_env_steps: None,
-    })
-    .unwrap();
+    train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
     let r = rounds(&out);
     assert!(!r.is_empty());
     assert!(r.iter().all(|x| x["updates_taken"] == 1), "{r:?}");
@@ -203,14 +186,7 @@ fn early_stop_fires_under_the_threshold_and_never_before_one_update() {
         cfg.dagger.early_stop = early_stop;
         cfg.dagger.buffer = BufferMode::OnPolicy;
         let out = tmp.path().join(name);
-        train_dagger(DaggerOptions {
-            config: cfg.clone(),
-            teacher: teacher.clone(),
-            out_dir: out.clone(),
-            resume: false,
-            stop_after_env_steps: None,
-        })
-        .unwrap();
+        train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
         let r = rounds(&out);
         assert!(
             r.iter()
@@ -228,14 +204,8 @@ fn dagger_refuses_a_teacher_for_another_task() {
         .spec()
         .clone();
     let teacher = write_teacher(&tmp.path().join("teacher"), &other);
-    let err = train_dagger(DaggerOptions {
-        config: tiny_dagger(&spec(), 64),
-        teacher,
-        out_dir: tmp.path().join("x"),
-        resume: false,
-        stop_after_env_steps: None,
-    })
-    .unwrap_err();
+    let cfg = with_teacher(tiny_dagger(&spec(), 64), &teacher);
+    let err = train_dagger(RunOptions::new(cfg, tmp.path().join("x"))).unwrap_err();
     let text = format!("{err:#}");
     assert!(
         text.contains("dmc/cartpole-balance") && text.contains(TASK),
@@ -270,7 +240,7 @@ fn aac_critic_sees_states_actor_sees_pixels_and_training_runs() {
     cfg.eval.episodes = 1;
 
     // By construction: the critics' first layer takes state + action, the encoder pixels.
-    let agent = s2v_learn::aac::AacAgent::new(&cfg, &task, Device::Cpu).unwrap();
+    let agent = Aac::agent(&cfg, &task, Device::Cpu).unwrap();
     let q_in = agent.critic.q1.params.named()[0].1.size()[1] as usize;
     assert_eq!(
         q_in,
@@ -278,12 +248,13 @@ fn aac_critic_sees_states_actor_sees_pixels_and_training_runs() {
         "critic input is state + action, no pixels"
     );
     assert_eq!(
-        agent.actor.encoder.in_channels,
+        agent.actor.policy.encoder.in_channels,
         3 * 2,
         "actor input is the stacked RGB frames"
     );
     assert!(agent
         .actor
+        .policy
         .params
         .named()
         .iter()
@@ -291,18 +262,12 @@ fn aac_critic_sees_states_actor_sees_pixels_and_training_runs() {
 
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("aac");
-    let s = train_aac(AacOptions {
-        config: cfg.clone(),
-        out_dir: out.clone(),
-        resume: false,
-        stop_after_env_steps: None,
-    })
-    .unwrap();
+    let (s, last) = train_aac(RunOptions::new(cfg.clone(), out.clone())).unwrap();
     assert_eq!(s.env_steps, 480);
-    assert!(s.updates > 0 && s.last_stats.critic_loss.is_finite() && s.last_stats.alpha > 0.0);
+    assert!(s.updates > 0 && last.critic_loss.is_finite() && last.alpha > 0.0);
     assert!(s.last_eval.is_some(), "evaluated at the end");
     let ckpt = VisualCheckpoint::load(&out.join("checkpoints"), Device::Cpu).unwrap();
-    assert_eq!(ckpt.sidecar.kind, "aac_actor");
+    assert_eq!(ckpt.sidecar.kind, CheckpointKind::AacActor);
     let mut env = s2v_envs::make_with(TASK, &cfg.env.pixels.env_options()).unwrap();
     let ts = env.reset(0).unwrap();
     let x = observations_to_input(&[ts.obs.pixels.unwrap()], Device::Cpu);

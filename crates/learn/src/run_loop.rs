@@ -1,0 +1,637 @@
+//! The one training loop every trainer shares (SB3's `learn()` shape): it owns, once, the run
+//! directory (created or refused), the resolved config, `meta.json`, the schedule (logs,
+//! evaluations, checkpoints, env-step and wall-clock budgets), the phase timers, the seeding
+//! rule, resume, graceful stop on SIGTERM/SIGINT and progress output. An algorithm
+//! ([`Algorithm`]) supplies only its maths and its collection rule: act on a batch of
+//! observations, observe the transitions, update when its schedule says so, and name the
+//! tensors and counters it saves.
+//!
+//! **One iteration** = the algorithm acts on the current observations of every env, the loop
+//! steps the [`VecEnv`], the algorithm observes the transitions, then updates (it decides
+//! whether an update is due: SAC and AAC every `training_freq` env steps, DAgger at the end of
+//! each collection round, PPO after each rollout). Then the loop evaluates, logs and
+//! checkpoints on schedule, and stops at the budget (env steps or wall-clock) or on a signal.
+//!
+//! **Seeding rule** (documented once, used by every trainer):
+//! - training envs are built at env step `s` with base seed `episode_seed(run.seed, MAX, s)`
+//!   (from which the VecEnv derives each env's episode seeds), at the start and again after
+//!   every checkpoint — in an uninterrupted run too, so a resumed run sees the same episodes.
+//!   A checkpoint therefore cuts the running episodes (a time-limit truncation: they bootstrap);
+//!   a `checkpoint_every` that is a multiple of `num_envs × episode_len` cuts none;
+//! - evaluation envs are seeded `run.seed + eval.seed_offset` at every evaluation: the same
+//!   episodes each time, apart from the training envs;
+//! - libtorch's noise is reseeded from (run seed, phase, env steps) before every act and
+//!   every update call; network initialisation uses `init_rng(run.seed, tag)`;
+//! - an algorithm's own RNG (replay sampling, warm-up actions) is seeded from the run seed and
+//!   its position saved in the checkpoint.
+//!
+//! With the replay saved (`run.save_buffer`, state SAC), a resumed run reproduces the
+//! uninterrupted run's metrics on the CPU at a fixed thread count. Image replays are not
+//! checkpointed (too large): DAgger and AAC resume with an empty replay and continue, not
+//! bit-identically.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use tch::{Device, Tensor};
+
+use s2v_envs::{BatchStep, EnvFactory, TaskSpec, VecEnv};
+
+use crate::checkpoint::{self, CheckpointKind, Loaded, PolicySpec, Sidecar};
+use crate::config::{EvalConfig, RunConfig};
+use crate::eval::EvalResult;
+use crate::progress::{ProgressLine, ProgressReporter};
+use crate::record::{Method, MetricsRow, PhaseTimers, RunMeta};
+use crate::run_dir::{git_commit, machine_info, RunDir};
+use crate::runtime::{self, VERSIONS};
+use crate::toml_config::TomlConfig;
+
+const PHASE_ACT: u64 = 1;
+const PHASE_UPDATE: u64 = 2;
+
+/// What every trainer's config tells the loop.
+pub trait TrainConfig: TomlConfig + Clone {
+    const METHOD: Method;
+    fn task(&self) -> &str;
+    fn run(&self) -> &RunConfig;
+    fn run_mut(&mut self) -> &mut RunConfig;
+    fn eval(&self) -> &EvalConfig;
+    fn num_envs(&self) -> usize;
+    /// The agent action repeat of the training envs.
+    fn action_repeat(&self) -> usize;
+    /// Builds the training and evaluation envs.
+    fn factory(&self) -> EnvFactory;
+    /// The rendering preset, for runs that render.
+    fn visual_preset(&self) -> Option<String> {
+        None
+    }
+}
+
+/// What an algorithm sees of the loop at each call.
+#[derive(Clone, Copy, Debug)]
+pub struct StepCtx {
+    /// Env steps done so far (after the current vectorised step, for `observe`/`update`).
+    pub env_steps: u64,
+    /// This is the last iteration of the budget: an algorithm that updates in rounds
+    /// trains on its partial last round now.
+    pub finishing: bool,
+    pub device: Device,
+}
+
+/// Where an algorithm is being built.
+pub struct BuildCtx<'a> {
+    pub device: Device,
+    pub spec: &'a TaskSpec,
+    pub run_dir: &'a Path,
+    /// Whether the run continues from a checkpoint (`restore` follows).
+    pub resuming: bool,
+}
+
+/// What an algorithm writes into a checkpoint.
+pub struct AlgoState {
+    pub tensors: Vec<(String, Tensor)>,
+    /// Replay tensors, saved when `run.save_buffer` (and the algorithm can).
+    pub replay: Option<Vec<(String, Tensor)>>,
+    /// Its own counters and RNG positions.
+    pub state: serde_json::Value,
+}
+
+/// An algorithm the loop can drive. Each implementation is its maths plus its collection rule.
+pub trait Algorithm: Sized {
+    type Config: TrainConfig;
+    const KIND: CheckpointKind;
+
+    fn build(cfg: &Self::Config, ctx: &BuildCtx) -> Result<Self>;
+    /// Envs were (re)built: these are the first observations of new episodes.
+    fn on_reset(&mut self, _obs: &BatchStep) -> Result<()> {
+        Ok(())
+    }
+    /// Actions (`[num_envs × action_dim]`) for the current observations.
+    fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>>;
+    /// The transition `obs --actions--> next` the loop just took.
+    fn observe(
+        &mut self,
+        obs: &BatchStep,
+        actions: &[f64],
+        next: &BatchStep,
+        ctx: &StepCtx,
+    ) -> Result<()>;
+    /// Trains if its schedule says so; returns the gradient updates taken.
+    fn update(&mut self, ctx: &StepCtx) -> Result<u64>;
+    /// The deterministic evaluation policy's actions.
+    fn eval_action(&self, obs: &BatchStep) -> Tensor;
+    /// Adds the algorithm's losses to a metrics row.
+    fn fill_row(&mut self, row: &mut MetricsRow);
+    /// How to rebuild the acting policy (for `eval` and as a teacher).
+    fn policy_spec(&self) -> PolicySpec;
+    fn save(&self, save_replay: bool) -> AlgoState;
+    /// Restores what `save` wrote (the loop has already checked the kind and task).
+    fn restore(&mut self, loaded: &Loaded, state: &serde_json::Value) -> Result<()>;
+    /// Adds method-specific facts (teacher, replay size) to `meta.json`.
+    fn describe(&self, _meta: &mut RunMeta) {}
+}
+
+/// How a run was asked to go.
+pub struct RunOptions<C> {
+    /// The resolved config of a fresh run; `None` on resume (the run's own config is used).
+    pub config: Option<C>,
+    pub out_dir: PathBuf,
+    pub resume: bool,
+    /// On resume: a new `run.total_env_steps` (an explicit, recorded budget extension).
+    pub extend_total_env_steps: Option<u64>,
+    /// Builds the envs instead of the config's factory (tests with hand-made tasks).
+    pub factory: Option<EnvFactory>,
+    /// Stop as if interrupted (checkpoint, then return) once this many env steps are done.
+    pub stop_after_env_steps: Option<u64>,
+}
+
+impl<C> RunOptions<C> {
+    /// A fresh run of `config` into `out_dir`.
+    pub fn new(config: C, out_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            config: Some(config),
+            out_dir: out_dir.into(),
+            resume: false,
+            extend_total_env_steps: None,
+            factory: None,
+            stop_after_env_steps: None,
+        }
+    }
+
+    /// Continues the run in `run_dir` from its latest checkpoint, with its own config.
+    pub fn resume(run_dir: impl Into<PathBuf>) -> Self {
+        Self {
+            config: None,
+            out_dir: run_dir.into(),
+            resume: true,
+            extend_total_env_steps: None,
+            factory: None,
+            stop_after_env_steps: None,
+        }
+    }
+}
+
+/// Why a run stopped before its budget.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interruption {
+    /// SIGTERM or SIGINT (the signal number): checkpointed, resumable.
+    Signal(i32),
+    /// `stop_after_env_steps` (tests).
+    StopRequested,
+}
+
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub run_dir: PathBuf,
+    pub method: Method,
+    pub env_steps: u64,
+    pub updates: u64,
+    pub last_eval: Option<EvalResult>,
+    pub timers: PhaseTimers,
+    pub interrupted: Option<Interruption>,
+}
+
+impl RunSummary {
+    /// The line a stopped run prints.
+    pub fn interrupted_message(&self) -> Option<String> {
+        self.interrupted.map(|_| {
+            format!(
+                "interrupted at {} env steps; resume with `s2v train {} --resume {}`",
+                self.env_steps,
+                self.method,
+                self.run_dir.display()
+            )
+        })
+    }
+}
+
+/// The loop's counters and schedule positions: what a checkpoint carries to continue exactly.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopProgress {
+    pub env_steps: u64,
+    pub agent_steps: u64,
+    pub updates: u64,
+    pub next_log_at: u64,
+    pub next_eval_at: u64,
+    pub next_ckpt_at: u64,
+    pub train_episodes: u64,
+    pub pending_returns: Vec<f64>,
+    pub pending_lengths: Vec<f64>,
+    pub pending_success: Vec<f64>,
+    pub last_eval: Option<EvalResult>,
+    pub timers: PhaseTimers,
+}
+
+impl LoopProgress {
+    fn fresh(run: &RunConfig, eval: &EvalConfig) -> Self {
+        let at = |every: u64| if every == 0 { u64::MAX } else { every };
+        Self {
+            next_log_at: run.log_every.max(1),
+            next_eval_at: at(eval.every),
+            next_ckpt_at: at(run.checkpoint_every),
+            ..Default::default()
+        }
+    }
+}
+
+/// The sidecar's `training` part.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TrainingState<C> {
+    config: C,
+    progress: LoopProgress,
+    algorithm: serde_json::Value,
+}
+
+/// Moves a schedule point past `steps` in strides of `every` (at least 1).
+fn advance(next_at: &mut u64, steps: u64, every: u64) {
+    while *next_at <= steps {
+        *next_at = next_at.saturating_add(every.max(1));
+    }
+}
+
+/// Seed of the training envs built at env step `env_steps` (the seeding rule above).
+pub fn segment_seed(seed: u64, env_steps: u64) -> u64 {
+    s2v_envs::episode_seed(seed, usize::MAX, env_steps)
+}
+
+fn stop_flag() -> &'static (Arc<AtomicBool>, AtomicI32) {
+    static FLAG: OnceLock<(Arc<AtomicBool>, AtomicI32)> = OnceLock::new();
+    FLAG.get_or_init(|| (Arc::new(AtomicBool::new(false)), AtomicI32::new(0)))
+}
+
+/// Makes SIGTERM and SIGINT stop training gracefully: the loop finishes its current step,
+/// writes a checkpoint and returns [`Interruption::Signal`]. A second signal of the same kind
+/// while stopping ends the process at once (exit code 128 + signal). Call once (the CLI does).
+pub fn stop_on_signals() -> std::io::Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let (flag, _) = stop_flag();
+    for sig in [SIGTERM, SIGINT] {
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, flag.clone())?;
+        // Record which signal, then raise the flag the loop polls.
+        // SAFETY: the handler only stores to atomics, which is async-signal-safe.
+        unsafe {
+            signal_hook::low_level::register(sig, move || {
+                stop_flag().1.store(sig, Ordering::SeqCst);
+                stop_flag().0.store(true, Ordering::SeqCst);
+            })?;
+        }
+    }
+    Ok(())
+}
+
+/// The signal that asked the loop to stop, if any.
+fn stop_requested() -> Option<i32> {
+    let (flag, sig) = stop_flag();
+    flag.load(Ordering::SeqCst)
+        .then(|| sig.load(Ordering::SeqCst))
+}
+
+/// Reads the config and loop state of the run in `dir` from its latest checkpoint.
+fn open_resume<C: Serialize + DeserializeOwned>(
+    dir: &Path,
+    kind: CheckpointKind,
+) -> Result<(Loaded, TrainingState<C>)> {
+    let ckpt_dir = dir.join("checkpoints");
+    let sidecar_path = checkpoint::resolve(&ckpt_dir)
+        .with_context(|| format!("--resume {}: no checkpoint to resume from", dir.display()))?;
+    let sidecar = checkpoint::read_sidecar(&sidecar_path)?;
+    if sidecar.kind != kind {
+        bail!(
+            "--resume {}: this run is {}, not {} (use `s2v train {} --resume`)",
+            dir.display(),
+            sidecar.kind.describe(),
+            kind.describe(),
+            sidecar.kind.method()
+        );
+    }
+    if sidecar.training.is_null() {
+        bail!(
+            "--resume {}: its checkpoint {} was written by an older s2v and holds no \
+             training state; start a new run",
+            dir.display(),
+            sidecar_path.display()
+        );
+    }
+    let state: TrainingState<C> = serde_json::from_value(sidecar.training.clone())
+        .with_context(|| {
+            format!(
+                "--resume {}: the training state in {} does not fit this version",
+                dir.display(),
+                sidecar_path.display()
+            )
+        })?;
+    let loaded = Loaded::open(&sidecar_path)?;
+    Ok((loaded, state))
+}
+
+/// Runs `A` to its budget (or a signal) and returns what happened and the trained algorithm.
+pub fn run<A: Algorithm>(opts: RunOptions<A::Config>) -> Result<(RunSummary, A)>
+where
+    A::Config: Serialize + DeserializeOwned,
+{
+    let started = Instant::now();
+    let resumed = if opts.resume {
+        Some(open_resume::<A::Config>(&opts.out_dir, A::KIND)?)
+    } else {
+        None
+    };
+    let mut cfg = match (&resumed, &opts.config) {
+        (Some((_, state)), None) => state.config.clone(),
+        (None, Some(cfg)) => cfg.clone(),
+        (Some(_), Some(_)) => bail!("a resumed run uses its own config; pass none"),
+        (None, None) => bail!("a fresh run needs a config"),
+    };
+    let mut extended = false;
+    if let Some(total) = opts.extend_total_env_steps {
+        if resumed.is_none() {
+            bail!("a budget extension applies only to --resume");
+        }
+        if total != cfg.run().total_env_steps {
+            cfg.run_mut().total_env_steps = total;
+            extended = true;
+        }
+    }
+    cfg.validate()?;
+    if cfg.run().total_env_steps == 0 {
+        bail!("run.total_env_steps is 0: nothing to train");
+    }
+
+    let (rt, env_threads) = runtime::init_for_run(cfg.run()).map_err(anyhow::Error::msg)?;
+    let device = rt.torch_device;
+    let factory = opts.factory.clone().unwrap_or_else(|| cfg.factory());
+    let spec: TaskSpec = factory(0).context("building the task")?.spec().clone();
+    if spec.id != cfg.task() {
+        bail!(
+            "config is for task '{}' but the env is '{}'",
+            cfg.task(),
+            spec.id
+        );
+    }
+
+    let mut p = LoopProgress::fresh(cfg.run(), cfg.eval());
+    let mut run = match &resumed {
+        Some((loaded, state)) => {
+            loaded.sidecar.check_task(&spec, &loaded.sidecar_path)?;
+            p = state.progress.clone();
+            RunDir::resume(&opts.out_dir, p.env_steps)?
+        }
+        None => RunDir::create(&opts.out_dir)?,
+    };
+    runtime::seed_torch(cfg.run().seed, 0, 0);
+    let mut algo = A::build(
+        &cfg,
+        &BuildCtx {
+            device,
+            spec: &spec,
+            run_dir: &run.path,
+            resuming: resumed.is_some(),
+        },
+    )?;
+    let meta_now = |algo: &A, cfg: &A::Config| {
+        let mut meta = RunMeta {
+            method: A::Config::METHOD,
+            task: spec.clone(),
+            seed: cfg.run().seed,
+            total_env_steps: cfg.run().total_env_steps,
+            max_wall_s: cfg.run().max_wall_s,
+            teacher: None,
+            versions: VERSIONS.to_json(),
+            git_commit: git_commit(),
+            machine: machine_info(),
+            real_assets: serde_json::to_value(s2v_envs::maniskill::real_asset_dirs())
+                .unwrap_or_default(),
+            runtime: serde_json::to_value(&rt).unwrap_or_default(),
+            env_threads,
+            visual_preset: cfg.visual_preset(),
+            replay_bytes: 0,
+            started_unix: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0),
+        };
+        algo.describe(&mut meta);
+        meta
+    };
+    match &resumed {
+        Some((loaded, state)) => {
+            algo.restore(loaded, &state.algorithm)
+                .with_context(|| format!("restoring {}", loaded.sidecar_path.display()))?;
+            if extended {
+                // An explicit, recorded budget extension: config and meta say the new budget.
+                run.write_text("config.toml", &cfg.to_toml())?;
+                let mut meta = RunMeta::read(&run.path)?;
+                meta.total_env_steps = cfg.run().total_env_steps;
+                run.write_text("meta.json", &serde_json::to_string_pretty(&meta)?)?;
+                eprintln!(
+                    "extending {} to {} env steps",
+                    run.path.display(),
+                    cfg.run().total_env_steps
+                );
+            }
+        }
+        None => {
+            run.write_text("config.toml", &cfg.to_toml())?;
+            let meta = meta_now(&algo, &cfg);
+            run.write_text("meta.json", &serde_json::to_string_pretty(&meta)?)?;
+        }
+    }
+
+    let r = cfg.run().clone();
+    let (n, repeat) = (cfg.num_envs(), cfg.action_repeat());
+    let wall_before = p.timers.wall;
+    let wall_now = || wall_before + started.elapsed().as_secs_f64();
+    let mut progress = ProgressReporter::new(r.progress, r.total_env_steps, p.env_steps, r.log_every);
+    let build_envs = |steps: u64| VecEnv::new(factory.clone(), n, env_threads, segment_seed(r.seed, steps));
+    let mut envs = build_envs(p.env_steps)?;
+    let mut obs = envs.reset()?;
+    algo.on_reset(&obs)?;
+    let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
+    let mut interrupted = None;
+    let mut finished = r.budget_spent(p.env_steps, wall_now());
+
+    while !finished {
+        // Act, step every env, observe.
+        let t = Instant::now();
+        let ctx = StepCtx {
+            env_steps: p.env_steps,
+            finishing: false,
+            device,
+        };
+        runtime::seed_torch(r.seed, PHASE_ACT, p.env_steps);
+        let actions = algo.act(&obs, &ctx)?;
+        let act_s = t.elapsed().as_secs_f64();
+        let t_step = Instant::now();
+        let next = envs.step(&actions)?;
+        let step_s = t_step.elapsed().as_secs_f64();
+        p.env_steps += (n * repeat) as u64;
+        p.agent_steps += n as u64;
+        for e in &next.episodes {
+            p.train_episodes += 1;
+            p.pending_returns.push(e.episode_return);
+            p.pending_lengths.push(e.length as f64);
+            p.pending_success.push(e.success as u8 as f64);
+        }
+        let stop_signal = stop_requested();
+        finished = r.budget_spent(p.env_steps, wall_now());
+        let ctx = StepCtx {
+            env_steps: p.env_steps,
+            finishing: finished,
+            device,
+        };
+        let t_obs = Instant::now();
+        algo.observe(&obs, &actions, &next, &ctx)?;
+        obs = next;
+        let render_share = if obs.env_seconds > 0.0 {
+            (obs.render_seconds / obs.env_seconds).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        p.timers.render += step_s * render_share;
+        p.timers.collect += act_s + step_s * (1.0 - render_share) + t_obs.elapsed().as_secs_f64();
+
+        let t = Instant::now();
+        runtime::seed_torch(r.seed, PHASE_UPDATE, p.env_steps);
+        p.updates += algo.update(&ctx)?;
+        p.timers.update += t.elapsed().as_secs_f64();
+
+        let steps = p.env_steps;
+        let stopping = stop_signal.is_some() || (steps >= stop_at && !finished);
+        let eval_now = if steps >= p.next_eval_at || finished {
+            let t = Instant::now();
+            let e = crate::eval::evaluate_with(
+                factory.clone(),
+                cfg.eval().episodes,
+                env_threads,
+                r.seed.wrapping_add(cfg.eval().seed_offset),
+                &|b| algo.eval_action(b),
+            )?;
+            advance(&mut p.next_eval_at, steps, cfg.eval().every);
+            p.timers.eval += t.elapsed().as_secs_f64();
+            p.last_eval = Some(e.clone());
+            Some(e)
+        } else {
+            None
+        };
+        if steps >= p.next_log_at || eval_now.is_some() || finished || stopping {
+            p.timers.wall = wall_now();
+            let row = metrics_row(&cfg, &mut p, eval_now.as_ref(), &mut algo);
+            run.log(&row)?;
+            progress.update(&ProgressLine {
+                env_steps: steps,
+                updates: p.updates,
+                wall_s: p.timers.wall,
+                train_return: row.train_return,
+                eval_return: p.last_eval.as_ref().map(|e| e.mean_return),
+                eval_success: p.last_eval.as_ref().map(|e| e.success_rate),
+                losses: row.losses(),
+            });
+            advance(&mut p.next_log_at, steps, r.log_every);
+        }
+        if steps >= p.next_ckpt_at || finished || stopping {
+            let t = Instant::now();
+            advance(&mut p.next_ckpt_at, steps, r.checkpoint_every);
+            p.timers.wall = wall_now();
+            save(&run, &cfg, &spec, &algo, &p)?;
+            p.timers.checkpoint += t.elapsed().as_secs_f64();
+            if stopping {
+                interrupted = Some(match stop_signal {
+                    Some(sig) => Interruption::Signal(sig),
+                    None => Interruption::StopRequested,
+                });
+                break;
+            }
+            if !finished {
+                // The seeding rule: envs restart after every checkpoint, resumed or not.
+                envs = build_envs(steps)?;
+                obs = envs.reset()?;
+                algo.on_reset(&obs)?;
+            }
+        }
+    }
+    progress.finish();
+    p.timers.wall = wall_now();
+    Ok((
+        RunSummary {
+            run_dir: run.path.clone(),
+            method: A::Config::METHOD,
+            env_steps: p.env_steps,
+            updates: p.updates,
+            last_eval: p.last_eval.clone(),
+            timers: p.timers.clone(),
+            interrupted,
+        },
+        algo,
+    ))
+}
+
+fn metrics_row<A: Algorithm>(
+    cfg: &A::Config,
+    p: &mut LoopProgress,
+    eval: Option<&EvalResult>,
+    algo: &mut A,
+) -> MetricsRow {
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let t = &p.timers;
+    let mut row = MetricsRow {
+        task: cfg.task().to_string(),
+        method: Some(A::Config::METHOD),
+        seed: cfg.run().seed,
+        env_steps: p.env_steps,
+        agent_steps: p.agent_steps,
+        updates: p.updates,
+        wall_s: t.wall,
+        time_collect_s: t.collect,
+        time_update_s: t.update,
+        time_eval_s: t.eval,
+        time_render_s: t.render,
+        time_checkpoint_s: t.checkpoint,
+        train_episodes: p.train_episodes,
+        train_return: mean(&p.pending_returns),
+        train_length: mean(&p.pending_lengths),
+        train_success: mean(&p.pending_success),
+        ..Default::default()
+    };
+    p.pending_returns.clear();
+    p.pending_lengths.clear();
+    p.pending_success.clear();
+    if let Some(e) = eval {
+        row.set_eval(e);
+    }
+    algo.fill_row(&mut row);
+    row
+}
+
+fn save<A: Algorithm>(
+    run: &RunDir,
+    cfg: &A::Config,
+    spec: &TaskSpec,
+    algo: &A,
+    p: &LoopProgress,
+) -> Result<()>
+where
+    A::Config: Serialize,
+{
+    let state = algo.save(cfg.run().save_buffer);
+    let mut sidecar = Sidecar::new(A::KIND, spec, cfg.action_repeat(), algo.policy_spec());
+    sidecar.env_steps = p.env_steps;
+    sidecar.updates = p.updates;
+    sidecar.training = serde_json::to_value(TrainingState {
+        config: cfg,
+        progress: p.clone(),
+        algorithm: state.state,
+    })?;
+    checkpoint::write(
+        &run.checkpoints(),
+        sidecar,
+        &state.tensors,
+        state.replay.as_deref(),
+    )?;
+    Ok(())
+}
