@@ -3,9 +3,11 @@
 use std::path::Path;
 
 use s2v_exp::report::{write_report, ReportOptions};
+use s2v_learn::record::{Method, MetricsRow, RunMeta, TeacherInfo};
 use serde_json::json;
 
-/// Writes a run whose evaluation value rises linearly to `final_value` over `steps`.
+/// Writes a run whose evaluation value rises linearly to `final_value` over `steps`, through
+/// the typed records the trainers write.
 #[allow(clippy::too_many_arguments)]
 fn write_run(
     dir: &Path,
@@ -18,25 +20,56 @@ fn write_run(
     teacher: Option<(u64, f64)>,
 ) {
     std::fs::create_dir_all(dir).unwrap();
-    let mut meta =
-        json!({"kind": kind, "task": {"id": task, "reports_success": success}, "seed": seed});
-    if let Some((s, w)) = teacher {
-        meta["teacher"] = json!({"env_steps": s, "wall_s": w});
-    }
-    std::fs::write(dir.join("meta.json"), meta.to_string()).unwrap();
+    let method = Method::parse(kind).unwrap();
+    let mut spec = s2v_envs::make(task).unwrap().spec().clone();
+    spec.reports_success = success;
+    let meta = RunMeta {
+        method,
+        task: spec,
+        seed,
+        total_env_steps: steps,
+        max_wall_s: 0.0,
+        teacher: teacher.map(|(s, w)| TeacherInfo {
+            checkpoint: "teacher".into(),
+            method: Some(Method::Sac),
+            task: task.into(),
+            env_steps: s,
+            wall_s: w,
+        }),
+        versions: json!({}),
+        git_commit: "test".into(),
+        machine: json!({}),
+        real_assets: json!({}),
+        runtime: json!({}),
+        env_threads: 1,
+        visual_preset: None,
+        replay_bytes: 0,
+        started_unix: 0,
+    };
+    std::fs::write(dir.join("meta.json"), serde_json::to_string(&meta).unwrap()).unwrap();
     let mut lines = String::new();
     for i in 0..=20u64 {
         let env_steps = steps * i / 20;
         let frac = i as f64 / 20.0;
         let value = final_value * frac + seed as f64;
-        let mut line = json!({"env_steps": env_steps, "wall_s": env_steps as f64 / 50.0,
-            "time_collect_s": frac * 10.0, "time_update_s": frac * 20.0, "time_render_s": frac * 5.0, "time_eval_s": frac});
+        let mut row = MetricsRow {
+            task: task.into(),
+            method: Some(method),
+            seed,
+            env_steps,
+            wall_s: env_steps as f64 / 50.0,
+            time_collect_s: frac * 10.0,
+            time_update_s: frac * 20.0,
+            time_render_s: frac * 5.0,
+            time_eval_s: frac,
+            ..Default::default()
+        };
         if success {
-            line["eval_success"] = json!(value / 100.0);
+            row.eval_success = Some(value / 100.0);
         } else {
-            line["eval_return"] = json!(value);
+            row.eval_return = Some(value);
         }
-        lines.push_str(&line.to_string());
+        lines.push_str(&serde_json::to_string(&row).unwrap());
         lines.push('\n');
     }
     std::fs::write(dir.join("metrics.jsonl"), lines).unwrap();

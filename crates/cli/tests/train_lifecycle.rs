@@ -1,0 +1,301 @@
+//! The run loop seen from the command line, with real processes: SIGTERM checkpoints and exits
+//! with the conventional code and a resume line; a SIGKILLed DAgger and AAC resume from their
+//! last checkpoint and finish with each DAgger round logged once; loading a checkpoint of the
+//! wrong kind says what it is.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use s2v_learn::record::{read_metrics, MetricsRow};
+
+const TASK: &str = "dmc/cartpole-balance";
+
+fn s2v() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
+    c.env("OMP_WAIT_POLICY", "PASSIVE");
+    c
+}
+
+/// A tiny SAC teacher config as `--set`s.
+fn tiny_sac(total: u64) -> Vec<String> {
+    [
+        format!("run.total_env_steps={total}"),
+        "run.threads=1".into(),
+        "run.env_threads=1".into(),
+        "run.progress=false".into(),
+        "run.log_every=80".into(),
+        "run.checkpoint_every=320".into(),
+        "env.num_envs=2".into(),
+        "env.action_repeat=4".into(),
+        "network.actor.hidden=[16]".into(),
+        "network.critic.hidden=[16]".into(),
+        "sac.batch_size=16".into(),
+        "sac.learning_starts=80".into(),
+        "sac.training_freq=8".into(),
+        "eval.every=0".into(),
+        "eval.episodes=1".into(),
+    ]
+    .to_vec()
+}
+
+/// A tiny visual config (DAgger or AAC) as `--set`s.
+fn tiny_visual(total: u64, ckpt_every: u64) -> Vec<String> {
+    [
+        format!("run.total_env_steps={total}"),
+        "run.threads=1".into(),
+        "run.env_threads=1".into(),
+        "run.progress=false".into(),
+        "run.log_every=64".into(),
+        format!("run.checkpoint_every={ckpt_every}"),
+        "env.num_envs=2".into(),
+        "env.pixels.width=16".into(),
+        "env.pixels.height=16".into(),
+        "env.pixels.frame_stack=1".into(),
+        "eval.every=0".into(),
+        "eval.episodes=1".into(),
+    ]
+    .to_vec()
+}
+
+fn with_sets(c: &mut Command, sets: &[String]) {
+    for s in sets {
+        c.arg("--set").arg(s);
+    }
+}
+
+fn run_ok(c: &mut Command) -> Output {
+    let out = c.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{:?} failed: {}\n{}",
+        c,
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    out
+}
+
+fn rows(dir: &Path) -> Vec<MetricsRow> {
+    read_metrics(dir).unwrap().0
+}
+
+fn wait_for(what: &str, timeout: Duration, mut ok: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !ok() {
+        assert!(t.elapsed() < timeout, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn kill(child: &Child, sig: i32) {
+    // SAFETY: sending a signal to our own child process.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, sig) }, 0);
+}
+
+fn train_teacher(dir: &Path) -> PathBuf {
+    let out = dir.join("teacher");
+    let mut c = s2v();
+    c.args(["train", "sac", "--task", TASK, "--out"]).arg(&out);
+    with_sets(&mut c, &tiny_sac(320));
+    run_ok(&mut c);
+    out
+}
+
+#[test]
+fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sac");
+    let mut c = s2v();
+    c.args(["train", "sac", "--task", TASK, "--out"]).arg(&out);
+    // A budget far beyond the test: only the signal ends it.
+    let mut sets = tiny_sac(10_000_000);
+    sets.push("run.checkpoint_every=1000000".into());
+    with_sets(&mut c, &sets);
+    let child = c.stderr(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
+    wait_for("training rows", Duration::from_secs(60), || {
+        out.join("metrics.jsonl").is_file() && rows(&out).len() >= 3
+    });
+    kill(&child, libc::SIGTERM);
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(143), "{stderr}");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("interrupted at "))
+        .unwrap_or_else(|| panic!("no interruption line in {stderr}"));
+    assert!(
+        line.contains(&format!("s2v train sac --resume {}", out.display())),
+        "{line}"
+    );
+    // The checkpoint is at the step the message names, and so is the last metrics row.
+    let steps: u64 = line
+        .trim_start_matches("interrupted at ")
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let side = s2v_learn::checkpoint::read_sidecar(&out.join("checkpoints/latest.json")).unwrap();
+    assert_eq!(side.env_steps, steps);
+    let before = rows(&out);
+    assert_eq!(before.last().unwrap().env_steps, steps);
+
+    // Resume with a budget extension just past the stop: it finishes, keeping every row up to
+    // the stop exactly as written.
+    let mut c = s2v();
+    c.args(["train", "sac", "--resume"]).arg(&out);
+    c.args(["--set", &format!("run.total_env_steps={}", steps + 160)]);
+    run_ok(&mut c);
+    let after = rows(&out);
+    assert_eq!(&after[..before.len()], &before[..]);
+    assert_eq!(after.last().unwrap().env_steps, steps + 160);
+    assert!(after.last().unwrap().eval_return.is_some(), "final evaluation");
+    let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
+    assert_eq!(meta.total_env_steps, steps + 160, "the extension is recorded");
+
+    // Resume refuses flags that would change the run.
+    let out2 = s2v()
+        .args(["train", "sac", "--resume"])
+        .arg(&out)
+        .args(["--set", "sac.gamma=0.5"])
+        .output()
+        .unwrap();
+    assert!(!out2.status.success());
+    assert!(String::from_utf8_lossy(&out2.stderr).contains("sac.gamma=0.5"));
+}
+
+/// SIGKILLs `c` once its run has a checkpoint and at least one row after it.
+fn kill_after_checkpoint(c: &mut Command, out: &Path) -> u64 {
+    let mut child = c.stderr(Stdio::null()).stdout(Stdio::null()).spawn().unwrap();
+    let latest = out.join("checkpoints/latest.json");
+    let mut ckpt_steps = 0;
+    wait_for("a checkpoint and a row after it", Duration::from_secs(120), || {
+        if let Ok(side) = s2v_learn::checkpoint::read_sidecar(&latest) {
+            ckpt_steps = side.env_steps;
+            return rows(out).last().is_some_and(|r| r.env_steps > ckpt_steps);
+        }
+        false
+    });
+    kill(&child, libc::SIGKILL);
+    child.wait().unwrap();
+    ckpt_steps
+}
+
+#[test]
+fn dagger_and_aac_resume_after_a_kill_and_finish_with_each_round_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let teacher = train_teacher(tmp.path());
+
+    let dagger = tmp.path().join("dagger");
+    let mut sets = tiny_visual(4_000, 256);
+    sets.extend([
+        "student.encoder=\"tiny\"".to_string(),
+        "student.head.hidden=[16]".into(),
+        "dagger.n_collect=32".into(),
+        "dagger.batch_size=16".into(),
+        "dagger.learning_starts=32".into(),
+        "dagger.buffer_size=2000".into(),
+    ]);
+    let cmd = |resume: bool| {
+        let mut c = s2v();
+        if resume {
+            c.args(["train", "dagger", "--resume"]).arg(&dagger);
+        } else {
+            c.args(["train", "dagger", "--task", TASK, "--teacher"])
+                .arg(&teacher)
+                .arg("--out")
+                .arg(&dagger);
+            with_sets(&mut c, &sets);
+        }
+        c
+    };
+    let at = kill_after_checkpoint(&mut cmd(false), &dagger);
+    assert!(at > 0 && at < 4_000);
+    // No --teacher on resume: the run records its own.
+    run_ok(&mut cmd(true));
+    let r = rows(&dagger);
+    assert_eq!(r.last().unwrap().env_steps, 4_000);
+    let steps: Vec<u64> = r.iter().map(|r| r.env_steps).collect();
+    assert!(steps.windows(2).all(|w| w[0] < w[1]), "rows repeat: {steps:?}");
+    let rounds: Vec<u64> = std::fs::read_to_string(dagger.join("rounds.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["round"].as_u64().unwrap())
+        .collect();
+    let expected: Vec<u64> = (rounds[0]..rounds[0] + rounds.len() as u64).collect();
+    assert_eq!(rounds, expected, "each round once, in order");
+    // A different teacher is refused on resume.
+    let other = tmp.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let err = s2v()
+        .args(["train", "dagger", "--resume"])
+        .arg(&dagger)
+        .arg("--teacher")
+        .arg(dagger.join("checkpoints"))
+        .output()
+        .unwrap();
+    assert!(!err.status.success());
+
+    let aac = tmp.path().join("aac");
+    let mut sets = tiny_visual(2_000, 256);
+    sets.extend([
+        "actor.encoder=\"tiny\"".to_string(),
+        "actor.head.hidden=[16]".into(),
+        "critic.hidden=[16]".into(),
+        "sac.batch_size=16".into(),
+        "sac.learning_starts=64".into(),
+        "sac.training_freq=16".into(),
+        "sac.buffer_size=2000".into(),
+    ]);
+    let mut c = s2v();
+    c.args(["train", "aac", "--task", TASK, "--out"]).arg(&aac);
+    with_sets(&mut c, &sets);
+    kill_after_checkpoint(&mut c, &aac);
+    run_ok(s2v().args(["train", "aac", "--resume"]).arg(&aac));
+    let r = rows(&aac);
+    assert_eq!(r.last().unwrap().env_steps, 2_000);
+    assert!(r.windows(2).all(|w| w[0].env_steps < w[1].env_steps));
+}
+
+#[test]
+fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
+    let tmp = tempfile::tempdir().unwrap();
+    let teacher = train_teacher(tmp.path());
+    // A state teacher resumed as AAC, or used as a visual policy where a teacher is wanted.
+    let out = s2v()
+        .args(["train", "aac", "--resume"])
+        .arg(&teacher)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("is a state SAC teacher, not an AAC actor (visual policy)"),
+        "{err}"
+    );
+    let tiny = tmp.path().join("aac");
+    let mut c = s2v();
+    c.args(["train", "aac", "--task", TASK, "--out"]).arg(&tiny);
+    let mut sets = tiny_visual(128, 0);
+    sets.extend([
+        "actor.encoder=\"tiny\"".to_string(),
+        "actor.head.hidden=[8]".into(),
+        "critic.hidden=[8]".into(),
+        "sac.learning_starts=1000".into(),
+        "sac.buffer_size=500".into(),
+    ]);
+    with_sets(&mut c, &sets);
+    run_ok(&mut c);
+    let out = s2v()
+        .args(["train", "dagger", "--task", TASK, "--teacher"])
+        .arg(&tiny)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("is an AAC actor (visual policy), not a state SAC teacher"),
+        "{err}"
+    );
+}
