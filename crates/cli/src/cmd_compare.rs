@@ -289,7 +289,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "eval.every=1000",
         "eval.episodes=3",
         "run.log_every=500",
-        "run.checkpoint_every=0",
+        "run.checkpoint_every=8000",
     ]);
     set_dagger.extend(img.iter().cloned());
     let mut set_aac = sets(&[
@@ -305,7 +305,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "eval.every=2000",
         "eval.episodes=3",
         "run.log_every=1000",
-        "run.checkpoint_every=0",
+        "run.checkpoint_every=8000",
     ]);
     set_aac.extend(img.iter().cloned());
     let set_sac = sets(&[
@@ -318,7 +318,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "eval.every=2000",
         "eval.episodes=5",
         "run.log_every=1000",
-        "run.checkpoint_every=0",
+        "run.checkpoint_every=8000",
     ]);
     let note = format!(
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores: stage 1 (state SAC, \

@@ -81,7 +81,15 @@ pub fn resolve_config(
     sets: &[String],
 ) -> Result<SacConfig> {
     let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
-    overlay(cfg, task, file, seed, sets, |c| &mut c.run.seed, |c| &c.task)
+    overlay(
+        cfg,
+        task,
+        file,
+        seed,
+        sets,
+        |c| &mut c.run.seed,
+        |c| &c.task,
+    )
 }
 
 /// Applies `--config FILE`, `--seed` and `--set`s over a preset, refusing a file or `--set`
@@ -154,13 +162,20 @@ fn resume_extension(a: &SacArgs) -> Result<Option<u64>> {
     Ok(extension)
 }
 
-fn options<C>(a: &SacArgs, kind: &str, fresh: impl FnOnce() -> Result<(C, String, u64)>) -> Result<Option<RunOptions<C>>>
+fn options<C>(
+    a: &SacArgs,
+    kind: &str,
+    fresh: impl FnOnce() -> Result<(C, String, u64)>,
+) -> Result<Option<RunOptions<C>>>
 where
     C: TomlConfig,
 {
     if let Some(dir) = &a.resume {
         if a.print_config {
-            bail!("--print-config with --resume: the config is {}", dir.join("config.toml").display());
+            bail!(
+                "--print-config with --resume: the config is {}",
+                dir.join("config.toml").display()
+            );
         }
         let mut o = RunOptions::resume(dir.clone());
         o.extend_total_env_steps = resume_extension(a)?;
@@ -264,10 +279,19 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         // The student repeats each action as long as the teacher did, so that every label is
         // the teacher's action for exactly that control interval; `--set` still wins.
         let repeat = s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
-        let mut preset = s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
+        let mut preset =
+            s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
         preset.env.pixels.action_repeat = repeat;
         preset.teacher = teacher.display().to_string();
-        let cfg = overlay(preset, task, common.config.as_ref(), common.seed, &common.set, |c| &mut c.run.seed, |c| &c.task)?;
+        let cfg = overlay(
+            preset,
+            task,
+            common.config.as_ref(),
+            common.seed,
+            &common.set,
+            |c| &mut c.run.seed,
+            |c| &c.task,
+        )?;
         let (t, s) = (cfg.task.clone(), cfg.run.seed);
         Ok((cfg, t, s))
     })?
@@ -289,7 +313,15 @@ fn aac(a: SacArgs) -> Result<()> {
     let Some(o) = options(&a, "aac", || {
         let task = a.task.as_deref().expect("clap requires --task");
         let preset = s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-        let cfg = overlay(preset, task, a.config.as_ref(), a.seed, &a.set, |c: &mut AacConfig| &mut c.run.seed, |c| &c.task)?;
+        let cfg = overlay(
+            preset,
+            task,
+            a.config.as_ref(),
+            a.seed,
+            &a.set,
+            |c: &mut AacConfig| &mut c.run.seed,
+            |c| &c.task,
+        )?;
         let (t, s) = (cfg.task.clone(), cfg.run.seed);
         Ok((cfg, t, s))
     })?

@@ -112,7 +112,11 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
     let mut sets = tiny_sac(10_000_000);
     sets.push("run.checkpoint_every=1000000".into());
     with_sets(&mut c, &sets);
-    let child = c.stderr(Stdio::piped()).stdout(Stdio::piped()).spawn().unwrap();
+    let child = c
+        .stderr(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
     wait_for("training rows", Duration::from_secs(60), || {
         out.join("metrics.jsonl").is_file() && rows(&out).len() >= 3
     });
@@ -150,9 +154,16 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
     let after = rows(&out);
     assert_eq!(&after[..before.len()], &before[..]);
     assert_eq!(after.last().unwrap().env_steps, steps + 160);
-    assert!(after.last().unwrap().eval_return.is_some(), "final evaluation");
+    assert!(
+        after.last().unwrap().eval_return.is_some(),
+        "final evaluation"
+    );
     let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
-    assert_eq!(meta.total_env_steps, steps + 160, "the extension is recorded");
+    assert_eq!(
+        meta.total_env_steps,
+        steps + 160,
+        "the extension is recorded"
+    );
 
     // Resume refuses flags that would change the run.
     let out2 = s2v()
@@ -167,16 +178,24 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
 
 /// SIGKILLs `c` once its run has a checkpoint and at least one row after it.
 fn kill_after_checkpoint(c: &mut Command, out: &Path) -> u64 {
-    let mut child = c.stderr(Stdio::null()).stdout(Stdio::null()).spawn().unwrap();
+    let mut child = c
+        .stderr(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
     let latest = out.join("checkpoints/latest.json");
     let mut ckpt_steps = 0;
-    wait_for("a checkpoint and a row after it", Duration::from_secs(120), || {
-        if let Ok(side) = s2v_learn::checkpoint::read_sidecar(&latest) {
-            ckpt_steps = side.env_steps;
-            return rows(out).last().is_some_and(|r| r.env_steps > ckpt_steps);
-        }
-        false
-    });
+    wait_for(
+        "a checkpoint and a row after it",
+        Duration::from_secs(120),
+        || {
+            if let Ok(side) = s2v_learn::checkpoint::read_sidecar(&latest) {
+                ckpt_steps = side.env_steps;
+                return rows(out).last().is_some_and(|r| r.env_steps > ckpt_steps);
+            }
+            false
+        },
+    );
     kill(&child, libc::SIGKILL);
     child.wait().unwrap();
     ckpt_steps
@@ -217,11 +236,18 @@ fn dagger_and_aac_resume_after_a_kill_and_finish_with_each_round_once() {
     let r = rows(&dagger);
     assert_eq!(r.last().unwrap().env_steps, 4_000);
     let steps: Vec<u64> = r.iter().map(|r| r.env_steps).collect();
-    assert!(steps.windows(2).all(|w| w[0] < w[1]), "rows repeat: {steps:?}");
+    assert!(
+        steps.windows(2).all(|w| w[0] < w[1]),
+        "rows repeat: {steps:?}"
+    );
     let rounds: Vec<u64> = std::fs::read_to_string(dagger.join("rounds.jsonl"))
         .unwrap()
         .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["round"].as_u64().unwrap())
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["round"]
+                .as_u64()
+                .unwrap()
+        })
         .collect();
     let expected: Vec<u64> = (rounds[0]..rounds[0] + rounds.len() as u64).collect();
     assert_eq!(rounds, expected, "each round once, in order");

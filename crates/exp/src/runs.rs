@@ -59,7 +59,10 @@ pub fn load_run(dir: &Path) -> Result<RunRecord> {
     let (mut total, mut wall) = (0u64, 0.0f64);
     let mut phases = Phases::new();
     for row in &rows {
-        if row.task != meta.task.id || row.seed != meta.seed || row.method.is_some_and(|m| m != meta.method) {
+        if row.task != meta.task.id
+            || row.seed != meta.seed
+            || row.method.is_some_and(|m| m != meta.method)
+        {
             bail!(
                 "{}: a row for {} seed {} does not belong to this run ({} {} seed {})",
                 s2v_learn::record::metrics_path(dir).display(),

@@ -24,7 +24,9 @@ use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::image_replay::{ImageBatch, ImageReplay};
 use crate::nets::{ActionSample, Activation, MlpConfig, Params, SquashedGaussian, TwinCritic};
 use crate::record::{Method, MetricsRow, RunMeta};
-use crate::run_loop::{AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig};
+use crate::run_loop::{
+    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+};
 use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
@@ -265,8 +267,20 @@ impl Aac {
     /// The agent alone (for tests of what each network sees).
     pub fn agent(cfg: &AacConfig, spec: &TaskSpec, device: Device) -> Result<SacAgent<PixelActor>> {
         let actor = PixelActor::new(cfg, spec, device)?;
-        let critic = TwinCritic::new(spec.state_dim, spec.action_dim, &cfg.critic, cfg.run.seed, device);
-        Ok(SacAgent::from_parts(actor, critic, &cfg.sac, spec.action_dim, device))
+        let critic = TwinCritic::new(
+            spec.state_dim,
+            spec.action_dim,
+            &cfg.critic,
+            cfg.run.seed,
+            device,
+        );
+        Ok(SacAgent::from_parts(
+            actor,
+            critic,
+            &cfg.sac,
+            spec.action_dim,
+            device,
+        ))
     }
 }
 
@@ -275,7 +289,12 @@ impl Algorithm for Aac {
     const KIND: CheckpointKind = CheckpointKind::AacActor;
 
     fn build(cfg: &AacConfig, ctx: &BuildCtx) -> Result<Self> {
-        let replay = open_image_replay(&cfg.env.pixels, ctx.spec, cfg.sac.buffer_size, cfg.env.num_envs)?;
+        let replay = open_image_replay(
+            &cfg.env.pixels,
+            ctx.spec,
+            cfg.sac.buffer_size,
+            cfg.env.num_envs,
+        )?;
         Ok(Self {
             agent: Self::agent(cfg, ctx.spec, ctx.device)?,
             replay,
@@ -303,7 +322,10 @@ impl Algorithm for Aac {
             }
             return Ok(out);
         }
-        let pixels = obs.pixels.as_ref().context("AAC needs pixel observations")?;
+        let pixels = obs
+            .pixels
+            .as_ref()
+            .context("AAC needs pixel observations")?;
         let x = observations_to_input(pixels, ctx.device);
         Ok(Vec::try_from(
             self.agent
@@ -314,7 +336,13 @@ impl Algorithm for Aac {
         )?)
     }
 
-    fn observe(&mut self, _obs: &BatchStep, actions: &[f64], next: &BatchStep, _: &StepCtx) -> Result<()> {
+    fn observe(
+        &mut self,
+        _obs: &BatchStep,
+        actions: &[f64],
+        next: &BatchStep,
+        _: &StepCtx,
+    ) -> Result<()> {
         let taken: Vec<f32> = actions.iter().map(|&x| x as f32).collect();
         self.replay.push_batch(next, &taken, 0)?;
         Ok(())
@@ -347,7 +375,8 @@ impl Algorithm for Aac {
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
         let pixels = obs.pixels.as_ref().expect("AAC evaluates on pixels");
-        self.agent.act(&observations_to_input(pixels, self.agent.device), true)
+        self.agent
+            .act(&observations_to_input(pixels, self.agent.device), true)
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
@@ -387,8 +416,11 @@ impl Algorithm for Aac {
             .map_err(|r| loaded.corrupt(r))?;
         let s: AacState = serde_json::from_value(state.clone())?;
         self.next_burst_at = s.next_burst_at;
-        self.rng
-            .set_word_pos(s.rng_word_pos.parse().map_err(|e| anyhow::anyhow!("rng position: {e}"))?);
+        self.rng.set_word_pos(
+            s.rng_word_pos
+                .parse()
+                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
+        );
         self.last = s.last;
         Ok(())
     }

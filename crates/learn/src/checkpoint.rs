@@ -79,7 +79,10 @@ impl CheckpointKind {
         }
     }
     pub fn is_state_policy(self) -> bool {
-        matches!(self, CheckpointKind::SacTeacher | CheckpointKind::PpoTeacher)
+        matches!(
+            self,
+            CheckpointKind::SacTeacher | CheckpointKind::PpoTeacher
+        )
     }
 }
 

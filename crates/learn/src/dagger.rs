@@ -39,7 +39,9 @@ use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::image_replay::ImageReplay;
 use crate::nets::{Activation, MlpConfig};
 use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
-use crate::run_loop::{AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig};
+use crate::run_loop::{
+    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
     observations_to_input, open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualPolicy,
@@ -230,9 +232,9 @@ pub fn teacher_totals(teacher: &PolicyCheckpoint) -> Result<(u64, f64)> {
     match run.filter(|r| crate::record::metrics_path(r).is_file()) {
         Some(r) => {
             let (rows, _) = crate::record::read_metrics(r)?;
-            let last = rows.last().with_context(|| {
-                format!("the teacher run {} has no metrics rows", r.display())
-            })?;
+            let last = rows
+                .last()
+                .with_context(|| format!("the teacher run {} has no metrics rows", r.display()))?;
             Ok((last.env_steps, last.wall_s))
         }
         None => {
@@ -312,10 +314,19 @@ impl Dagger {
         for _ in 0..max_updates {
             let b = match d.buffer {
                 BufferMode::OffPolicy => self.replay.sample(d.batch_size, &mut self.rng),
-                BufferMode::OnPolicy => self.replay.sample_round(d.batch_size, round, &mut self.rng),
+                BufferMode::OnPolicy => {
+                    self.replay.sample_round(d.batch_size, round, &mut self.rng)
+                }
             };
             let device = self.student.params.tensors()[0].device();
-            let x = pixels_to_input(&b.obs_rgb, &b.obs_depth_m, d.batch_size, pix.height, pix.width, device);
+            let x = pixels_to_input(
+                &b.obs_rgb,
+                &b.obs_depth_m,
+                d.batch_size,
+                pix.height,
+                pix.width,
+                device,
+            );
             let target = Tensor::from_slice(&b.actions)
                 .reshape([d.batch_size as i64, self.spec.action_dim as i64])
                 .to_device(device);
@@ -404,19 +415,38 @@ impl Algorithm for Dagger {
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.spec.state_dim;
         tch::no_grad(|| {
-            let pixels = obs.pixels.as_ref().context("DAgger needs pixel observations")?;
+            let pixels = obs
+                .pixels
+                .as_ref()
+                .context("DAgger needs pixel observations")?;
             let x = observations_to_input(pixels, ctx.device);
-            let actions: Vec<f64> =
-                Vec::try_from(self.student.act(&x).to_kind(Kind::Double).to_device(tch::Device::Cpu).flatten(0, -1))?;
-            let states = Tensor::from_slice(&obs.states).reshape([n as i64, self.spec.state_dim as i64]);
+            let actions: Vec<f64> = Vec::try_from(
+                self.student
+                    .act(&x)
+                    .to_kind(Kind::Double)
+                    .to_device(tch::Device::Cpu)
+                    .flatten(0, -1),
+            )?;
+            let states =
+                Tensor::from_slice(&obs.states).reshape([n as i64, self.spec.state_dim as i64]);
             self.labels = Vec::try_from(
-                self.teacher.label(&states).to_kind(Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1),
+                self.teacher
+                    .label(&states)
+                    .to_kind(Kind::Float)
+                    .to_device(tch::Device::Cpu)
+                    .flatten(0, -1),
             )?;
             Ok(actions)
         })
     }
 
-    fn observe(&mut self, _obs: &BatchStep, _a: &[f64], next: &BatchStep, _: &StepCtx) -> Result<()> {
+    fn observe(
+        &mut self,
+        _obs: &BatchStep,
+        _a: &[f64],
+        next: &BatchStep,
+        _: &StepCtx,
+    ) -> Result<()> {
         let round = (self.stats.rounds + 1) as u32;
         self.replay.push_batch(next, &self.labels, round)?;
         let n = next.states.len() / self.spec.state_dim;
@@ -511,7 +541,11 @@ impl Algorithm for Dagger {
             .load_state("opt", &|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;
         self.rng.set_word_pos(
-            saved.stats.rng_word_pos.parse().map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
+            saved
+                .stats
+                .rng_word_pos
+                .parse()
+                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
         );
         self.stats = saved.stats;
         self.collected = saved.collected;

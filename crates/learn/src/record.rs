@@ -378,7 +378,10 @@ mod tests {
         let err = parse_rows(&format!("{text}\n{misspelt}\n"), Path::new("m.jsonl"))
             .unwrap_err()
             .to_string();
-        assert!(err.contains("m.jsonl line 2") && err.contains("updatse"), "{err}");
+        assert!(
+            err.contains("m.jsonl line 2") && err.contains("updatse"),
+            "{err}"
+        );
         let missing = text.replace("\"seed\":3,", "");
         let err = parse_rows(&format!("{missing}\n"), Path::new("m.jsonl"))
             .unwrap_err()

@@ -319,8 +319,8 @@ fn open_resume<C: Serialize + DeserializeOwned>(
             sidecar_path.display()
         );
     }
-    let state: TrainingState<C> = serde_json::from_value(sidecar.training.clone())
-        .with_context(|| {
+    let state: TrainingState<C> =
+        serde_json::from_value(sidecar.training.clone()).with_context(|| {
             format!(
                 "--resume {}: the training state in {} does not fit this version",
                 dir.display(),
@@ -447,8 +447,10 @@ where
     let (n, repeat) = (cfg.num_envs(), cfg.action_repeat());
     let wall_before = p.timers.wall;
     let wall_now = || wall_before + started.elapsed().as_secs_f64();
-    let mut progress = ProgressReporter::new(r.progress, r.total_env_steps, p.env_steps, r.log_every);
-    let build_envs = |steps: u64| VecEnv::new(factory.clone(), n, env_threads, segment_seed(r.seed, steps));
+    let mut progress =
+        ProgressReporter::new(r.progress, r.total_env_steps, p.env_steps, r.log_every);
+    let build_envs =
+        |steps: u64| VecEnv::new(factory.clone(), n, env_threads, segment_seed(r.seed, steps));
     let mut envs = build_envs(p.env_steps)?;
     let mut obs = envs.reset()?;
     algo.on_reset(&obs)?;

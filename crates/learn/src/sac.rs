@@ -266,7 +266,11 @@ impl<A: SacActor> SacAgent<A> {
             tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(self.device)));
         }
         let la = get("log_alpha", &[1])?;
-        tch::no_grad(|| self.log_alpha.shallow_clone().copy_(&la.to_device(self.device)));
+        tch::no_grad(|| {
+            self.log_alpha
+                .shallow_clone()
+                .copy_(&la.to_device(self.device))
+        });
         self.actor_opt.load_state("opt.actor", get)?;
         self.critic_opt.load_state("opt.critic", get)?;
         self.alpha_opt.load_state("opt.alpha", get)?;

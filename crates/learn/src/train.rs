@@ -21,7 +21,9 @@ use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{EvalConfig, RunConfig, SacConfig};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::replay::ReplayBuffer;
-use crate::run_loop::{AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig};
+use crate::run_loop::{
+    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+};
 use crate::sac::{AgentShape, SacAgent, UpdateStats};
 
 /// The registry's task with the configured action repeat, state only.
@@ -136,7 +138,13 @@ impl Algorithm for SacTeacher {
         Ok(a.into_iter().map(f64::from).collect())
     }
 
-    fn observe(&mut self, obs: &BatchStep, actions: &[f64], next: &BatchStep, _: &StepCtx) -> Result<()> {
+    fn observe(
+        &mut self,
+        obs: &BatchStep,
+        actions: &[f64],
+        next: &BatchStep,
+        _: &StepCtx,
+    ) -> Result<()> {
         let (sd, ad) = (self.state_dim, self.action_low.len());
         let n = obs.states.len() / sd;
         let actions: Vec<f32> = actions.iter().map(|&a| a as f32).collect();
@@ -227,8 +235,11 @@ impl Algorithm for SacTeacher {
         let s: SacState = serde_json::from_value(state.clone())?;
         self.next_burst_at = s.next_burst_at;
         self.bursts = s.bursts;
-        self.rng
-            .set_word_pos(s.rng_word_pos.parse().map_err(|e| anyhow::anyhow!("rng position: {e}"))?);
+        self.rng.set_word_pos(
+            s.rng_word_pos
+                .parse()
+                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
+        );
         self.last = s.last;
         Ok(())
     }

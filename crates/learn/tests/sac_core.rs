@@ -6,10 +6,12 @@ mod common;
 use common::{tiny_config, two_state_factory, two_state_spec, Ending};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2v_learn::checkpoint::{self, CheckpointError, CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec, Sidecar};
-use s2v_learn::run_loop::RunOptions;
+use s2v_learn::checkpoint::{
+    self, CheckpointError, CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec, Sidecar,
+};
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig, TwinCritic};
 use s2v_learn::replay::ReplayBuffer;
+use s2v_learn::run_loop::RunOptions;
 use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};
 use s2v_learn::toml_config::TomlConfig;
 use s2v_learn::train::train;
@@ -308,10 +310,10 @@ fn a_wall_clock_budget_ends_the_run_like_its_step_budget() {
     cfg.eval.every = 0;
     cfg.eval.episodes = 1;
     let summary = train({
-            let mut o = RunOptions::new(cfg, dir.path().to_path_buf());
-            o.factory = Some(two_state_factory(Ending::Truncate));
-            o
-        })
+        let mut o = RunOptions::new(cfg, dir.path().to_path_buf());
+        o.factory = Some(two_state_factory(Ending::Truncate));
+        o
+    })
     .unwrap();
     assert!(summary.interrupted.is_none());
     assert!(summary.timers.wall >= 1.0 && summary.timers.wall < 30.0);

@@ -7,9 +7,9 @@ use s2v_learn::aac::{train_aac, Aac, AacConfig};
 use s2v_learn::checkpoint::{self, CheckpointKind, PolicyCheckpoint, PolicySpec, Sidecar};
 use s2v_learn::config::{NetworkConfig, SacConfig};
 use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig};
-use s2v_learn::run_loop::RunOptions;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig};
+use s2v_learn::run_loop::RunOptions;
 use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
 use tch::{Device, Kind, Tensor};
 
@@ -132,7 +132,11 @@ fn dagger_student_learns_to_copy_a_fixed_teacher() {
     let teacher = write_teacher(&tmp.path().join("teacher"), &task);
     let out = tmp.path().join("dagger");
     let cfg = tiny_dagger(&task, 2400);
-    let summary = train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
+    let summary = train_dagger(RunOptions::new(
+        with_teacher(cfg.clone(), &teacher),
+        out.clone(),
+    ))
+    .unwrap();
     assert!(
         summary.1.last_bc_loss < 0.02,
         "final BC loss {}",
@@ -175,7 +179,11 @@ fn early_stop_fires_under_the_threshold_and_never_before_one_update() {
     let mut cfg = tiny_dagger(&task, 640);
     cfg.dagger.bc_threshold = 1e9;
     let out = tmp.path().join("stop");
-    train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
+    train_dagger(RunOptions::new(
+        with_teacher(cfg.clone(), &teacher),
+        out.clone(),
+    ))
+    .unwrap();
     let r = rounds(&out);
     assert!(!r.is_empty());
     assert!(r.iter().all(|x| x["updates_taken"] == 1), "{r:?}");
@@ -186,7 +194,11 @@ fn early_stop_fires_under_the_threshold_and_never_before_one_update() {
         cfg.dagger.early_stop = early_stop;
         cfg.dagger.buffer = BufferMode::OnPolicy;
         let out = tmp.path().join(name);
-        train_dagger(RunOptions::new(with_teacher(cfg.clone(), &teacher), out.clone())).unwrap();
+        train_dagger(RunOptions::new(
+            with_teacher(cfg.clone(), &teacher),
+            out.clone(),
+        ))
+        .unwrap();
         let r = rounds(&out);
         assert!(
             r.iter()
