@@ -227,10 +227,20 @@ pub struct ReportArgs {
     title: String,
     #[arg(long, default_value = "")]
     scale_note: String,
+    /// Write only the tidy CSV (one row per task, method, seed and evaluation point) to
+    /// OUT/runs.csv, for rliable or pandas; the full report writes the same file too.
+    #[arg(long)]
+    csv: bool,
 }
 
 pub fn report(a: ReportArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.dir.join("report"));
+    if a.csv {
+        let path = out.join("runs.csv");
+        let rows = s2v_exp::report::write_csv(&a.dir, &path)?;
+        println!("{rows} evaluation points: {}", path.display());
+        return Ok(());
+    }
     let note = if a.scale_note.is_empty() {
         default_scale_note()
     } else {
@@ -245,7 +255,7 @@ pub fn report(a: ReportArgs) -> Result<()> {
         },
     )?;
     println!(
-        "report of {} runs over {} tasks: {} (and index.html)",
+        "report of {} runs over {} tasks: {} (and index.html, runs.csv; figures as SVG, PNG, PDF)",
         s.runs,
         s.tasks.len(),
         out.join("report.md").display()

@@ -8,3 +8,4 @@ pub mod plots;
 pub mod presets;
 pub mod report;
 pub mod runs;
+pub mod stats;

@@ -1,5 +1,17 @@
-//! `s2v report DIR`: a self-contained report (Markdown, SVG/PNG figures, an HTML page that
-//! embeds them) from the run directories under `DIR`.
+//! `s2v report DIR`: a self-contained report (Markdown, SVG/PNG/PDF figures, an HTML page that
+//! embeds them, `summary.json` and a tidy `runs.csv`) from the run directories under `DIR`.
+//!
+//! The recommendation compares what a user cares about, and only claims what the seeds show:
+//! * **Final performance** is each run's asymptotic value divided by a *common* baseline: the
+//!   teacher's (state SAC's) mean asymptotic value on that task, or, without teacher runs, the
+//!   task's maximum (100% success, DMC return 1000).
+//! * **Wall-clock to a common threshold**: the first evaluation reaching 90% of that baseline,
+//!   S2V counting stage 1 + stage 2.
+//! * A method is named better only when the two Student-t 95% CIs do not overlap; otherwise the
+//!   report says "no significant difference at n seeds".
+//!
+//! Across tasks it adds rliable's aggregates (see [`crate::stats`]): the IQM and mean with
+//! stratified-bootstrap CIs, performance profiles and P(S2V > AAC).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -9,12 +21,13 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use crate::metrics::{
-    self, asymptotic, difficulty, interpolate, mean_ci95, offset_curve, time_to_fraction,
-    Difficulty, EvalPoint, Interval, ASYMPTOTIC_WINDOW, EASY_THRESHOLD_STEPS, REACH_FRACTION,
+    asymptotic, difficulty, interpolate, mean_ci95, offset_curve, time_to_fraction, Difficulty,
+    EvalPoint, Interval, ASYMPTOTIC_WINDOW, EASY_THRESHOLD_STEPS, REACH_FRACTION,
 };
 use crate::paper::paper_result;
-use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, PALETTE};
+use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, StackRow, PALETTE};
 use crate::runs::{find_runs, Method, RunRecord};
+use crate::stats::{self, BootstrapCi, BOOTSTRAP_REPS, BOOTSTRAP_SEED};
 
 /// What the report says about its own scale.
 #[derive(Clone, Debug, Default)]
@@ -22,6 +35,55 @@ pub struct ReportOptions {
     pub title: String,
     /// One paragraph on the budget (steps, image size, encoder, machine) of the runs.
     pub scale_note: String,
+}
+
+/// What a task's scores are divided by before methods are compared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaselineSource {
+    /// The mean asymptotic performance of the task's state-SAC (teacher) runs.
+    Teacher,
+    /// 100% success or DMC return 1000 (no teacher runs, or a teacher that scored ≤ 0).
+    TaskMaximum,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Baseline {
+    pub source: BaselineSource,
+    /// In the task's unit.
+    pub value: f64,
+}
+
+impl Baseline {
+    fn phrase(&self) -> &'static str {
+        match self.source {
+            BaselineSource::Teacher => "the teacher's final performance",
+            BaselineSource::TaskMaximum => "the task's maximum",
+        }
+    }
+}
+
+/// One seed of one method on one task.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    /// Asymptotic performance in the task's unit.
+    pub asymptotic: f64,
+    /// Success rate or return / 1000.
+    pub normalised: f64,
+    /// `asymptotic / baseline`.
+    pub of_baseline: f64,
+    /// Env steps and wall-clock of the whole run, S2V counting stage 1 + 2.
+    pub env_steps: u64,
+    pub wall_s: f64,
+    /// First evaluation at ≥ 90% of the baseline (counted as above); `None` if never.
+    pub reach_env_steps: Option<u64>,
+    pub reach_wall_s: Option<f64>,
+    /// Seconds per phase summing to `wall_s` (S2V: `stage 1` is the teacher's whole run;
+    /// `other` is wall-clock no phase timer accounted for).
+    pub phases: BTreeMap<String, f64>,
+    /// True when no evaluation point fell in the last 3% of env steps (the last was used).
+    pub window_fallback: bool,
 }
 
 /// Per-method results of one task.
@@ -33,16 +95,31 @@ pub struct MethodResult {
     pub asymptotic: Interval,
     /// Normalised (success rate or return / 1000).
     pub normalised: Interval,
+    /// Asymptotic performance as a fraction of the task's baseline.
+    pub of_baseline: Interval,
     /// Mean env steps and wall-clock, counting stage 1 for S2V.
     pub env_steps: f64,
     pub wall_s: f64,
-    /// Mean time to reach 90% of the method's own asymptotic performance.
-    pub reach_env_steps: Option<f64>,
-    pub reach_wall_s: Option<f64>,
-    /// Mean seconds per phase (S2V: stage 1 + stage 2).
+    /// Seeds that reached 90% of the baseline, and the times of those that did.
+    pub reached: usize,
+    pub reach_env_steps: Option<Interval>,
+    pub reach_wall_s: Option<Interval>,
+    /// Mean seconds per phase (see `SeedResult::phases`).
     pub phases: BTreeMap<String, f64>,
     /// True when some seed's asymptotic window held no evaluation point.
     pub window_fallback: bool,
+    pub per_seed: Vec<SeedResult>,
+}
+
+/// The recommendation for one task, as data (for tests and `summary.json`) and as a sentence.
+#[derive(Clone, Debug, Serialize)]
+pub struct Verdict {
+    /// The method whose final performance is higher with non-overlapping 95% CIs.
+    pub final_winner: Option<Method>,
+    /// The method that reaches the common threshold sooner in wall-clock, significantly (or
+    /// that reaches it in every seed while the other never does).
+    pub faster: Option<Method>,
+    pub text: String,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -51,14 +128,48 @@ pub struct TaskResult {
     pub benchmark: String,
     pub unit: String,
     pub difficulty: Difficulty,
+    pub baseline: Baseline,
+    /// 90% of the baseline, in the task's unit.
+    pub threshold: f64,
     pub methods: Vec<MethodResult>,
-    pub recommendation: String,
+    pub verdict: Verdict,
+}
+
+impl TaskResult {
+    pub fn method(&self, m: Method) -> Option<&MethodResult> {
+        self.methods.iter().find(|r| r.method == m)
+    }
+}
+
+/// rliable-style aggregates of one method over the tasks both S2V and AAC were run on.
+#[derive(Clone, Debug, Serialize)]
+pub struct MethodAggregate {
+    pub method: Method,
+    pub runs: usize,
+    /// Over normalised scores (success rate or return / 1000), runs of all tasks pooled.
+    pub mean: Option<BootstrapCi>,
+    pub iqm: Option<BootstrapCi>,
+    /// Fraction of runs with normalised score > τ, at `Aggregates::taus`.
+    pub profile: Option<Vec<BootstrapCi>>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Aggregates {
+    /// Tasks with both S2V and AAC runs: the only ones aggregated.
+    pub tasks: Vec<String>,
+    pub methods: Vec<MethodAggregate>,
+    /// P(S2V > AAC): per task over all seed pairs, averaged over tasks.
+    pub p_s2v_over_aac: Option<BootstrapCi>,
+    pub taus: Vec<f64>,
+    pub bootstrap_reps: usize,
+    pub bootstrap_seed: u64,
 }
 
 #[derive(Clone, Debug, Serialize)]
 pub struct ReportSummary {
     pub out_dir: PathBuf,
     pub tasks: Vec<TaskResult>,
+    pub aggregates: Aggregates,
     pub runs: usize,
 }
 
@@ -75,6 +186,23 @@ fn slug(task: &str) -> String {
     task.replace(['/', ' '], "_")
 }
 
+/// The paper's cross-benchmark scale: 100 (success, in percent) or DMC return 1000.
+fn task_maximum(reports_success: bool) -> f64 {
+    if reports_success {
+        100.0
+    } else {
+        1000.0
+    }
+}
+
+fn short_name(m: Method) -> &'static str {
+    match m {
+        Method::Dagger => "S2V",
+        Method::Aac => "AAC",
+        Method::Sac => "teacher",
+    }
+}
+
 /// A run's curve as S2V counts it: stage-2 points shifted by the teacher's cost.
 fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
     match (r.method, r.teacher_cost) {
@@ -84,93 +212,364 @@ fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
 }
 
 fn counted_total(r: &RunRecord) -> (u64, f64) {
-    let (s, w) = r.teacher_cost.unwrap_or((0, 0.0));
-    match r.method {
-        Method::Dagger => metrics::s2v_totals((s, w), (r.total_env_steps, r.wall_s)),
+    match (r.method, r.teacher_cost) {
+        (Method::Dagger, Some((s, w))) => (r.total_env_steps + s, r.wall_s + w),
         _ => (r.total_env_steps, r.wall_s),
     }
 }
 
-fn mean(xs: &[f64]) -> Option<f64> {
-    (!xs.is_empty()).then(|| xs.iter().sum::<f64>() / xs.len() as f64)
+/// Stage 1 (for S2V), the run's phase timers, and the wall-clock they leave unaccounted.
+fn counted_phases(r: &RunRecord) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    if let (Method::Dagger, Some((_, w))) = (r.method, r.teacher_cost) {
+        out.insert(STAGE1.to_string(), w);
+    }
+    let mut timed = 0.0;
+    for (k, v) in &r.phases {
+        out.insert(k.clone(), *v);
+        timed += v;
+    }
+    out.insert(OTHER.to_string(), (r.wall_s - timed).max(0.0));
+    out
 }
 
-fn method_result(method: Method, runs: &[&RunRecord], teachers: &[&RunRecord]) -> MethodResult {
-    let mut asym = Vec::new();
-    let mut norm = Vec::new();
-    let mut fallback = false;
-    let (mut reach_steps, mut reach_wall) = (Vec::new(), Vec::new());
-    for r in runs {
-        if let Some(a) = asymptotic(&r.curve, r.total_env_steps, ASYMPTOTIC_WINDOW) {
-            asym.push(a.value);
-            norm.push(r.normalise(a.value));
-            fallback |= a.points_in_window == 0;
-            if let Some((s, w)) = time_to_fraction(&counted_curve(r), REACH_FRACTION, a.value) {
-                reach_steps.push(s as f64);
-                reach_wall.push(w);
-            }
-        }
+const STAGE1: &str = "stage 1 (teacher)";
+const OTHER: &str = "other";
+
+fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        0.0
+    } else {
+        xs.iter().sum::<f64>() / xs.len() as f64
     }
-    let totals: Vec<(u64, f64)> = runs.iter().map(|r| counted_total(r)).collect();
+}
+
+fn seed_result(r: &RunRecord, baseline: &Baseline) -> Option<SeedResult> {
+    let a = asymptotic(&r.curve, r.total_env_steps, ASYMPTOTIC_WINDOW)?;
+    let (env_steps, wall_s) = counted_total(r);
+    let reach = time_to_fraction(&counted_curve(r), REACH_FRACTION, baseline.value);
+    Some(SeedResult {
+        seed: r.seed,
+        asymptotic: a.value,
+        normalised: a.value / task_maximum(r.reports_success),
+        of_baseline: a.value / baseline.value,
+        env_steps,
+        wall_s,
+        reach_env_steps: reach.map(|x| x.0),
+        reach_wall_s: reach.map(|x| x.1),
+        phases: counted_phases(r),
+        window_fallback: a.points_in_window == 0,
+    })
+}
+
+fn method_result(method: Method, runs: &[&RunRecord], baseline: &Baseline) -> MethodResult {
+    let per_seed: Vec<SeedResult> = runs.iter().filter_map(|r| seed_result(r, baseline)).collect();
+    let col = |f: fn(&SeedResult) -> f64| per_seed.iter().map(f).collect::<Vec<f64>>();
+    let reach_wall: Vec<f64> = per_seed.iter().filter_map(|s| s.reach_wall_s).collect();
+    let reach_steps: Vec<f64> = per_seed
+        .iter()
+        .filter_map(|s| s.reach_env_steps.map(|x| x as f64))
+        .collect();
     let mut phases: BTreeMap<String, f64> = BTreeMap::new();
-    for r in runs {
-        for (k, v) in &r.phases {
-            *phases.entry(k.clone()).or_default() += v / runs.len() as f64;
-        }
-    }
-    if method == Method::Dagger && !teachers.is_empty() {
-        for t in teachers {
-            for (k, v) in &t.phases {
-                *phases.entry(k.clone()).or_default() += v / teachers.len() as f64;
-            }
+    for s in &per_seed {
+        for (k, v) in &s.phases {
+            *phases.entry(k.clone()).or_default() += v / per_seed.len() as f64;
         }
     }
     MethodResult {
         method,
-        seeds: runs.len(),
-        asymptotic: mean_ci95(&asym),
-        normalised: mean_ci95(&norm),
-        env_steps: mean(&totals.iter().map(|t| t.0 as f64).collect::<Vec<_>>()).unwrap_or(0.0),
-        wall_s: mean(&totals.iter().map(|t| t.1).collect::<Vec<_>>()).unwrap_or(0.0),
-        reach_env_steps: (reach_steps.len() == runs.len())
-            .then(|| mean(&reach_steps))
-            .flatten(),
-        reach_wall_s: (reach_wall.len() == runs.len())
-            .then(|| mean(&reach_wall))
-            .flatten(),
+        seeds: per_seed.len(),
+        asymptotic: mean_ci95(&col(|s| s.asymptotic)),
+        normalised: mean_ci95(&col(|s| s.normalised)),
+        of_baseline: mean_ci95(&col(|s| s.of_baseline)),
+        env_steps: mean(&col(|s| s.env_steps as f64)),
+        wall_s: mean(&col(|s| s.wall_s)),
+        reached: reach_wall.len(),
+        reach_env_steps: (!reach_steps.is_empty()).then(|| mean_ci95(&reach_steps)),
+        reach_wall_s: (!reach_wall.is_empty()).then(|| mean_ci95(&reach_wall)),
         phases,
-        window_fallback: fallback,
+        window_fallback: per_seed.iter().any(|s| s.window_fallback),
+        per_seed,
     }
 }
 
-/// The paper's decision rules, applied to measured numbers (normalised scores).
-pub fn recommend(s2v: Option<&MethodResult>, aac: Option<&MethodResult>) -> String {
-    let (Some(s), Some(a)) = (s2v, aac) else {
-        return "not enough runs: both S2V and AAC are needed for a recommendation".into();
+/// `Some(true)` if `a`'s 95% CI lies wholly above `b`'s, `Some(false)` if wholly below, `None`
+/// when they overlap or either has no CI (one seed).
+fn separated(a: &Interval, b: &Interval) -> Option<bool> {
+    let (Some(alo), Some(ahi), Some(blo), Some(bhi)) = (a.lo, a.hi, b.lo, b.hi) else {
+        return None;
     };
-    let (sv, av) = (s.normalised.mean, a.normalised.mean);
-    let gap = sv - av;
-    let nums = format!("S2V {sv:.2} vs AAC {av:.2} normalised");
-    if av < 0.1 && sv >= 0.1 {
-        return format!("**S2V DAgger** — visual RL fails here ({nums}).");
+    if alo > bhi {
+        Some(true)
+    } else if ahi < blo {
+        Some(false)
+    } else {
+        None
     }
-    if gap > 0.1 {
-        return format!("**S2V DAgger** — visual RL is far behind ({nums}, gap {gap:+.2}).");
+}
+
+fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
+    let one = |n: usize| if n == 1 { "seed" } else { "seeds" };
+    if s.seeds == a.seeds {
+        format!("{} {}", s.seeds, one(s.seeds))
+    } else {
+        format!("{} (S2V) and {} (AAC) seeds", s.seeds, a.seeds)
     }
-    if gap < -0.1 {
-        return format!("**Visual RL (AAC)** — S2V falls short ({nums}, gap {gap:+.2}).");
-    }
-    let solved = sv >= 0.1 && av >= 0.1;
-    match (s.reach_wall_s, a.reach_wall_s) {
-        (Some(sw), Some(aw)) if solved && sw < aw => format!(
-            "**S2V DAgger if wall-clock matters** — the methods tie ({nums}) and S2V reaches 90% of its final \
-             performance in {sw:.0} s vs {aw:.0} s for AAC (stage 1 + 2 counted); visual RL if no state is available."
+}
+
+fn pct(i: &Interval) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * i.mean,
+            100.0 * lo,
+            100.0 * hi
         ),
-        _ => format!(
-            "**Either; visual RL (AAC) if no state is available** — the methods tie ({nums}) and S2V is not faster \
-             in wall-clock here."
-        ),
+        _ => format!("{:.0}% (n={}, no CI)", 100.0 * i.mean, i.n),
     }
+}
+
+fn secs(i: &Interval) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!("{:.0} s [{lo:.0}, {hi:.0}]", i.mean),
+        _ => format!("{:.0} s (n={}, no CI)", i.mean, i.n),
+    }
+}
+
+/// The decision rules (module doc) applied to one task's S2V and AAC results.
+pub fn recommend(
+    baseline: &Baseline,
+    s2v: Option<&MethodResult>,
+    aac: Option<&MethodResult>,
+) -> Verdict {
+    let (Some(s), Some(a)) = (s2v, aac) else {
+        return Verdict {
+            final_winner: None,
+            faster: None,
+            text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
+        };
+    };
+    let seeds = seeds_phrase(s, a);
+    let of = baseline.phrase();
+    let final_winner = match separated(&s.of_baseline, &a.of_baseline) {
+        Some(true) => Some(Method::Dagger),
+        Some(false) => Some(Method::Aac),
+        None => None,
+    };
+    let final_nums = format!(
+        "S2V {} vs AAC {} of {of}",
+        pct(&s.of_baseline),
+        pct(&a.of_baseline)
+    );
+    let final_text = match final_winner {
+        Some(m) => format!(
+            "higher final performance ({final_nums}; 95% CIs separate at {seeds})",
+            final_nums = if m == Method::Dagger {
+                final_nums.clone()
+            } else {
+                format!(
+                    "AAC {} vs S2V {} of {of}",
+                    pct(&a.of_baseline),
+                    pct(&s.of_baseline)
+                )
+            }
+        ),
+        None => format!("no significant difference in final performance at {seeds} ({final_nums})"),
+    };
+
+    // Wall-clock to the common threshold.
+    let goal = format!("90% of {of}");
+    let all = |m: &MethodResult| m.seeds >= 2 && m.reached == m.seeds;
+    let none = |m: &MethodResult| m.seeds >= 2 && m.reached == 0;
+    let (faster, speed_text) = match (&s.reach_wall_s, &a.reach_wall_s) {
+        _ if s.reached == 0 && a.reached == 0 => {
+            (None, format!("neither method reaches {goal}"))
+        }
+        (Some(sw), Some(aw)) if s.reached == s.seeds && a.reached == a.seeds => {
+            match separated(aw, sw) {
+                Some(true) => (
+                    Some(Method::Dagger),
+                    format!("S2V reaches {goal} sooner: {} (stage 1 + 2) vs {} for AAC", secs(sw), secs(aw)),
+                ),
+                Some(false) => (
+                    Some(Method::Aac),
+                    format!("AAC reaches {goal} sooner: {} vs {} for S2V (stage 1 + 2)", secs(aw), secs(sw)),
+                ),
+                None => (
+                    None,
+                    format!(
+                        "no significant difference in wall-clock to {goal} at {seeds} (S2V {} with stage 1 + 2, AAC {})",
+                        secs(sw),
+                        secs(aw)
+                    ),
+                ),
+            }
+        }
+        (Some(sw), _) if all(s) && none(a) => (
+            Some(Method::Dagger),
+            format!(
+                "AAC never reaches {goal} (0/{} seeds) while S2V does in all {} ({} with stage 1 + 2)",
+                a.seeds,
+                s.seeds,
+                secs(sw)
+            ),
+        ),
+        (_, Some(aw)) if all(a) && none(s) => (
+            Some(Method::Aac),
+            format!(
+                "S2V never reaches {goal} (0/{} seeds) while AAC does in all {} ({})",
+                s.seeds,
+                a.seeds,
+                secs(aw)
+            ),
+        ),
+        _ => (
+            None,
+            format!(
+                "{goal} is reached by S2V in {}/{} seeds and by AAC in {}/{}: no wall-clock comparison at {seeds}",
+                s.reached, s.seeds, a.reached, a.seeds
+            ),
+        ),
+    };
+    let head = match (final_winner, faster) {
+        (Some(m), _) => format!("**{}**", m.label()),
+        (None, Some(m)) => format!("**{} if wall-clock matters**", m.label()),
+        (None, None) => format!("**No significant difference at {seeds}**"),
+    };
+    Verdict {
+        final_winner,
+        faster,
+        text: format!("{head}: {final_text}; {speed_text}."),
+    }
+}
+
+/// Everything the report says about one task, from its runs (any methods, any seeds).
+pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
+    let mine: Vec<&RunRecord> = runs.iter().copied().filter(|r| r.task == task).collect();
+    let mut by_method: BTreeMap<Method, Vec<&RunRecord>> = BTreeMap::new();
+    for r in &mine {
+        by_method.entry(r.method).or_default().push(r);
+    }
+    let reports_success = mine.first().is_some_and(|r| r.reports_success);
+    let unit = if reports_success {
+        "success rate (%)"
+    } else {
+        "return"
+    }
+    .to_string();
+    let teachers: Vec<&RunRecord> = by_method.get(&Method::Sac).cloned().unwrap_or_default();
+    let teacher_final: Vec<f64> = teachers
+        .iter()
+        .filter_map(|t| asymptotic(&t.curve, t.total_env_steps, ASYMPTOTIC_WINDOW))
+        .map(|a| a.value)
+        .collect();
+    let baseline = if !teacher_final.is_empty() && mean(&teacher_final) > 0.0 {
+        Baseline {
+            source: BaselineSource::Teacher,
+            value: mean(&teacher_final),
+        }
+    } else {
+        Baseline {
+            source: BaselineSource::TaskMaximum,
+            value: task_maximum(reports_success),
+        }
+    };
+    let methods: Vec<MethodResult> = by_method
+        .iter()
+        .map(|(m, rs)| method_result(*m, rs, &baseline))
+        .collect();
+    let diff = teachers
+        .iter()
+        .map(|t| {
+            let scale = task_maximum(t.reports_success);
+            let norm: Vec<EvalPoint> = t
+                .curve
+                .iter()
+                .map(|p| EvalPoint {
+                    value: p.value / scale,
+                    ..*p
+                })
+                .collect();
+            difficulty(&norm, t.total_env_steps, EASY_THRESHOLD_STEPS)
+        })
+        .max_by_key(|d| match d {
+            Difficulty::Hard => 2,
+            Difficulty::Easy => 1,
+            Difficulty::Undetermined => 0,
+        })
+        .unwrap_or(Difficulty::Undetermined);
+    let find = |m: Method| methods.iter().find(|r| r.method == m);
+    let verdict = recommend(&baseline, find(Method::Dagger), find(Method::Aac));
+    TaskResult {
+        task: task.to_string(),
+        benchmark: benchmark_of(task),
+        unit,
+        difficulty: diff,
+        baseline,
+        threshold: REACH_FRACTION * baseline.value,
+        methods,
+        verdict,
+    }
+}
+
+/// rliable's aggregates over the tasks with both S2V and AAC results.
+pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
+    let both: Vec<&TaskResult> = tasks
+        .iter()
+        .filter(|t| {
+            [Method::Dagger, Method::Aac]
+                .iter()
+                .all(|m| t.method(*m).is_some_and(|r| !r.per_seed.is_empty()))
+        })
+        .collect();
+    let scores = |m: Method, f: fn(&SeedResult) -> f64| -> Vec<Vec<f64>> {
+        both.iter()
+            .map(|t| t.method(m).unwrap().per_seed.iter().map(f).collect())
+            .collect()
+    };
+    let taus = stats::tau_grid(0.0, 1.0, 101);
+    let methods = [Method::Dagger, Method::Aac]
+        .iter()
+        .map(|&m| {
+            let s = scores(m, |x| x.normalised);
+            MethodAggregate {
+                method: m,
+                runs: s.iter().map(Vec::len).sum(),
+                mean: stats::mean_ci(&s, BOOTSTRAP_REPS, BOOTSTRAP_SEED),
+                iqm: stats::iqm_ci(&s, BOOTSTRAP_REPS, BOOTSTRAP_SEED),
+                profile: stats::performance_profile_ci(&s, &taus, 2000, BOOTSTRAP_SEED),
+            }
+        })
+        .collect();
+    // Raw task units: P(X > Y) within a task does not depend on the normalisation.
+    let p = stats::probability_of_improvement_ci(
+        &scores(Method::Dagger, |x| x.asymptotic),
+        &scores(Method::Aac, |x| x.asymptotic),
+        BOOTSTRAP_REPS,
+        BOOTSTRAP_SEED,
+    );
+    Aggregates {
+        tasks: both.iter().map(|t| t.task.clone()).collect(),
+        methods,
+        p_s2v_over_aac: p,
+        taus,
+        bootstrap_reps: BOOTSTRAP_REPS,
+        bootstrap_seed: BOOTSTRAP_SEED,
+    }
+}
+
+/// Per-task results and aggregates of a set of runs (no files written).
+pub fn analyse(runs: &[RunRecord]) -> (Vec<TaskResult>, Aggregates) {
+    let mut by_task: BTreeMap<&str, Vec<&RunRecord>> = BTreeMap::new();
+    for r in runs {
+        by_task.entry(&r.task).or_default().push(r);
+    }
+    let tasks: Vec<TaskResult> = by_task
+        .iter()
+        .map(|(task, rs)| analyse_task(task, rs))
+        .collect();
+    let agg = aggregate(&tasks);
+    (tasks, agg)
 }
 
 type Line = Vec<(f64, f64)>;
@@ -217,24 +616,21 @@ fn method_color(m: Method) -> plotters::style::RGBColor {
     }
 }
 
-fn curve_figures(
-    dir: &Path,
-    task: &str,
-    unit: &str,
-    by_method: &BTreeMap<Method, Vec<&RunRecord>>,
-) -> Result<()> {
+fn curve_figures(dir: &Path, t: &TaskResult, by_method: &BTreeMap<Method, Vec<&RunRecord>>) -> Result<()> {
     let axes: [Axis; 2] = [
         ("steps", "environment steps", |p| p.env_steps as f64),
         ("wall", "wall-clock (s)", |p| p.wall_s),
     ];
     for (suffix, x_label, key) in axes {
         let mut series = Vec::new();
+        let mut x_max: f64 = 0.0;
         for (method, runs) in by_method {
             let curves: Vec<Vec<EvalPoint>> = runs.iter().map(|r| counted_curve(r)).collect();
             let max = curves
                 .iter()
                 .flat_map(|c| c.iter().map(key))
                 .fold(0.0, f64::max);
+            x_max = x_max.max(max);
             let (points, band) = banded(&curves, &grid(max), key);
             series.push(Series {
                 name: format!("{} (n={})", method.label(), runs.len()),
@@ -244,20 +640,35 @@ fn curve_figures(
                 band,
             });
         }
-        let title = format!("{task}: evaluation {unit}");
+        series.push(Series {
+            name: format!("90% of {}", short_baseline(&t.baseline)),
+            color: plotters::style::RGBColor(150, 150, 150),
+            dashed: true,
+            points: vec![(0.0, t.threshold), (x_max, t.threshold)],
+            band: vec![],
+        });
+        let title = format!("{}: evaluation {}", t.task, t.unit);
         let chart = LineChart {
             title: &title,
             x_label,
-            y_label: unit,
+            y_label: &t.unit,
             series: &series,
+            y_range: None,
         };
         plots::save(
             dir,
-            &format!("curves_{suffix}_{}", slug(task)),
+            &format!("curves_{suffix}_{}", slug(&t.task)),
             &Figure::Lines(chart),
         )?;
     }
     Ok(())
+}
+
+fn short_baseline(b: &Baseline) -> &'static str {
+    match b.source {
+        BaselineSource::Teacher => "teacher",
+        BaselineSource::TaskMaximum => "task max",
+    }
 }
 
 /// Writes the report for the runs under `root` into `out` and returns what it found.
@@ -269,80 +680,119 @@ pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<Rep
         root.display()
     );
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let mut by_task: BTreeMap<String, BTreeMap<Method, Vec<&RunRecord>>> = BTreeMap::new();
-    for r in &runs {
-        by_task
-            .entry(r.task.clone())
-            .or_default()
-            .entry(r.method)
-            .or_default()
-            .push(r);
-    }
-
-    let mut tasks = Vec::new();
-    for (task, by_method) in &by_task {
-        let any = by_method.values().next().and_then(|v| v.first()).unwrap();
-        let unit = if any.reports_success {
-            "success rate (%)"
-        } else {
-            "return"
+    let (tasks, aggregates) = analyse(&runs);
+    for t in &tasks {
+        let mut by_method: BTreeMap<Method, Vec<&RunRecord>> = BTreeMap::new();
+        for r in runs.iter().filter(|r| r.task == t.task) {
+            by_method.entry(r.method).or_default().push(r);
         }
-        .to_string();
-        let teachers: Vec<&RunRecord> = by_method.get(&Method::Sac).cloned().unwrap_or_default();
-        let methods: Vec<MethodResult> = by_method
-            .iter()
-            .map(|(m, rs)| method_result(*m, rs, &teachers))
-            .collect();
-        let diff = teachers
-            .iter()
-            .map(|t| {
-                let norm: Vec<EvalPoint> = t
-                    .curve
-                    .iter()
-                    .map(|p| EvalPoint {
-                        value: t.normalise(p.value),
-                        ..*p
-                    })
-                    .collect();
-                difficulty(&norm, t.total_env_steps, EASY_THRESHOLD_STEPS)
-            })
-            .max_by_key(|d| match d {
-                Difficulty::Hard => 2,
-                Difficulty::Easy => 1,
-                Difficulty::Undetermined => 0,
-            })
-            .unwrap_or(Difficulty::Undetermined);
-        let find = |m: Method| methods.iter().find(|r| r.method == m);
-        let recommendation = recommend(find(Method::Dagger), find(Method::Aac));
-        curve_figures(out, task, &unit, by_method)?;
-        tasks.push(TaskResult {
-            task: task.clone(),
-            benchmark: benchmark_of(task),
-            unit,
-            difficulty: diff,
-            methods,
-            recommendation,
-        });
+        curve_figures(out, t, &by_method)?;
     }
-
     overview_figure(out, &tasks)?;
     breakdown_figure(out, &tasks)?;
+    profile_figure(out, &aggregates)?;
+    write_csv_rows(&out.join("runs.csv"), &runs, &tasks)?;
     let summary = ReportSummary {
         out_dir: out.to_path_buf(),
         tasks,
+        aggregates,
         runs: runs.len(),
     };
     let markdown = markdown(&summary, opts);
     write_atomic(&out.join("report.md"), markdown.as_bytes())?;
-    write_atomic(
-        &out.join("index.html"),
-        html(&summary, opts, out)?.as_bytes(),
-    )?;
+    write_atomic(&out.join("index.html"), html(&summary, opts, out).as_bytes())?;
     write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
     Ok(summary)
+}
+
+/// The tidy export alone: one row per (task, method, seed, evaluation point) of the runs under
+/// `root`, written to `path`. Returns the number of data rows.
+pub fn write_csv(root: &Path, path: &Path) -> Result<usize> {
+    let runs = find_runs(root)?;
+    anyhow::ensure!(
+        !runs.is_empty(),
+        "no run directories (meta.json + metrics.jsonl) under {}",
+        root.display()
+    );
+    let (tasks, _) = analyse(&runs);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    write_csv_rows(path, &runs, &tasks)
+}
+
+/// The CSV's columns (documented in `csv_text`).
+pub const CSV_HEADER: [&str; 12] = [
+    "task",
+    "benchmark",
+    "method",
+    "seed",
+    "env_steps",
+    "wall_s",
+    "run_env_steps",
+    "run_wall_s",
+    "value",
+    "unit",
+    "normalised",
+    "of_baseline",
+];
+
+/// One field, quoted when it holds a comma, quote or line break (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// The tidy table: `env_steps`/`wall_s` are counted as in the figures (S2V: stage 1 + 2),
+/// `run_*` are the run's own clock, `value` is in `unit`, `normalised` is success rate or
+/// return / 1000, `of_baseline` is value / the task's baseline (teacher's final performance, or
+/// the task's maximum without teacher runs).
+pub fn csv_text(runs: &[RunRecord], tasks: &[TaskResult]) -> (String, usize) {
+    let mut out = CSV_HEADER.join(",");
+    out.push('\n');
+    let mut rows = 0;
+    for r in runs {
+        let task = tasks.iter().find(|t| t.task == r.task);
+        let base = task.map(|t| t.baseline.value);
+        let unit = if r.reports_success {
+            "success_pct"
+        } else {
+            "return"
+        };
+        let counted = counted_curve(r);
+        for (p, c) in r.curve.iter().zip(&counted) {
+            let fields = [
+                csv_field(&r.task),
+                csv_field(&benchmark_of(&r.task)),
+                csv_field(short_name(r.method)),
+                r.seed.to_string(),
+                c.env_steps.to_string(),
+                c.wall_s.to_string(),
+                p.env_steps.to_string(),
+                p.wall_s.to_string(),
+                p.value.to_string(),
+                unit.to_string(),
+                (p.value / task_maximum(r.reports_success)).to_string(),
+                base.map(|b| (p.value / b).to_string()).unwrap_or_default(),
+            ];
+            out.push_str(&fields.join(","));
+            out.push('\n');
+            rows += 1;
+        }
+    }
+    (out, rows)
+}
+
+fn write_csv_rows(path: &Path, runs: &[RunRecord], tasks: &[TaskResult]) -> Result<usize> {
+    let (text, rows) = csv_text(runs, tasks);
+    write_atomic(path, text.as_bytes())?;
+    Ok(rows)
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -351,86 +801,167 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
 
-fn overview_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
-    let methods = [Method::Dagger, Method::Aac];
-    let names: Vec<String> = methods.iter().map(|m| m.label().to_string()).collect();
-    let mut groups: BTreeMap<String, Vec<&TaskResult>> = BTreeMap::new();
-    for t in tasks {
-        groups.entry(t.benchmark.clone()).or_default().push(t);
-        let d = match t.difficulty {
-            Difficulty::Easy => "easy",
-            Difficulty::Hard => "hard",
-            Difficulty::Undetermined => "undetermined",
-        };
-        groups.entry(format!("{d} tasks")).or_default().push(t);
+const OVERVIEW_METHODS: [Method; 3] = [Method::Dagger, Method::Aac, Method::Sac];
+
+/// Groups of the overview: each benchmark, each difficulty; a group whose tasks are exactly
+/// those of an earlier group is merged into it (one label, drawn once).
+fn overview_groups(tasks: &[TaskResult]) -> Vec<(String, Vec<&TaskResult>)> {
+    type Groups<'a> = Vec<(String, Vec<&'a TaskResult>)>;
+    fn add<'a>(groups: &mut Groups<'a>, label: String, ts: Vec<&'a TaskResult>) {
+        let names = |v: &[&TaskResult]| v.iter().map(|t| t.task.clone()).collect::<Vec<_>>();
+        if let Some(g) = groups.iter_mut().find(|g| names(&g.1) == names(&ts)) {
+            g.0 = format!("{} · {label}", g.0);
+        } else {
+            groups.push((label, ts));
+        }
     }
-    let bar_groups: Vec<BarGroup> = groups
+    let mut groups: Groups = Vec::new();
+    let mut benchmarks: Vec<String> = tasks.iter().map(|t| t.benchmark.clone()).collect();
+    benchmarks.dedup();
+    for b in benchmarks {
+        let ts = tasks.iter().filter(|t| t.benchmark == b).collect();
+        add(&mut groups, b, ts);
+    }
+    for (d, label) in [
+        (Difficulty::Easy, "easy"),
+        (Difficulty::Hard, "hard"),
+        (Difficulty::Undetermined, "undetermined"),
+    ] {
+        let ts: Vec<&TaskResult> = tasks.iter().filter(|t| t.difficulty == d).collect();
+        if !ts.is_empty() {
+            add(&mut groups, label.into(), ts);
+        }
+    }
+    if tasks.len() > 1 {
+        add(&mut groups, "all tasks".into(), tasks.iter().collect());
+    }
+    groups
+}
+
+/// A bar of the overview: one task → mean over seeds with the Student-t CI (as in the
+/// tables); several tasks → pooled mean with the stratified-bootstrap CI.
+fn overview_bar(ts: &[&TaskResult], m: Method) -> Option<plots::Bar> {
+    let scores: Vec<Vec<f64>> = ts
         .iter()
+        .filter_map(|t| t.method(m))
+        .map(|r| r.per_seed.iter().map(|s| s.normalised).collect::<Vec<f64>>())
+        .filter(|s| !s.is_empty())
+        .collect();
+    match scores.len() {
+        0 => None,
+        1 => {
+            let ci = mean_ci95(&scores[0]);
+            Some((ci.mean, ci.lo.zip(ci.hi)))
+        }
+        _ => {
+            let ci = stats::mean_ci(&scores, BOOTSTRAP_REPS, BOOTSTRAP_SEED)?;
+            // With one seed per task the bootstrap interval says nothing.
+            let ok = scores.iter().all(|s| s.len() > 1);
+            Some((ci.estimate, ok.then_some((ci.lo, ci.hi))))
+        }
+    }
+}
+
+fn overview_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
+    let present: Vec<Method> = OVERVIEW_METHODS
+        .iter()
+        .copied()
+        .filter(|m| tasks.iter().any(|t| t.method(*m).is_some()))
+        .collect();
+    let names: Vec<String> = present.iter().map(|m| m.label().to_string()).collect();
+    let colors: Vec<_> = present.iter().map(|m| method_color(*m)).collect();
+    let bar_groups: Vec<BarGroup> = overview_groups(tasks)
+        .into_iter()
         .map(|(label, ts)| BarGroup {
-            label: label.clone(),
-            bars: methods
-                .iter()
-                .map(|m| {
-                    let means: Vec<f64> = ts
-                        .iter()
-                        .filter_map(|t| t.methods.iter().find(|r| r.method == *m))
-                        .map(|r| r.normalised.mean)
-                        .collect();
-                    (!means.is_empty()).then(|| {
-                        let ci = mean_ci95(&means);
-                        // One task: show that task's across-seed CI.
-                        let single = (ts.len() == 1)
-                            .then(|| ts[0].methods.iter().find(|r| r.method == *m))
-                            .flatten()
-                            .and_then(|r| Some((r.normalised.lo?, r.normalised.hi?)));
-                        (ci.mean, single.or_else(|| Some((ci.lo?, ci.hi?))))
-                    })
-                })
-                .collect(),
+            label,
+            bars: present.iter().map(|m| overview_bar(&ts, *m)).collect(),
         })
         .collect();
     let chart = BarChart {
-        title: "Normalised asymptotic performance (95% CI)",
+        title: "Normalised final performance (95% CI)",
         y_label: "success rate or return / 1000",
         methods: &names,
+        colors: &colors,
         groups: &bar_groups,
     };
     plots::save(out, "overview", &Figure::Bars(chart))
 }
 
-const PHASES: [&str; 5] = ["collect", "render", "update", "eval", "checkpoint"];
+const PHASE_ORDER: [&str; 6] = [STAGE1, "collect", "render", "update", "eval", "checkpoint"];
 
 fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
-    let phases: Vec<String> = PHASES.iter().map(|s| s.to_string()).collect();
+    let mut phases: Vec<String> = PHASE_ORDER.iter().map(|s| s.to_string()).collect();
+    for t in tasks {
+        for m in &t.methods {
+            for k in m.phases.keys() {
+                if !phases.contains(k) && k != OTHER {
+                    phases.push(k.clone());
+                }
+            }
+        }
+    }
+    phases.push(OTHER.into());
     let mut rows = Vec::new();
     for t in tasks {
         for m in &t.methods {
             if m.method == Method::Sac {
                 continue;
             }
-            let secs = PHASES
-                .iter()
-                .map(|p| m.phases.get(*p).copied().unwrap_or(0.0))
-                .collect();
-            let short = match m.method {
-                Method::Dagger => "S2V",
-                Method::Aac => "AAC",
-                Method::Sac => "SAC",
-            };
-            rows.push((
-                format!("{} {short}", t.task.split('/').nth(1).unwrap_or(&t.task)),
-                secs,
-            ));
+            rows.push(StackRow {
+                label: format!(
+                    "{} {} (n={})",
+                    t.task.split('/').nth(1).unwrap_or(&t.task),
+                    short_name(m.method),
+                    m.seeds
+                ),
+                segments: phases
+                    .iter()
+                    .map(|p| m.phases.get(p).copied().unwrap_or(0.0))
+                    .collect(),
+                seeds: m.per_seed.iter().map(|s| s.wall_s).collect(),
+            });
         }
     }
     plots::save(
         out,
         "wallclock_breakdown",
         &Figure::Stacked {
-            title: "Wall-clock by phase (S2V counts stage 1 + 2)",
+            title: "Wall-clock by phase, mean over seeds (S2V counts stage 1 + 2)",
             phases: &phases,
             rows: &rows,
         },
+    )
+}
+
+fn profile_figure(out: &Path, agg: &Aggregates) -> Result<()> {
+    let series: Vec<Series> = agg
+        .methods
+        .iter()
+        .filter_map(|m| {
+            let p = m.profile.as_ref()?;
+            Some(Series {
+                name: format!("{} ({} runs)", m.method.label(), m.runs),
+                color: method_color(m.method),
+                dashed: false,
+                points: agg.taus.iter().zip(p).map(|(t, c)| (*t, c.estimate)).collect(),
+                band: agg.taus.iter().zip(p).map(|(t, c)| (*t, c.lo, c.hi)).collect(),
+            })
+        })
+        .collect();
+    let title = format!(
+        "Performance profile over {} task(s) (95% stratified-bootstrap band)",
+        agg.tasks.len()
+    );
+    plots::save(
+        out,
+        "performance_profile",
+        &Figure::Lines(LineChart {
+            title: &title,
+            x_label: "normalised score τ",
+            y_label: "fraction of runs with score > τ",
+            series: &series,
+            y_range: Some((0.0, 1.02)),
+        }),
     )
 }
 
@@ -439,35 +970,139 @@ fn cell(r: Option<&MethodResult>) -> String {
         .unwrap_or_else(|| "—".into())
 }
 
+fn of_cell(r: Option<&MethodResult>) -> String {
+    r.map(|r| pct(&r.of_baseline)).unwrap_or_else(|| "—".into())
+}
+
+fn reach_cell(r: Option<&MethodResult>) -> String {
+    let Some(r) = r else { return "—".into() };
+    match &r.reach_wall_s {
+        Some(w) if r.reached == r.seeds => format!("{}/{}: {}", r.reached, r.seeds, secs(w)),
+        Some(w) => format!("{}/{} (those: {})", r.reached, r.seeds, secs(w)),
+        None => format!("0/{}: never", r.seeds),
+    }
+}
+
+/// Figures with their captions, in the order the report shows them.
+fn figures(s: &ReportSummary) -> Vec<(String, String)> {
+    let mut out = vec![
+        (
+            "overview.svg".to_string(),
+            "Normalised final performance (success rate or DMC return / 1000) per benchmark and difficulty; \
+             one-task groups show the Student-t 95% CI over seeds, larger groups the stratified-bootstrap CI."
+                .to_string(),
+        ),
+        (
+            "performance_profile.svg".to_string(),
+            format!(
+                "Performance profile (rliable): fraction of runs whose normalised score exceeds τ, over the {} task(s) \
+                 run with both methods; shaded: 95% stratified-bootstrap band.",
+                s.aggregates.tasks.len()
+            ),
+        ),
+        (
+            "wallclock_breakdown.svg".to_string(),
+            "Wall-clock by phase, mean over seeds; S2V's bar starts with its teacher's whole run (stage 1); \
+             dots: each seed's total, joined by its min–max range; phases that are zero everywhere are left out."
+                .to_string(),
+        ),
+    ];
+    for t in &s.tasks {
+        for (axis, what) in [("steps", "environment steps"), ("wall", "wall-clock")] {
+            out.push((
+                format!("curves_{axis}_{}.svg", slug(&t.task)),
+                format!(
+                    "{}: evaluation {} against {what} (mean over seeds, shaded 95% CI; S2V counts stage 1 + 2; \
+                     dashed grey: 90% of {}).",
+                    t.task,
+                    t.unit,
+                    t.baseline.phrase()
+                ),
+            ));
+        }
+    }
+    out
+}
+
 fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# {}\n", opts.title);
     if !opts.scale_note.is_empty() {
         let _ = writeln!(md, "{}\n", opts.scale_note);
     }
-    let _ = writeln!(md, "{} runs, {} tasks. Asymptotic performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI].\n", s.runs, s.tasks.len());
-    let _ = writeln!(md, "## Asymptotic performance\n");
-    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State SAC (teacher) | Paper S2V | Paper AAC |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the teacher's (state SAC's) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
+    let _ = writeln!(md, "## Final performance\n");
+    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State SAC (teacher) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     for t in &s.tasks {
-        let find = |m| t.methods.iter().find(|r| r.method == m);
         let paper = paper_result(&t.task);
         let fmt = |x: (f64, f64, f64)| format!("{:.2} [{:.2}, {:.2}]", x.0, x.1, x.2);
         let _ = writeln!(
             md,
-            "| {} | {:?} | {} | {} | {} | {} | {} |",
+            "| {} | {:?} | {} | {} | {} | {} | {} | {} | {} |",
             t.task,
             t.difficulty,
-            cell(find(Method::Dagger)),
-            cell(find(Method::Aac)),
-            cell(find(Method::Sac)),
+            cell(t.method(Method::Dagger)),
+            cell(t.method(Method::Aac)),
+            cell(t.method(Method::Sac)),
+            of_cell(t.method(Method::Dagger)),
+            of_cell(t.method(Method::Aac)),
             paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
             paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
         );
     }
-    let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. † = no evaluation point fell in the last 3% of steps; the last point was used.\n");
+    let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. † = no evaluation point fell in the last 3% of steps; the last point was used. Tasks without teacher runs are normalised by the task's maximum (100% or return 1000).\n");
+
+    let _ = writeln!(md, "## Wall-clock to a common threshold\n");
+    let _ = writeln!(md, "The threshold is 90% of the teacher's final performance (of the task's maximum where no teacher ran), the same for both methods; S2V counts stage 1 + 2. Cells: seeds that reached it / seeds, then the mean time [95% CI] of those.\n");
+    let _ = writeln!(md, "| Task | Threshold | S2V DAgger | Visual RL (AAC) |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for t in &s.tasks {
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} ({}) | {} | {} |",
+            t.task,
+            t.threshold,
+            short_baseline(&t.baseline),
+            reach_cell(t.method(Method::Dagger)),
+            reach_cell(t.method(Method::Aac)),
+        );
+    }
+
+    let _ = writeln!(md, "\n## Recommendation per task\n");
+    let _ = writeln!(md, "A method is named only where the 95% CIs separate.\n");
+    for t in &s.tasks {
+        let _ = writeln!(
+            md,
+            "- **{}** ({:?}): {}",
+            t.task, t.difficulty, t.verdict.text
+        );
+    }
+
+    let a = &s.aggregates;
+    let _ = writeln!(md, "\n## Aggregates over tasks (rliable)\n");
+    if a.tasks.is_empty() {
+        let _ = writeln!(md, "No task has both S2V and AAC runs: nothing to aggregate.\n");
+    } else {
+        let _ = writeln!(md, "Over {} task(s) with both methods ({}), normalised scores (success rate or return / 1000), runs of all tasks pooled; 95% percentile CIs from {} stratified-bootstrap resamples (runs resampled within each task, seed {}). IQM = mean of the middle 50% of runs (scipy's `trim_mean(x, 0.25)`, as rliable: ⌊n/4⌋ runs dropped at each end). Following Agarwal et al., \"Deep RL at the Edge of the Statistical Precipice\", NeurIPS 2021.\n", a.tasks.len(), a.tasks.join(", "), a.bootstrap_reps, a.bootstrap_seed);
+        let _ = writeln!(md, "| Method | Runs | Mean | IQM |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        let f = |c: &Option<BootstrapCi>| c.map(|c| c.format(3)).unwrap_or_else(|| "—".into());
+        for m in &a.methods {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} |",
+                m.method.label(),
+                m.runs,
+                f(&m.mean),
+                f(&m.iqm)
+            );
+        }
+        let _ = writeln!(md, "\nProbability of improvement P(S2V > AAC) = {} (per task over all pairs of seeds, ties ½, averaged over tasks; > 0.5 favours S2V).\n", f(&a.p_s2v_over_aac));
+    }
+
     let _ = writeln!(md, "## Cost\n");
-    let _ = writeln!(md, "| Task | Method | Env steps | Wall-clock (s) | To 90% (steps) | To 90% (s) | collect / render / update / eval (s) |");
+    let _ = writeln!(md, "| Task | Method | Env steps | Wall-clock (s) | To threshold (steps) | To threshold (s) | collect / render / update / eval (s) |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     for t in &s.tasks {
         for m in &t.methods {
@@ -480,10 +1115,12 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
                 m.env_steps,
                 m.wall_s,
                 m.reach_env_steps
-                    .map(|x| format!("{x:.0}"))
-                    .unwrap_or_else(|| "—".into()),
+                    .filter(|_| m.reached == m.seeds)
+                    .map(|x| format!("{:.0}", x.mean))
+                    .unwrap_or_else(|| format!("{}/{} seeds", m.reached, m.seeds)),
                 m.reach_wall_s
-                    .map(|x| format!("{x:.1}"))
+                    .filter(|_| m.reached == m.seeds)
+                    .map(|x| format!("{:.1}", x.mean))
                     .unwrap_or_else(|| "—".into()),
                 p("collect"),
                 p("render"),
@@ -492,31 +1129,17 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             );
         }
     }
-    let _ = writeln!(md, "\n## Recommendation per task\n");
-    for t in &s.tasks {
-        let _ = writeln!(
-            md,
-            "- **{}** ({:?}): {}",
-            t.task, t.difficulty, t.recommendation
-        );
-    }
     let _ = writeln!(md, "\n## Figures\n");
-    let _ = writeln!(
-        md,
-        "![overview](overview.svg)\n\n![wall-clock breakdown](wallclock_breakdown.svg)\n"
-    );
-    for t in &s.tasks {
-        let _ = writeln!(
-            md,
-            "![{0} vs env steps](curves_steps_{1}.svg) ![{0} vs wall-clock](curves_wall_{1}.svg)\n",
-            t.task,
-            slug(&t.task)
-        );
+    let _ = writeln!(md, "Each figure is also written as PNG (2× resolution) and PDF beside the SVG; `runs.csv` holds every evaluation point (one row per task, method, seed and point) to redo them.\n");
+    for (i, (file, caption)) in figures(s).iter().enumerate() {
+        let _ = writeln!(md, "![Figure {}]({file})\n", i + 1);
+        let _ = writeln!(md, "*Figure {}: {caption}*\n", i + 1);
     }
     md
 }
 
-fn html(s: &ReportSummary, opts: &ReportOptions, out: &Path) -> Result<String> {
+/// The Markdown's text as HTML, and the figures inlined in a grid with their captions.
+fn html(s: &ReportSummary, opts: &ReportOptions, out: &Path) -> String {
     let md = markdown(s, opts);
     let mut body = String::new();
     let mut in_table = false;
@@ -548,20 +1171,15 @@ fn html(s: &ReportSummary, opts: &ReportOptions, out: &Path) -> Result<String> {
             body.push_str("</table>\n");
             in_table = false;
         }
+        if line == "## Figures" {
+            break;
+        }
         if let Some(h) = line.strip_prefix("## ") {
             let _ = writeln!(body, "<h2>{}</h2>", inline(h));
         } else if let Some(h) = line.strip_prefix("# ") {
             let _ = writeln!(body, "<h1>{}</h1>", inline(h));
         } else if let Some(item) = line.strip_prefix("- ") {
             let _ = writeln!(body, "<p>• {}</p>", inline(item));
-        } else if line.starts_with("![") {
-            for part in line.split(") ") {
-                if let Some(file) = part.split('(').nth(1) {
-                    let file = file.trim_end_matches(')');
-                    let svg = std::fs::read_to_string(out.join(file)).unwrap_or_default();
-                    let _ = writeln!(body, "<figure>{svg}</figure>");
-                }
-            }
         } else if !line.is_empty() {
             let _ = writeln!(body, "<p>{}</p>", inline(line));
         }
@@ -569,14 +1187,30 @@ fn html(s: &ReportSummary, opts: &ReportOptions, out: &Path) -> Result<String> {
     if in_table {
         body.push_str("</table>\n");
     }
-    Ok(format!(
+    body.push_str("<h2>Figures</h2>\n<p>Each figure is also in the report folder as PNG (2×) and PDF; <code>runs.csv</code> holds every evaluation point.</p>\n<div class=\"grid\">\n");
+    for (i, (file, caption)) in figures(s).iter().enumerate() {
+        let svg = std::fs::read_to_string(out.join(file))
+            .unwrap_or_else(|e| format!("<p>missing {file}: {}</p>", escape(&e.to_string())));
+        let stem = file.trim_end_matches(".svg");
+        let _ = writeln!(
+            body,
+            "<figure>{svg}<figcaption><b>Figure {}.</b> {} <a href=\"{stem}.png\">PNG</a> · <a href=\"{stem}.pdf\">PDF</a></figcaption></figure>",
+            i + 1,
+            escape(caption)
+        );
+    }
+    body.push_str("</div>\n");
+    format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>{}</title><style>\
          body{{font-family:DejaVu Sans,sans-serif;max-width:1500px;margin:2em auto;padding:0 1em}}\
          table{{border-collapse:collapse;margin:1em 0}}td{{border:1px solid #bbb;padding:4px 8px}}\
-         tr:first-child td{{font-weight:bold;background:#f0f0f0}}figure{{display:inline-block;margin:0.5em}}\
+         tr:first-child td{{font-weight:bold;background:#f0f0f0}}\
+         .grid{{display:grid;grid-template-columns:repeat(auto-fill,minmax(560px,1fr));gap:1.5em}}\
+         figure{{margin:0}}figure svg{{width:100%;height:auto}}\
+         figcaption{{font-size:0.9em;color:#333;margin-top:0.3em}}\
          </style></head><body>\n{body}</body></html>\n",
         escape(&opts.title)
-    ))
+    )
 }
 
 fn escape(s: &str) -> String {
