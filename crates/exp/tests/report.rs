@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use s2v_exp::report::{write_report, ReportOptions};
+use s2v_exp::report::{write_csv, write_report, ReportOptions};
+use s2v_exp::runs::Method;
 use serde_json::json;
 
 /// Writes a run whose evaluation value rises linearly to `final_value` over `steps`.
@@ -114,6 +115,7 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     for name in [
         "overview",
         "wallclock_breakdown",
+        "performance_profile",
         "curves_steps_dmc_cartpole-swingup",
         "curves_wall_adroit_hammer-v1",
     ] {
@@ -122,8 +124,13 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
             png.len() > 2000 && png.starts_with(b"\x89PNG"),
             "{name}.png"
         );
+        // IHDR width and height: twice the SVG's 720 x 450.
+        let dim = |at: usize| u32::from_be_bytes(png[at..at + 4].try_into().unwrap());
+        assert_eq!((dim(16), dim(20)), (1440, 900), "{name}.png at 2x");
         let svg = std::fs::read_to_string(out.join(format!("{name}.svg"))).unwrap();
         assert!(svg.contains("<svg") && svg.len() > 2000, "{name}.svg");
+        let pdf = std::fs::read(out.join(format!("{name}.pdf"))).unwrap();
+        assert!(pdf.starts_with(b"%PDF") && pdf.len() > 2000, "{name}.pdf");
     }
     let curves =
         std::fs::read_to_string(out.join("curves_steps_dmc_cartpole-swingup.svg")).unwrap();
@@ -131,6 +138,14 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         curves.contains("environment steps") && curves.contains("S2V DAgger"),
         "axis label and legend"
     );
+    // One task per benchmark: a benchmark group and its difficulty group are one group.
+    let overview = std::fs::read_to_string(out.join("overview.svg")).unwrap();
+    assert_eq!(overview.matches("DMControl").count(), 1, "DMControl drawn once");
+    assert!(overview.contains("DMControl · easy"), "merged label");
+    // The breakdown names stage 1 and leaves out the phase no run timed (checkpoint).
+    let breakdown = std::fs::read_to_string(out.join("wallclock_breakdown.svg")).unwrap();
+    assert!(breakdown.contains("stage 1 (teacher)") && breakdown.contains("total per seed"));
+    assert!(!breakdown.contains("checkpoint"), "zero phase left out");
 
     // Asymptotic: only the last point (step 10000 of 10000) lies in the last 3%: final + seed.
     let cart = &summary
@@ -138,31 +153,26 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         .iter()
         .find(|t| t.task == "dmc/cartpole-swingup")
         .unwrap();
-    let aac = cart
-        .methods
-        .iter()
-        .find(|m| m.method == s2v_exp::runs::Method::Aac)
-        .unwrap();
+    let aac = cart.method(Method::Aac).unwrap();
     assert!(
         (aac.asymptotic.mean - 301.0).abs() < 1e-9,
         "{}",
         aac.asymptotic.mean
     );
-    let dagger = cart
-        .methods
-        .iter()
-        .find(|m| m.method == s2v_exp::runs::Method::Dagger)
-        .unwrap();
+    let dagger = cart.method(Method::Dagger).unwrap();
     assert!(
         (dagger.env_steps - 12_000.0).abs() < 1e-9,
         "S2V counts stage 1 + 2"
     );
-    assert!(
-        cart.recommendation.contains("S2V DAgger"),
-        "{}",
-        cart.recommendation
-    );
+    // Teachers score 800, 801, 802: the baseline is their mean.
+    assert!((cart.baseline.value - 801.0).abs() < 1e-9);
+    assert_eq!(cart.verdict.final_winner, Some(Method::Dagger));
     assert_eq!(cart.difficulty, s2v_exp::metrics::Difficulty::Easy);
+    // Aggregates over both tasks. Hammer: S2V {90, 91, 92} vs AAC {85, 86, 87}, cartpole:
+    // {780, 781, 782} vs {301, 302, 303}: S2V wins all 9 pairs of each task, P = 1.
+    let p = summary.aggregates.p_s2v_over_aac.unwrap();
+    assert_eq!(p.estimate, 1.0);
+    assert_eq!(summary.aggregates.tasks.len(), 2);
 
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     let rows: Vec<&str> = md
@@ -171,8 +181,8 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         .collect();
     assert_eq!(
         rows.len(),
-        2 + 5,
-        "one table row per task, one cost row per method"
+        2 + 2 + 5,
+        "one row per task in the performance and threshold tables, one cost row per method"
     );
     let hammer = rows
         .iter()
@@ -182,12 +192,52 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         hammer.contains("99.03 [98.38, 99.68]"),
         "paper's numbers beside measured: {hammer}"
     );
+    assert!(md.contains("P(S2V > AAC) = 1.000 [1.000, 1.000]"), "probability of improvement");
+    assert!(md.contains("Agarwal et al."), "rliable cited");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    assert!(html.matches("<svg").count() >= 6, "HTML embeds the figures");
+    let n_figures = 3 + 2 * 2;
+    assert_eq!(html.matches("<svg").count(), n_figures, "HTML embeds every figure once");
+    assert_eq!(html.matches("<figcaption>").count(), n_figures, "each with a caption");
+    assert!(html.contains("class=\"grid\""), "figures in a grid");
+
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 15 * 21, "header + one row per evaluation point");
     // To look at the figures: S2V_KEEP_TEST_REPORT=1 keeps the folder and prints it.
     if std::env::var_os("S2V_KEEP_TEST_REPORT").is_some() {
         eprintln!("report kept in {}", root.keep().join("report").display());
     }
+}
+
+#[test]
+fn csv_alone_from_run_directories() {
+    let root = tempfile::tempdir().unwrap();
+    for seed in 0..2 {
+        write_run(
+            &root.path().join(format!("aac/seed{seed}")),
+            "aac",
+            "adroit/hammer-v1",
+            true,
+            seed,
+            5_000,
+            85.0,
+            None,
+        );
+    }
+    let path = root.path().join("out/runs.csv");
+    let rows = write_csv(root.path(), &path).unwrap();
+    assert_eq!(rows, 2 * 21);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("task,benchmark,method,seed,env_steps,wall_s,"));
+    // Seed 1's last point: success 86% (85 + seed) at 5000 steps, 100 s; normalised 0.86
+    // (no teacher: the baseline is 100%).
+    assert!(
+        lines.contains(&"adroit/hammer-v1,Adroit,AAC,1,5000,100,5000,100,86,success_pct,0.86,0.86"),
+        "{:?}",
+        lines.last()
+    );
+    let err = write_csv(&root.path().join("nothing"), &path).unwrap_err();
+    assert!(err.to_string().contains("nothing"), "{err}");
 }
 
 #[test]

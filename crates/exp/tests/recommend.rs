@@ -1,0 +1,210 @@
+//! The recommendation's branches, the aggregates and the CSV on constructed runs.
+//!
+//! Every run below rises linearly: 21 evaluations at i/20 of 10 000 env steps and of its
+//! wall-clock, value `final × i/20`. Only the last point lies in the last 3% of steps, so a
+//! run's asymptotic performance is its `final`, and it first reaches a threshold `x` at the
+//! first i with `final × i/20 ≥ x`.
+
+use std::path::PathBuf;
+
+use s2v_exp::metrics::EvalPoint;
+use s2v_exp::report::{analyse, analyse_task, csv_text, BaselineSource, TaskResult, CSV_HEADER};
+use s2v_exp::runs::{Method, RunRecord};
+
+const TASK: &str = "dmc/cartpole-swingup";
+const STEPS: u64 = 10_000;
+/// Every S2V run's teacher: 10 000 env steps, 200 s.
+const TEACHER: (u64, f64) = (10_000, 200.0);
+
+/// The one place a constructed run is built.
+fn run(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> RunRecord {
+    let curve = (0..=20u64)
+        .map(|i| EvalPoint {
+            env_steps: STEPS * i / 20,
+            wall_s: wall * i as f64 / 20.0,
+            value: final_value * i as f64 / 20.0,
+        })
+        .collect();
+    RunRecord {
+        path: PathBuf::from(format!("{task}/{method:?}/seed{seed}")),
+        method,
+        task: task.to_string(),
+        seed,
+        reports_success: false,
+        curve,
+        total_env_steps: STEPS,
+        wall_s: wall,
+        phases: [("collect", 0.5 * wall), ("update", 0.3 * wall), ("checkpoint", 0.0)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+        teacher_cost: (method == Method::Dagger).then_some(TEACHER),
+    }
+}
+
+/// Teachers scoring 790, 800, 810 (baseline 800, threshold 720), then S2V (stage 2 lasting
+/// `s2v_wall` s) and AAC (`aac_wall` s) with the given finals, one per seed.
+fn task(s2v: &[f64], s2v_wall: f64, aac: &[f64], aac_wall: f64) -> (Vec<RunRecord>, TaskResult) {
+    let mut runs = Vec::new();
+    for (seed, v) in [790.0, 800.0, 810.0].iter().enumerate() {
+        runs.push(run(TASK, Method::Sac, seed as u64, *v, 200.0));
+    }
+    for (seed, v) in s2v.iter().enumerate() {
+        runs.push(run(TASK, Method::Dagger, seed as u64, *v, s2v_wall));
+    }
+    for (seed, v) in aac.iter().enumerate() {
+        runs.push(run(TASK, Method::Aac, seed as u64, *v, aac_wall));
+    }
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    (runs, t)
+}
+
+#[test]
+fn s2v_wins_when_its_ci_lies_above() {
+    let (_, t) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
+    assert_eq!(t.baseline.source, BaselineSource::Teacher);
+    assert!((t.baseline.value - 800.0).abs() < 1e-9);
+    assert!((t.threshold - 720.0).abs() < 1e-9);
+    let s = t.method(Method::Dagger).unwrap();
+    // (780 + 790 + 800) / 3 / 800 = 0.9875 of the teacher.
+    assert!((s.of_baseline.mean - 0.9875).abs() < 1e-12);
+    // Final 800 reaches 720 at i = 18: 200 s of teacher + 100 × 18/20 = 290 s.
+    let seed2 = s.per_seed.iter().find(|x| x.seed == 2).unwrap();
+    assert_eq!(seed2.reach_wall_s, Some(290.0));
+    assert_eq!(seed2.reach_env_steps, Some(10_000 + 9_000));
+    assert_eq!(t.verdict.final_winner, Some(Method::Dagger));
+    assert_eq!(t.verdict.faster, Some(Method::Dagger));
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**S2V DAgger (stage 1 + 2)**:"), "{text}");
+    assert!(text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds)"), "{text}");
+    assert!(!text.contains("its own"), "{text}");
+}
+
+#[test]
+fn aac_wins_when_its_ci_lies_above() {
+    let (_, t) = task(&[300.0, 320.0, 340.0], 100.0, &[780.0, 790.0, 800.0], 300.0);
+    assert_eq!(t.verdict.final_winner, Some(Method::Aac));
+    assert_eq!(t.verdict.faster, Some(Method::Aac));
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**Visual RL (AAC)**:"), "{text}");
+    assert!(text.contains("S2V never reaches"), "{text}");
+}
+
+#[test]
+fn overlapping_cis_are_no_significant_difference() {
+    // Finals 760/800/840 vs 750/800/850: CIs overlap. Times to 720: S2V 295, 290, 290 s
+    // (teacher included); AAC (300 s runs) 300, 270, 255 s: overlap too.
+    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
+    let s = t.method(Method::Dagger).unwrap();
+    let a = t.method(Method::Aac).unwrap();
+    let times = |m: &s2v_exp::report::MethodResult| {
+        m.per_seed.iter().map(|x| x.reach_wall_s.unwrap()).collect::<Vec<_>>()
+    };
+    assert_eq!(times(s), vec![295.0, 290.0, 290.0]);
+    assert_eq!(times(a), vec![300.0, 270.0, 255.0]);
+    assert_eq!(t.verdict.final_winner, None);
+    assert_eq!(t.verdict.faster, None);
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**No significant difference at 3 seeds**"), "{text}");
+    assert!(text.contains("no significant difference in wall-clock to 90% of the teacher's final performance at 3 seeds"), "{text}");
+}
+
+#[test]
+fn a_tie_in_final_performance_with_a_faster_s2v() {
+    // As above but AAC runs last 2000 s: it reaches 720 at 2000, 1800, 1700 s.
+    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 2000.0);
+    assert_eq!(t.verdict.final_winner, None);
+    assert_eq!(t.verdict.faster, Some(Method::Dagger));
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**S2V DAgger (stage 1 + 2) if wall-clock matters**"), "{text}");
+    assert!(text.contains("no significant difference in final performance at 3 seeds"), "{text}");
+}
+
+#[test]
+fn one_method_never_reaching_the_threshold() {
+    // S2V 730/760/790 all reach 720; AAC 650/700/715 never do (a rising curve peaks at its
+    // final). Final CIs: 760 ± 74.5 vs 688.3 ± 82.8: they overlap, so no final winner.
+    let (_, t) = task(&[730.0, 760.0, 790.0], 100.0, &[650.0, 700.0, 715.0], 300.0);
+    let a = t.method(Method::Aac).unwrap();
+    assert_eq!((a.reached, a.seeds), (0, 3));
+    assert!(a.reach_wall_s.is_none());
+    assert_eq!(t.verdict.final_winner, None);
+    assert_eq!(t.verdict.faster, Some(Method::Dagger));
+    let text = &t.verdict.text;
+    assert!(text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds) while S2V does in all 3"), "{text}");
+    // Partly reached: no wall-clock claim.
+    let (_, t) = task(&[730.0, 760.0, 790.0], 100.0, &[650.0, 700.0, 760.0], 300.0);
+    assert_eq!(t.verdict.faster, None);
+    assert!(t.verdict.text.contains("by AAC in 1/3: no wall-clock comparison"), "{}", t.verdict.text);
+}
+
+#[test]
+fn one_seed_never_names_a_winner_and_no_teacher_means_the_task_maximum() {
+    let runs = [
+        run(TASK, Method::Dagger, 0, 900.0, 100.0),
+        run(TASK, Method::Aac, 0, 100.0, 300.0),
+    ];
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    assert_eq!(t.baseline.source, BaselineSource::TaskMaximum);
+    assert!((t.threshold - 900.0).abs() < 1e-9);
+    assert_eq!(t.verdict.final_winner, None);
+    assert_eq!(t.verdict.faster, None);
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**No significant difference at 1 seed**"), "{text}");
+    assert!(text.contains("of the task's maximum"), "{text}");
+}
+
+#[test]
+fn aggregates_of_constructed_runs() {
+    let (runs, _) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
+    let (tasks, agg) = analyse(&runs);
+    assert_eq!(tasks.len(), 1);
+    assert_eq!(agg.tasks, vec![TASK.to_string()]);
+    // Every S2V run beats every AAC run: P = 1, in every resample too.
+    let p = agg.p_s2v_over_aac.unwrap();
+    assert_eq!((p.estimate, p.lo, p.hi), (1.0, 1.0, 1.0));
+    // IQM of 0.78, 0.79, 0.80 (n = 3: nothing trimmed) = 0.79.
+    let s2v = agg.methods.iter().find(|m| m.method == Method::Dagger).unwrap();
+    assert!((s2v.iqm.unwrap().estimate - 0.79).abs() < 1e-12);
+    assert_eq!(s2v.runs, 3);
+    // Profile at τ = 0.5: all S2V runs above, no AAC run above.
+    let at = agg.taus.iter().position(|t| (t - 0.5).abs() < 1e-9).unwrap();
+    assert_eq!(s2v.profile.as_ref().unwrap()[at].estimate, 1.0);
+    let aac = agg.methods.iter().find(|m| m.method == Method::Aac).unwrap();
+    assert_eq!(aac.profile.as_ref().unwrap()[at].estimate, 0.0);
+}
+
+#[test]
+fn csv_has_one_row_per_evaluation_point() {
+    let (mut runs, _) = task(&[780.0], 100.0, &[300.0], 300.0);
+    runs.push(run("dmc/odd,\"name\"", Method::Aac, 7, 500.0, 10.0));
+    let (tasks, _) = analyse(&runs);
+    let (text, rows) = csv_text(&runs, &tasks);
+    let lines: Vec<&str> = text.lines().collect();
+    // 3 teachers + 1 S2V + 1 AAC + 1 odd run, 21 points each.
+    assert_eq!(rows, 6 * 21);
+    assert_eq!(lines.len(), 1 + rows);
+    assert_eq!(lines[0], CSV_HEADER.join(","));
+    assert_eq!(
+        lines[0],
+        "task,benchmark,method,seed,env_steps,wall_s,run_env_steps,run_wall_s,value,unit,normalised,of_baseline"
+    );
+    // S2V's last point: counted 10 000 + 10 000 steps and 200 + 100 s; value 780 = 0.78 of
+    // the task maximum and 780/800 = 0.975 of the teacher.
+    assert!(
+        lines.contains(&"dmc/cartpole-swingup,DMControl,S2V,0,20000,300,10000,100,780,return,0.78,0.975"),
+        "{}",
+        lines.iter().filter(|l| l.contains(",S2V,")).last().unwrap()
+    );
+    // Teacher rows are exported too, with their own clock.
+    assert!(lines.contains(&"dmc/cartpole-swingup,DMControl,teacher,1,10000,200,10000,200,800,return,0.8,1"));
+    // A field with a comma and quotes is quoted, quotes doubled; without a teacher the
+    // baseline is the task maximum (return 1000).
+    assert!(
+        lines.contains(&"\"dmc/odd,\"\"name\"\"\",DMControl,AAC,7,10000,10,10000,10,500,return,0.5,0.5"),
+        "{:?}",
+        lines.last()
+    );
+}
