@@ -129,7 +129,11 @@ impl Scale {
     }
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, figure: &Figure, s: Scale) -> Result<()> {
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    figure: &Figure,
+    s: Scale,
+) -> Result<()> {
     root.fill(&WHITE).map_err(|e| anyhow!("drawing: {e:?}"))?;
     match figure {
         Figure::Lines(c) => draw_lines(root, c, s),
@@ -193,16 +197,19 @@ enum Mark {
     Dot,
 }
 
+/// One legend row: (entry index, x offset) per entry.
+type LegendRow = Vec<(usize, i32)>;
+
 /// Lays legend entries out in rows (wrapping at the area's width); returns the rows of
 /// (entry index, x offset) and the strip height.
 fn legend_layout<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     labels: &[String],
     s: Scale,
-) -> Result<(Vec<Vec<(usize, i32)>>, u32)> {
+) -> Result<(Vec<LegendRow>, u32)> {
     let width = area.dim_in_pixel().0 as i32 - s.px(40.0) as i32;
     let style = s.font(14.0);
-    let mut rows: Vec<Vec<(usize, i32)>> = vec![vec![]];
+    let mut rows: Vec<LegendRow> = vec![vec![]];
     let mut x = 0;
     for (i, label) in labels.iter().enumerate() {
         let (w, _) = area
@@ -267,7 +274,10 @@ fn draw_legend<DB: DrawingBackend>(
                 }
                 Mark::Block(c) => area
                     .draw(&Rectangle::new(
-                        [(x + s.px(3.0) as i32, y - half), (x + sw - s.px(3.0) as i32, y + half)],
+                        [
+                            (x + s.px(3.0) as i32, y - half),
+                            (x + sw - s.px(3.0) as i32, y + half),
+                        ],
                         c.filled(),
                     ))
                     .map_err(err)?,
@@ -290,7 +300,12 @@ fn layout<DB: DrawingBackend>(
     s: Scale,
 ) -> Result<DrawingArea<DB, Shift>> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e:?}");
-    let below = root.titled(title, s.font(19.0)).map_err(err)?;
+    let style = s.font(19.0).pos(Pos::new(HPos::Center, VPos::Top));
+    let (_, text_h) = root.estimate_text_size(title, &style).map_err(err)?;
+    let top = s.px(10.0) as i32;
+    root.draw_text(title, &style, (root.dim_in_pixel().0 as i32 / 2, top))
+        .map_err(err)?;
+    let (_, below) = root.split_vertically(top as u32 + text_h + s.px(8.0));
     let labels: Vec<String> = entries.iter().map(|e| e.0.clone()).collect();
     let (_, h) = legend_layout(&below, &labels, s)?;
     let (strip, chart) = below.split_vertically(h);
@@ -452,14 +467,13 @@ fn draw_bars<DB: DrawingBackend>(
                     color(m).filled(),
                 ));
                 if let Some((lo, hi)) = ci {
-                    whiskers.push(ErrorBar::new_vertical(
-                        x0 + width * 0.5,
-                        *lo,
-                        *mean,
-                        *hi,
-                        BLACK.stroke_width(s.px(1.5)),
-                        s.px(10.0),
-                    ));
+                    // A plain whisker with caps (plotters' ErrorBar also draws a circle).
+                    let (xc, cap) = (x0 + width * 0.5, width * 0.18);
+                    let style = BLACK.stroke_width(s.px(1.5));
+                    whiskers.push(PathElement::new(vec![(xc, *lo), (xc, *hi)], style));
+                    for y in [*lo, *hi] {
+                        whiskers.push(PathElement::new(vec![(xc - cap, y), (xc + cap, y)], style));
+                    }
                 }
             }
         }
@@ -486,7 +500,10 @@ fn draw_stacked<DB: DrawingBackend>(
 ) -> Result<()> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("drawing: {e:?}");
     let kept: Vec<usize> = (0..phases.len())
-        .filter(|&p| rows.iter().any(|r| r.segments.get(p).is_some_and(|x| *x > 0.0)))
+        .filter(|&p| {
+            rows.iter()
+                .any(|r| r.segments.get(p).is_some_and(|x| *x > 0.0))
+        })
         .collect();
     let total = rows
         .iter()

@@ -263,7 +263,10 @@ fn seed_result(r: &RunRecord, baseline: &Baseline) -> Option<SeedResult> {
 }
 
 fn method_result(method: Method, runs: &[&RunRecord], baseline: &Baseline) -> MethodResult {
-    let per_seed: Vec<SeedResult> = runs.iter().filter_map(|r| seed_result(r, baseline)).collect();
+    let per_seed: Vec<SeedResult> = runs
+        .iter()
+        .filter_map(|r| seed_result(r, baseline))
+        .collect();
     let col = |f: fn(&SeedResult) -> f64| per_seed.iter().map(f).collect::<Vec<f64>>();
     let reach_wall: Vec<f64> = per_seed.iter().filter_map(|s| s.reach_wall_s).collect();
     let reach_steps: Vec<f64> = per_seed
@@ -616,7 +619,11 @@ fn method_color(m: Method) -> plotters::style::RGBColor {
     }
 }
 
-fn curve_figures(dir: &Path, t: &TaskResult, by_method: &BTreeMap<Method, Vec<&RunRecord>>) -> Result<()> {
+fn curve_figures(
+    dir: &Path,
+    t: &TaskResult,
+    by_method: &BTreeMap<Method, Vec<&RunRecord>>,
+) -> Result<()> {
     let axes: [Axis; 2] = [
         ("steps", "environment steps", |p| p.env_steps as f64),
         ("wall", "wall-clock (s)", |p| p.wall_s),
@@ -700,7 +707,10 @@ pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<Rep
     };
     let markdown = markdown(&summary, opts);
     write_atomic(&out.join("report.md"), markdown.as_bytes())?;
-    write_atomic(&out.join("index.html"), html(&summary, opts, out).as_bytes())?;
+    write_atomic(
+        &out.join("index.html"),
+        html(&summary, opts, out).as_bytes(),
+    )?;
     write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
@@ -840,11 +850,24 @@ fn overview_groups(tasks: &[TaskResult]) -> Vec<(String, Vec<&TaskResult>)> {
 
 /// A bar of the overview: one task → mean over seeds with the Student-t CI (as in the
 /// tables); several tasks → pooled mean with the stratified-bootstrap CI.
+/// A method gets a bar only where it has results on every task of the group (a mean over a
+/// different set of tasks would not compare).
 fn overview_bar(ts: &[&TaskResult], m: Method) -> Option<plots::Bar> {
+    if !ts
+        .iter()
+        .all(|t| t.method(m).is_some_and(|r| !r.per_seed.is_empty()))
+    {
+        return None;
+    }
     let scores: Vec<Vec<f64>> = ts
         .iter()
         .filter_map(|t| t.method(m))
-        .map(|r| r.per_seed.iter().map(|s| s.normalised).collect::<Vec<f64>>())
+        .map(|r| {
+            r.per_seed
+                .iter()
+                .map(|s| s.normalised)
+                .collect::<Vec<f64>>()
+        })
         .filter(|s| !s.is_empty())
         .collect();
     match scores.len() {
@@ -943,8 +966,18 @@ fn profile_figure(out: &Path, agg: &Aggregates) -> Result<()> {
                 name: format!("{} ({} runs)", m.method.label(), m.runs),
                 color: method_color(m.method),
                 dashed: false,
-                points: agg.taus.iter().zip(p).map(|(t, c)| (*t, c.estimate)).collect(),
-                band: agg.taus.iter().zip(p).map(|(t, c)| (*t, c.lo, c.hi)).collect(),
+                points: agg
+                    .taus
+                    .iter()
+                    .zip(p)
+                    .map(|(t, c)| (*t, c.estimate))
+                    .collect(),
+                band: agg
+                    .taus
+                    .iter()
+                    .zip(p)
+                    .map(|(t, c)| (*t, c.lo, c.hi))
+                    .collect(),
             })
         })
         .collect();
@@ -1082,7 +1115,10 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let a = &s.aggregates;
     let _ = writeln!(md, "\n## Aggregates over tasks (rliable)\n");
     if a.tasks.is_empty() {
-        let _ = writeln!(md, "No task has both S2V and AAC runs: nothing to aggregate.\n");
+        let _ = writeln!(
+            md,
+            "No task has both S2V and AAC runs: nothing to aggregate.\n"
+        );
     } else {
         let _ = writeln!(md, "Over {} task(s) with both methods ({}), normalised scores (success rate or return / 1000), runs of all tasks pooled; 95% percentile CIs from {} stratified-bootstrap resamples (runs resampled within each task, seed {}). IQM = mean of the middle 50% of runs (scipy's `trim_mean(x, 0.25)`, as rliable: ⌊n/4⌋ runs dropped at each end). Following Agarwal et al., \"Deep RL at the Edge of the Statistical Precipice\", NeurIPS 2021.\n", a.tasks.len(), a.tasks.join(", "), a.bootstrap_reps, a.bootstrap_seed);
         let _ = writeln!(md, "| Method | Runs | Mean | IQM |");

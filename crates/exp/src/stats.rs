@@ -94,7 +94,12 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 
 /// `reps` stratified resamples of `strata`: each stratum's values drawn with replacement, its
 /// size kept. Calls `stat` on each resample and collects the (vector) results.
-pub fn stratified_bootstrap<F>(strata: &[Vec<f64>], stat: F, reps: usize, seed: u64) -> Vec<Vec<f64>>
+pub fn stratified_bootstrap<F>(
+    strata: &[Vec<f64>],
+    stat: F,
+    reps: usize,
+    seed: u64,
+) -> Vec<Vec<f64>>
 where
     F: Fn(&[Vec<f64>]) -> Vec<f64>,
 {
@@ -137,12 +142,7 @@ where
         return None;
     }
     let estimate = stat(strata)?;
-    let draws = stratified_bootstrap(
-        strata,
-        |s| vec![stat(s).unwrap_or(f64::NAN)],
-        reps,
-        seed,
-    );
+    let draws = stratified_bootstrap(strata, |s| vec![stat(s).unwrap_or(f64::NAN)], reps, seed);
     percentile_cis(&[estimate], &draws).pop()
 }
 
@@ -322,7 +322,9 @@ mod tests {
         assert_eq!(band[1].estimate, 0.4);
         // Nothing is above 1.0 in any resample.
         assert_eq!((band[2].lo, band[2].hi), (0.0, 0.0));
-        assert!(band.iter().all(|b| b.lo <= b.estimate && b.estimate <= b.hi));
+        assert!(band
+            .iter()
+            .all(|b| b.lo <= b.estimate && b.estimate <= b.hi));
     }
 
     #[test]

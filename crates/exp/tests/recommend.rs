@@ -34,10 +34,14 @@ fn run(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> Ru
         curve,
         total_env_steps: STEPS,
         wall_s: wall,
-        phases: [("collect", 0.5 * wall), ("update", 0.3 * wall), ("checkpoint", 0.0)]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect(),
+        phases: [
+            ("collect", 0.5 * wall),
+            ("update", 0.3 * wall),
+            ("checkpoint", 0.0),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect(),
         teacher_cost: (method == Method::Dagger).then_some(TEACHER),
     }
 }
@@ -77,7 +81,10 @@ fn s2v_wins_when_its_ci_lies_above() {
     assert_eq!(t.verdict.faster, Some(Method::Dagger));
     let text = &t.verdict.text;
     assert!(text.starts_with("**S2V DAgger (stage 1 + 2)**:"), "{text}");
-    assert!(text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds)"), "{text}");
+    assert!(
+        text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds)"),
+        "{text}"
+    );
     assert!(!text.contains("its own"), "{text}");
 }
 
@@ -99,26 +106,43 @@ fn overlapping_cis_are_no_significant_difference() {
     let s = t.method(Method::Dagger).unwrap();
     let a = t.method(Method::Aac).unwrap();
     let times = |m: &s2v_exp::report::MethodResult| {
-        m.per_seed.iter().map(|x| x.reach_wall_s.unwrap()).collect::<Vec<_>>()
+        m.per_seed
+            .iter()
+            .map(|x| x.reach_wall_s.unwrap())
+            .collect::<Vec<_>>()
     };
     assert_eq!(times(s), vec![295.0, 290.0, 290.0]);
     assert_eq!(times(a), vec![300.0, 270.0, 255.0]);
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, None);
     let text = &t.verdict.text;
-    assert!(text.starts_with("**No significant difference at 3 seeds**"), "{text}");
+    assert!(
+        text.starts_with("**No significant difference at 3 seeds**"),
+        "{text}"
+    );
     assert!(text.contains("no significant difference in wall-clock to 90% of the teacher's final performance at 3 seeds"), "{text}");
 }
 
 #[test]
 fn a_tie_in_final_performance_with_a_faster_s2v() {
     // As above but AAC runs last 2000 s: it reaches 720 at 2000, 1800, 1700 s.
-    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 2000.0);
+    let (_, t) = task(
+        &[760.0, 800.0, 840.0],
+        100.0,
+        &[750.0, 800.0, 850.0],
+        2000.0,
+    );
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, Some(Method::Dagger));
     let text = &t.verdict.text;
-    assert!(text.starts_with("**S2V DAgger (stage 1 + 2) if wall-clock matters**"), "{text}");
-    assert!(text.contains("no significant difference in final performance at 3 seeds"), "{text}");
+    assert!(
+        text.starts_with("**S2V DAgger (stage 1 + 2) if wall-clock matters**"),
+        "{text}"
+    );
+    assert!(
+        text.contains("no significant difference in final performance at 3 seeds"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -136,7 +160,13 @@ fn one_method_never_reaching_the_threshold() {
     // Partly reached: no wall-clock claim.
     let (_, t) = task(&[730.0, 760.0, 790.0], 100.0, &[650.0, 700.0, 760.0], 300.0);
     assert_eq!(t.verdict.faster, None);
-    assert!(t.verdict.text.contains("by AAC in 1/3: no wall-clock comparison"), "{}", t.verdict.text);
+    assert!(
+        t.verdict
+            .text
+            .contains("by AAC in 1/3: no wall-clock comparison"),
+        "{}",
+        t.verdict.text
+    );
 }
 
 #[test]
@@ -152,7 +182,10 @@ fn one_seed_never_names_a_winner_and_no_teacher_means_the_task_maximum() {
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, None);
     let text = &t.verdict.text;
-    assert!(text.starts_with("**No significant difference at 1 seed**"), "{text}");
+    assert!(
+        text.starts_with("**No significant difference at 1 seed**"),
+        "{text}"
+    );
     assert!(text.contains("of the task's maximum"), "{text}");
 }
 
@@ -166,13 +199,25 @@ fn aggregates_of_constructed_runs() {
     let p = agg.p_s2v_over_aac.unwrap();
     assert_eq!((p.estimate, p.lo, p.hi), (1.0, 1.0, 1.0));
     // IQM of 0.78, 0.79, 0.80 (n = 3: nothing trimmed) = 0.79.
-    let s2v = agg.methods.iter().find(|m| m.method == Method::Dagger).unwrap();
+    let s2v = agg
+        .methods
+        .iter()
+        .find(|m| m.method == Method::Dagger)
+        .unwrap();
     assert!((s2v.iqm.unwrap().estimate - 0.79).abs() < 1e-12);
     assert_eq!(s2v.runs, 3);
     // Profile at τ = 0.5: all S2V runs above, no AAC run above.
-    let at = agg.taus.iter().position(|t| (t - 0.5).abs() < 1e-9).unwrap();
+    let at = agg
+        .taus
+        .iter()
+        .position(|t| (t - 0.5).abs() < 1e-9)
+        .unwrap();
     assert_eq!(s2v.profile.as_ref().unwrap()[at].estimate, 1.0);
-    let aac = agg.methods.iter().find(|m| m.method == Method::Aac).unwrap();
+    let aac = agg
+        .methods
+        .iter()
+        .find(|m| m.method == Method::Aac)
+        .unwrap();
     assert_eq!(aac.profile.as_ref().unwrap()[at].estimate, 0.0);
 }
 
@@ -194,16 +239,22 @@ fn csv_has_one_row_per_evaluation_point() {
     // S2V's last point: counted 10 000 + 10 000 steps and 200 + 100 s; value 780 = 0.78 of
     // the task maximum and 780/800 = 0.975 of the teacher.
     assert!(
-        lines.contains(&"dmc/cartpole-swingup,DMControl,S2V,0,20000,300,10000,100,780,return,0.78,0.975"),
+        lines.contains(
+            &"dmc/cartpole-swingup,DMControl,S2V,0,20000,300,10000,100,780,return,0.78,0.975"
+        ),
         "{}",
-        lines.iter().filter(|l| l.contains(",S2V,")).last().unwrap()
+        lines.iter().rfind(|l| l.contains(",S2V,")).unwrap()
     );
     // Teacher rows are exported too, with their own clock.
-    assert!(lines.contains(&"dmc/cartpole-swingup,DMControl,teacher,1,10000,200,10000,200,800,return,0.8,1"));
+    assert!(lines.contains(
+        &"dmc/cartpole-swingup,DMControl,teacher,1,10000,200,10000,200,800,return,0.8,1"
+    ));
     // A field with a comma and quotes is quoted, quotes doubled; without a teacher the
     // baseline is the task maximum (return 1000).
     assert!(
-        lines.contains(&"\"dmc/odd,\"\"name\"\"\",DMControl,AAC,7,10000,10,10000,10,500,return,0.5,0.5"),
+        lines.contains(
+            &"\"dmc/odd,\"\"name\"\"\",DMControl,AAC,7,10000,10,10000,10,500,return,0.5,0.5"
+        ),
         "{:?}",
         lines.last()
     );

@@ -140,7 +140,11 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     );
     // One task per benchmark: a benchmark group and its difficulty group are one group.
     let overview = std::fs::read_to_string(out.join("overview.svg")).unwrap();
-    assert_eq!(overview.matches("DMControl").count(), 1, "DMControl drawn once");
+    assert_eq!(
+        overview.matches("DMControl").count(),
+        1,
+        "DMControl drawn once"
+    );
     assert!(overview.contains("DMControl · easy"), "merged label");
     // The breakdown names stage 1 and leaves out the phase no run timed (checkpoint).
     let breakdown = std::fs::read_to_string(out.join("wallclock_breakdown.svg")).unwrap();
@@ -192,16 +196,31 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         hammer.contains("99.03 [98.38, 99.68]"),
         "paper's numbers beside measured: {hammer}"
     );
-    assert!(md.contains("P(S2V > AAC) = 1.000 [1.000, 1.000]"), "probability of improvement");
+    assert!(
+        md.contains("P(S2V > AAC) = 1.000 [1.000, 1.000]"),
+        "probability of improvement"
+    );
     assert!(md.contains("Agarwal et al."), "rliable cited");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
     let n_figures = 3 + 2 * 2;
-    assert_eq!(html.matches("<svg").count(), n_figures, "HTML embeds every figure once");
-    assert_eq!(html.matches("<figcaption>").count(), n_figures, "each with a caption");
+    assert_eq!(
+        html.matches("<svg").count(),
+        n_figures,
+        "HTML embeds every figure once"
+    );
+    assert_eq!(
+        html.matches("<figcaption>").count(),
+        n_figures,
+        "each with a caption"
+    );
     assert!(html.contains("class=\"grid\""), "figures in a grid");
 
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 15 * 21, "header + one row per evaluation point");
+    assert_eq!(
+        csv.lines().count(),
+        1 + 15 * 21,
+        "header + one row per evaluation point"
+    );
     // To look at the figures: S2V_KEEP_TEST_REPORT=1 keeps the folder and prints it.
     if std::env::var_os("S2V_KEEP_TEST_REPORT").is_some() {
         eprintln!("report kept in {}", root.keep().join("report").display());
