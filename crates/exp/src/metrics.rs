@@ -6,9 +6,11 @@
 //!   evaluation or a short run), the last evaluation point is used, and the result says so.
 //! * **95% confidence interval** across seeds: mean ± t(0.975, n−1)·s/√n (Student t, sample
 //!   standard deviation). With one seed the interval is undefined and reported as such.
-//! * **Time to a fraction of final performance**: the first evaluation point whose value
-//!   reaches `fraction × asymptotic` (for a positive asymptotic value), in env steps and in
-//!   wall-clock seconds.
+//! * **Time to a threshold**: the first evaluation point whose value reaches
+//!   `fraction × reference` (for a positive reference), in env steps and in wall-clock seconds.
+//!   Reports compare methods at a *common* reference (the teacher's final performance, see
+//!   `report`), never each method's own final value, which would reward a method for a low
+//!   plateau.
 //! * **Converged** (for the easy/hard split): a state-SAC run has converged at the first
 //!   evaluation point reaching 90% of its asymptotic performance, provided that performance is a
 //!   real success (normalised score ≥ 0.1). A task is *easy* if state RL converges within the
@@ -28,7 +30,7 @@ pub struct EvalPoint {
 
 /// The paper's asymptotic window: the last 3% of env steps.
 pub const ASYMPTOTIC_WINDOW: f64 = 0.03;
-/// Fraction of final performance for the "time to reach" metric.
+/// Fraction of the reference (the teacher's final performance) for the "time to reach" metric.
 pub const REACH_FRACTION: f64 = 0.9;
 /// Env steps within which state RL must converge for a task to be easy.
 pub const EASY_THRESHOLD_STEPS: u64 = 4_000_000;
@@ -116,7 +118,8 @@ pub fn mean_ci95(samples: &[f64]) -> Interval {
     }
 }
 
-/// First point reaching `fraction × final_value`, as (env steps, wall seconds).
+/// First point reaching `fraction × final_value`, as (env steps, wall seconds); `final_value`
+/// is the reference (a common one when methods are compared).
 pub fn time_to_fraction(
     points: &[EvalPoint],
     fraction: f64,

@@ -462,13 +462,17 @@ fn draw_bars<DB: DrawingBackend>(
         for (g, group) in chart.groups.iter().enumerate() {
             if let Some(Some((mean, ci))) = group.bars.get(m) {
                 let x0 = g as f64 + 0.1 + m as f64 * width;
-                rects.push(Rectangle::new(
-                    [(x0 + width * 0.05, 0.0), (x0 + width * 0.95, *mean)],
-                    color(m).filled(),
-                ));
+                if *mean != 0.0 {
+                    rects.push(Rectangle::new(
+                        [(x0 + width * 0.05, 0.0), (x0 + width * 0.95, *mean)],
+                        color(m).filled(),
+                    ));
+                }
                 if let Some((lo, hi)) = ci {
                     // A plain whisker with caps (plotters' ErrorBar also draws a circle).
-                    let (xc, cap) = (x0 + width * 0.5, width * 0.18);
+                    // Caps about 2% of the plot's width, narrower on thin bars.
+                    let cap = (width * 0.18).min(0.012 * n_groups as f64);
+                    let xc = x0 + width * 0.5;
                     let style = BLACK.stroke_width(s.px(1.5));
                     whiskers.push(PathElement::new(vec![(xc, *lo), (xc, *hi)], style));
                     for y in [*lo, *hi] {
@@ -555,9 +559,11 @@ fn draw_stacked<DB: DrawingBackend>(
     let y_of = |r: usize| n - 1.0 - r as f64;
     for (i, &p) in kept.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
+        // Zero-length pieces are skipped (an empty rectangle is invalid SVG for usvg).
         let rects: Vec<_> = rows
             .iter()
             .enumerate()
+            .filter(|(_, row)| row.segments.get(p).is_some_and(|x| *x > 0.0))
             .map(|(r, row)| {
                 let start: f64 = kept
                     .iter()

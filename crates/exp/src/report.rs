@@ -127,6 +127,8 @@ pub struct TaskResult {
     pub task: String,
     pub benchmark: String,
     pub unit: String,
+    /// The task's maximum score: 100 (success, in percent) or DMC return 1000.
+    pub maximum: f64,
     pub difficulty: Difficulty,
     pub baseline: Baseline,
     /// 90% of the baseline, in the task's unit.
@@ -352,6 +354,16 @@ pub fn recommend(
             text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
         };
     };
+    if s.seeds == 0 || a.seeds == 0 {
+        return Verdict {
+            final_winner: None,
+            faster: None,
+            text: format!(
+                "not enough runs: {} S2V and {} AAC seeds have an evaluation point",
+                s.seeds, a.seeds
+            ),
+        };
+    }
     let seeds = seeds_phrase(s, a);
     let of = baseline.phrase();
     let final_winner = match separated(&s.of_baseline, &a.of_baseline) {
@@ -507,6 +519,7 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         task: task.to_string(),
         benchmark: benchmark_of(task),
         unit,
+        maximum: task_maximum(reports_success),
         difficulty: diff,
         baseline,
         threshold: REACH_FRACTION * baseline.value,
@@ -607,8 +620,10 @@ fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -
     (line, band)
 }
 
-fn grid(max: f64) -> Vec<f64> {
-    (0..=200).map(|i| max * i as f64 / 200.0).collect()
+fn grid(lo: f64, hi: f64) -> Vec<f64> {
+    (0..=200)
+        .map(|i| lo + (hi - lo) * i as f64 / 200.0)
+        .collect()
 }
 
 fn method_color(m: Method) -> plotters::style::RGBColor {
@@ -633,12 +648,26 @@ fn curve_figures(
         let mut x_max: f64 = 0.0;
         for (method, runs) in by_method {
             let curves: Vec<Vec<EvalPoint>> = runs.iter().map(|r| counted_curve(r)).collect();
-            let max = curves
+            // Only where every seed has data (seeds of different lengths would otherwise
+            // make the mean jump where one ends).
+            let lo = curves
                 .iter()
-                .flat_map(|c| c.iter().map(key))
-                .fold(0.0, f64::max);
-            x_max = x_max.max(max);
-            let (points, band) = banded(&curves, &grid(max), key);
+                .map(|c| c.iter().map(key).fold(f64::INFINITY, f64::min))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let hi = curves
+                .iter()
+                .map(|c| c.iter().map(key).fold(f64::NEG_INFINITY, f64::max))
+                .fold(f64::INFINITY, f64::min);
+            if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
+                continue;
+            }
+            x_max = x_max.max(hi);
+            let (points, band) = banded(&curves, &grid(lo, hi), key);
+            // The score cannot leave [0, maximum]; neither should its drawn interval.
+            let band = band
+                .into_iter()
+                .map(|(x, a, b)| (x, a.max(0.0), b.min(t.maximum)))
+                .collect();
             series.push(Series {
                 name: format!("{} (n={})", method.label(), runs.len()),
                 color: method_color(*method),
@@ -698,6 +727,7 @@ pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<Rep
     overview_figure(out, &tasks)?;
     breakdown_figure(out, &tasks)?;
     profile_figure(out, &aggregates)?;
+    aggregates_figure(out, &aggregates)?;
     write_csv_rows(&out.join("runs.csv"), &runs, &tasks)?;
     let summary = ReportSummary {
         out_dir: out.to_path_buf(),
@@ -998,6 +1028,42 @@ fn profile_figure(out: &Path, agg: &Aggregates) -> Result<()> {
     )
 }
 
+/// rliable's interval estimates: the mean and the IQM of each method with bootstrap CIs.
+fn aggregates_figure(out: &Path, agg: &Aggregates) -> Result<()> {
+    let names: Vec<String> = agg
+        .methods
+        .iter()
+        .map(|m| m.method.label().to_string())
+        .collect();
+    let colors: Vec<_> = agg.methods.iter().map(|m| method_color(m.method)).collect();
+    let bar = |c: &Option<BootstrapCi>| c.map(|c| (c.estimate, Some((c.lo, c.hi))));
+    let groups = [
+        BarGroup {
+            label: "mean".into(),
+            bars: agg.methods.iter().map(|m| bar(&m.mean)).collect(),
+        },
+        BarGroup {
+            label: "IQM".into(),
+            bars: agg.methods.iter().map(|m| bar(&m.iqm)).collect(),
+        },
+    ];
+    let title = format!(
+        "Aggregate normalised score over {} task(s) (95% stratified-bootstrap CI)",
+        agg.tasks.len()
+    );
+    plots::save(
+        out,
+        "aggregates",
+        &Figure::Bars(BarChart {
+            title: &title,
+            y_label: "success rate or return / 1000",
+            methods: &names,
+            colors: &colors,
+            groups: &groups,
+        }),
+    )
+}
+
 fn cell(r: Option<&MethodResult>) -> String {
     r.map(|r| r.asymptotic.format(2) + if r.window_fallback { "†" } else { "" })
         .unwrap_or_else(|| "—".into())
@@ -1030,6 +1096,14 @@ fn figures(s: &ReportSummary) -> Vec<(String, String)> {
             format!(
                 "Performance profile (rliable): fraction of runs whose normalised score exceeds τ, over the {} task(s) \
                  run with both methods; shaded: 95% stratified-bootstrap band.",
+                s.aggregates.tasks.len()
+            ),
+        ),
+        (
+            "aggregates.svg".to_string(),
+            format!(
+                "Mean and interquartile mean (IQM, rliable) of the normalised scores of all runs of the {} task(s) \
+                 run with both methods; whiskers: 95% stratified-bootstrap CI.",
                 s.aggregates.tasks.len()
             ),
         ),

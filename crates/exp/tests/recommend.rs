@@ -259,3 +259,20 @@ fn csv_has_one_row_per_evaluation_point() {
         lines.last()
     );
 }
+
+#[test]
+fn runs_without_evaluations_are_not_a_tie() {
+    let mut empty = run(TASK, Method::Aac, 0, 500.0, 100.0);
+    empty.curve.clear();
+    let runs = [run(TASK, Method::Dagger, 0, 900.0, 100.0), empty];
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    assert_eq!(t.method(Method::Aac).unwrap().seeds, 0);
+    assert!(
+        t.verdict
+            .text
+            .starts_with("not enough runs: 1 S2V and 0 AAC seeds"),
+        "{}",
+        t.verdict.text
+    );
+}

@@ -116,6 +116,7 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         "overview",
         "wallclock_breakdown",
         "performance_profile",
+        "aggregates",
         "curves_steps_dmc_cartpole-swingup",
         "curves_wall_adroit_hammer-v1",
     ] {
@@ -202,7 +203,7 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     );
     assert!(md.contains("Agarwal et al."), "rliable cited");
     let html = std::fs::read_to_string(out.join("index.html")).unwrap();
-    let n_figures = 3 + 2 * 2;
+    let n_figures = 4 + 2 * 2;
     assert_eq!(
         html.matches("<svg").count(),
         n_figures,
