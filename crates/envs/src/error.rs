@@ -3,8 +3,13 @@ use s2v_sim::SimError;
 /// Everything that can go wrong creating or stepping an environment.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
-    #[error("unknown task '{id}'; known tasks: {known}")]
-    UnknownTask { id: String, known: String },
+    /// `suggestion`: the canonical id nearest to `id`, if one is close.
+    #[error("unknown task '{id}'{}; known tasks: {known}", did_you_mean(.suggestion))]
+    UnknownTask {
+        id: String,
+        suggestion: Option<String>,
+        known: String,
+    },
     #[error("task {task}: invalid action: {reason}")]
     InvalidAction { task: String, reason: String },
     #[error("task {task}: step() called before reset()")]
@@ -21,6 +26,13 @@ pub enum EnvError {
     },
     #[error("environment worker thread {0} stopped unexpectedly")]
     WorkerDied(usize),
+}
+
+fn did_you_mean(suggestion: &Option<String>) -> String {
+    suggestion
+        .as_ref()
+        .map(|s| format!(" (did you mean '{s}'?)"))
+        .unwrap_or_default()
 }
 
 impl EnvError {

@@ -24,7 +24,9 @@ pub use env::{validate_action, Env};
 pub use error::EnvError;
 pub use obs::{Observation, PhysicsState, Pixels, TimeStep};
 pub use pixels::{render_seconds_on_this_thread, PixelRenderer};
-pub use registry::{make, make_with, registry, Constructor, EnvOptions, TaskEntry};
+pub use registry::{
+    canonical_id, lookup, make, make_with, registry, Constructor, EnvOptions, TaskEntry,
+};
 pub use rng::{episode_seed, TaskRng};
 pub use spec::{CameraInfo, ImageSpec, PixelConfig, TaskSpec};
 pub use vec_env::{BatchStep, EnvFactory, EpisodeStats, VecEnv};

@@ -122,7 +122,13 @@ fn replay<T: AdroitTask>(make: fn() -> T, name: &str) {
         RewardVersion::Sparse,
     ];
     for (version, expected_rewards) in versions.into_iter().zip(&ep.rewards) {
-        let mut env = AdroitEnv::new(make(), version, None).unwrap();
+        let suffix = match version {
+            RewardVersion::DenseV1 => "v1",
+            RewardVersion::DenseV2 => "v2",
+            RewardVersion::Sparse => "sparse",
+        };
+        let id = format!("adroit/{name}-{suffix}");
+        let mut env = AdroitEnv::new(make(), &id, version, None).unwrap();
         assert_eq!(
             env.spec().state_dim,
             meta["obs_dim"].as_u64().unwrap() as usize

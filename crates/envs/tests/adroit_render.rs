@@ -65,8 +65,10 @@ fn check<T: AdroitTask>(task: T) {
     let reference = image::open(fixtures().join(format!("{name}_fixed.png")))
         .unwrap()
         .to_rgb8();
+    let id = format!("adroit/{name}-v1");
     let mut env = AdroitEnv::new(
         task,
+        &id,
         RewardVersion::DenseV1,
         Some(PixelConfig {
             width: 128,

@@ -11,6 +11,7 @@ use s2v_sim::{Data, Model, ObjKind};
 fn faucet() -> ManiSkillEnv<TurnFaucet> {
     ManiSkillEnv::new(
         TurnFaucet::new(),
+        "maniskill/turn-faucet-v0",
         RewardVersion::V0,
         ManiSkillOptions::default(),
     )

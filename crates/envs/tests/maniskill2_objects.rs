@@ -78,7 +78,12 @@ fn every_generated_object_is_valid_and_rests_still() {
 }
 
 fn single(version: RewardVersion) -> ManiSkillEnv<PickSingle> {
-    ManiSkillEnv::new(PickSingle::new(), version, ManiSkillOptions::default())
+    ManiSkillEnv::new(
+        PickSingle::new(),
+        s2v_envs::maniskill::id_of("pick-single", version).unwrap(),
+        version,
+        ManiSkillOptions::default(),
+    )
         .expect("pick-single builds (run `make setup` first)")
 }
 
@@ -143,6 +148,7 @@ fn pick_single_terminates_on_success() {
 fn pick_clutter_layout_and_success() {
     let mut e = ManiSkillEnv::new(
         PickClutter::new(),
+        "maniskill/pick-clutter-v0",
         RewardVersion::V0,
         ManiSkillOptions::default(),
     )

@@ -237,7 +237,12 @@ fn turn_faucet_rewards_follow_the_spec_on_a_real_model() {
     let dir = faucet_dir("t4");
     let models = partnet::load_category(&dir, Category::Faucet).unwrap();
     let task = TurnFaucet::with_models(models).unwrap();
-    let mut e = ManiSkillEnv::new(task, RewardVersion::V0, ManiSkillOptions::default()).unwrap();
+    let mut e = ManiSkillEnv::new(
+        task,
+        "maniskill/turn-faucet-v0",
+        RewardVersion::V0,
+        ManiSkillOptions::default(),
+    ).unwrap();
     e.reset(1).unwrap();
     let q = e.task().joint_qpos();
     let mut st = e.physics_state();

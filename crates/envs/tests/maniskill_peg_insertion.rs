@@ -3,12 +3,13 @@
 
 use s2v_envs::maniskill::math;
 use s2v_envs::maniskill::peg_insertion_side::PegInsertionSide;
-use s2v_envs::maniskill::{ManiSkillEnv, ManiSkillOptions, RewardMode, RewardVersion};
+use s2v_envs::maniskill::{id_of, ManiSkillEnv, ManiSkillOptions, RewardMode, RewardVersion};
 use s2v_envs::Env;
 
 fn env(version: RewardVersion) -> ManiSkillEnv<PegInsertionSide> {
     ManiSkillEnv::new(
         PegInsertionSide::new(),
+        id_of("peg-insertion-side", version).unwrap(),
         version,
         ManiSkillOptions::default(),
     )

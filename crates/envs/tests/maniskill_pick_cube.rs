@@ -12,6 +12,7 @@ use s2v_envs::{make, Env, EnvError};
 fn env(control: ControlMode, version: RewardVersion) -> ManiSkillEnv<PickCube> {
     ManiSkillEnv::new(
         PickCube::new(),
+        s2v_envs::maniskill::id_of("pick-cube", version).unwrap(),
         version,
         ManiSkillOptions {
             control: Some(control),

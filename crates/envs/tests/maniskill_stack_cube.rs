@@ -8,7 +8,12 @@ use s2v_envs::maniskill::{ManiSkillEnv, ManiSkillOptions, RewardMode, RewardVers
 use s2v_envs::Env;
 
 fn env(version: RewardVersion) -> ManiSkillEnv<StackCube> {
-    ManiSkillEnv::new(StackCube::new(), version, ManiSkillOptions::default())
+    ManiSkillEnv::new(
+        StackCube::new(),
+        s2v_envs::maniskill::id_of("stack-cube", version).unwrap(),
+        version,
+        ManiSkillOptions::default(),
+    )
         .expect("stack-cube builds (run `make setup` first)")
 }
 

@@ -60,16 +60,6 @@ pub enum RewardVersion {
     Sparse,
 }
 
-impl RewardVersion {
-    fn suffix(self) -> &'static str {
-        match self {
-            RewardVersion::DenseV1 => "v1",
-            RewardVersion::DenseV2 => "v2",
-            RewardVersion::Sparse => "sparse",
-        }
-    }
-}
-
 /// The per-task part of an Adroit environment (one `adroit_<task>.py`).
 pub trait AdroitTask: Send + 'static {
     /// `hammer`, `pen`, `relocate` or `door`.
@@ -96,24 +86,37 @@ pub trait AdroitTask: Send + 'static {
 
 fn entry<T: AdroitTask>(
     task: T,
+    id: &str,
     version: RewardVersion,
     pixels: Option<PixelConfig>,
 ) -> Result<Box<dyn Env>, EnvError> {
-    Ok(Box::new(AdroitEnv::new(task, version, pixels)?))
+    Ok(Box::new(AdroitEnv::new(task, id, version, pixels)?))
 }
 
 macro_rules! adroit_entries {
     ($($task:literal => $ctor:expr),* $(,)?) => {
         vec![$(
-            TaskEntry { id: concat!("adroit/", $task), build: |p| entry($ctor, RewardVersion::DenseV1, p) },
-            TaskEntry { id: concat!("adroit/", $task, "-v1"), build: |p| entry($ctor, RewardVersion::DenseV1, p) },
-            TaskEntry { id: concat!("adroit/", $task, "-v2"), build: |p| entry($ctor, RewardVersion::DenseV2, p) },
-            TaskEntry { id: concat!("adroit/", $task, "-sparse"), build: |p| entry($ctor, RewardVersion::Sparse, p) },
+            TaskEntry {
+                id: concat!("adroit/", $task, "-v1"),
+                aliases: &[concat!("adroit/", $task)],
+                build: |id, p| entry($ctor, id, RewardVersion::DenseV1, p),
+            },
+            TaskEntry {
+                id: concat!("adroit/", $task, "-v2"),
+                aliases: &[],
+                build: |id, p| entry($ctor, id, RewardVersion::DenseV2, p),
+            },
+            TaskEntry {
+                id: concat!("adroit/", $task, "-sparse"),
+                aliases: &[],
+                build: |id, p| entry($ctor, id, RewardVersion::Sparse, p),
+            },
         )*]
     };
 }
 
-/// The Adroit tasks: `adroit/<task>-v1` (also plain `adroit/<task>`), `-v2` and `-sparse`.
+/// The Adroit tasks, this suite's one table: `adroit/<task>-v1` (alias `adroit/<task>`), `-v2`
+/// and `-sparse`.
 pub fn tasks() -> Vec<TaskEntry> {
     adroit_entries! {
         "hammer" => hammer::Hammer::default(),
@@ -231,13 +234,14 @@ pub struct AdroitEnv<T: AdroitTask> {
 }
 
 impl<T: AdroitTask> AdroitEnv<T> {
+    /// `id` is the registered id the spec carries (the registry passes it).
     pub fn new(
         mut task: T,
+        id: &str,
         version: RewardVersion,
         pixels: Option<PixelConfig>,
     ) -> Result<Self, EnvError> {
-        let id = format!("adroit/{}-{}", task.name(), version.suffix());
-        let sim = |e: SimError| EnvError::sim(&id, e);
+        let sim = |e: SimError| EnvError::sim(id, e);
         let mut model = load_model(task.name()).map_err(sim)?;
         override_actuator_gains(&mut model).map_err(sim)?;
         task.bind(&model).map_err(sim)?;
@@ -265,7 +269,7 @@ impl<T: AdroitTask> AdroitEnv<T> {
         task.observation(&data, &mut obs_buf);
         let control_timestep = data.model().timestep() * FRAME_SKIP as f64;
         let spec = TaskSpec {
-            id: id.clone(),
+            id: id.to_string(),
             state_dim: obs_buf.len(),
             action_dim: nu,
             action_low: vec![-1.0; nu],

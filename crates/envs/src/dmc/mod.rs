@@ -70,31 +70,34 @@ impl<T: DmcTask> DmcReplay for DmcEnv<T> {
     }
 }
 
-fn boxed<T: DmcTask>(task: T, pixels: Option<PixelConfig>) -> Result<Box<dyn DmcReplay>, EnvError> {
-    Ok(Box::new(DmcEnv::new(task, pixels)?))
+fn boxed<T: DmcTask>(
+    task: T,
+    id: &str,
+    pixels: Option<PixelConfig>,
+) -> Result<Box<dyn DmcReplay>, EnvError> {
+    Ok(Box::new(DmcEnv::new(task, id, pixels)?))
 }
 
 macro_rules! dmc_tasks {
     ($($id:literal => $task:expr,)*) => {
-        /// The DMC tasks s2v provides, as `dmc/<domain>-<task>`.
+        /// The DMC tasks s2v provides, as `dmc/<domain>-<task>`: this suite's one table.
         pub fn tasks() -> Vec<TaskEntry> {
             vec![$(TaskEntry {
                 id: $id,
-                build: |p| Ok(boxed($task, p)? as Box<dyn Env>),
+                aliases: &[],
+                build: |id, p| Ok(boxed($task, id, p)? as Box<dyn Env>),
             },)*]
         }
 
-        /// Builds DMC task `id` with its state setters exposed.
+        /// Builds DMC task `id` (or an alias of one) with its state setters exposed.
         pub fn make_replayable(
             id: &str,
             pixels: Option<PixelConfig>,
         ) -> Result<Box<dyn DmcReplay>, EnvError> {
-            match id {
-                $($id => boxed($task, pixels),)*
-                _ => Err(EnvError::UnknownTask {
-                    id: id.to_string(),
-                    known: [$($id),*].join(", "),
-                }),
+            let canonical = crate::canonical_id(id)?;
+            match canonical {
+                $($id => boxed($task, canonical, pixels),)*
+                _ => Err(crate::registry::unknown_task(id)),
             }
         }
     };
@@ -293,9 +296,9 @@ pub struct DmcEnv<T: DmcTask> {
 
 impl<T: DmcTask> DmcEnv<T> {
     /// Compiles the task's model and builds the environment; pixels only if `pixels` is set.
-    pub fn new(mut task: T, pixels: Option<PixelConfig>) -> Result<Self, EnvError> {
-        let id = format!("dmc/{}", task.name());
-        let sim = |e: SimError| EnvError::sim(&id, e);
+    /// `id` is the registered id the spec carries.
+    pub fn new(mut task: T, id: &str, pixels: Option<PixelConfig>) -> Result<Self, EnvError> {
+        let sim = |e: SimError| EnvError::sim(id, e);
         let model = match task.model().map_err(sim)? {
             ModelSource::File(name) => {
                 Model::from_xml_file(AssetSource::DmControl.path(name).map_err(sim)?)
@@ -316,7 +319,7 @@ impl<T: DmcTask> DmcEnv<T> {
         let n_sub_steps = (control_dt / physics_dt).round() as usize;
         if n_sub_steps == 0 || ((n_sub_steps as f64) * physics_dt - control_dt).abs() > 1e-9 {
             return Err(EnvError::BadOption {
-                task: id,
+                task: id.to_string(),
                 reason: format!(
                     "control timestep {control_dt} is not a multiple of the physics timestep {physics_dt}"
                 ),
@@ -353,7 +356,7 @@ impl<T: DmcTask> DmcEnv<T> {
             .collect::<Vec<_>>();
         let camera = task.pixel_camera();
         let spec = TaskSpec {
-            id: id.clone(),
+            id: id.to_string(),
             state_dim: obs_buf.len(),
             action_dim: nu,
             action_low: vec![-1.0; nu],

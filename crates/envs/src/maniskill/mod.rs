@@ -254,21 +254,15 @@ fn build_sim<T: ManiTask>(
 }
 
 impl<T: ManiTask> ManiSkillEnv<T> {
+    /// `id` is the registered id the spec carries (the table in this module passes it).
     pub fn new(
         mut task: T,
+        id: &str,
         version: RewardVersion,
         options: ManiSkillOptions,
     ) -> Result<Self, EnvError> {
-        let id = format!(
-            "maniskill/{}-{}",
-            task.name(),
-            match version {
-                RewardVersion::V0 => "v0",
-                RewardVersion::V1 => "v1",
-            }
-        );
         let control = options.control.unwrap_or(task.default_control());
-        let mut sim = build_sim(&mut task, &id, control, None, None)?;
+        let mut sim = build_sim(&mut task, id, control, None, None)?;
         let mut obs_buf = Vec::new();
         observe_into(&task, &sim, true, &mut obs_buf);
         let model = sim.data.model().clone();
@@ -279,7 +273,7 @@ impl<T: ManiTask> ManiSkillEnv<T> {
             })
             .collect();
         let spec = TaskSpec {
-            id: id.clone(),
+            id: id.to_string(),
             state_dim: obs_buf.len(),
             action_dim: control.action_dim(),
             action_low: vec![-1.0; control.action_dim()],
@@ -563,40 +557,122 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
 
 fn boxed<T: ManiTask>(
     task: T,
+    id: &str,
     version: RewardVersion,
     options: ManiSkillOptions,
 ) -> Result<Box<dyn Env>, EnvError> {
-    Ok(Box::new(ManiSkillEnv::new(task, version, options)?))
+    Ok(Box::new(ManiSkillEnv::new(task, id, version, options)?))
+}
+
+/// Builds one task for one of its ids (canonical, as in [`ManiSkillTask::ids`]).
+pub type ManiSkillBuilder =
+    fn(&'static str, RewardVersion, ManiSkillOptions) -> Result<Box<dyn Env>, EnvError>;
+
+/// One ManiSkill task and everything s2v knows about it, declared once in [`TASKS`].
+pub struct ManiSkillTask {
+    /// Name within the suite, e.g. `pick-cube`.
+    pub name: &'static str,
+    /// Its registered ids, one per reward version it offers.
+    pub ids: &'static [(RewardVersion, &'static str)],
+    pub build: ManiSkillBuilder,
+    /// The scripted (privileged-state) solution, if there is one.
+    pub script: Option<fn() -> Box<dyn scripted::ScriptedPolicy>>,
+    /// Runs on the mobile Panda, whose only control mode is the MS1 one.
+    pub mobile: bool,
+}
+
+macro_rules! reward_version {
+    (v0) => {
+        RewardVersion::V0
+    };
+    (v1) => {
+        RewardVersion::V1
+    };
+}
+
+macro_rules! maniskill_tasks {
+    ($($name:literal [$($v:ident),+] mobile: $mobile:literal, build: $build:expr, script: $script:expr;)*) => {
+        /// Every ManiSkill task, in the order `s2v envs` lists them: the suite's one table.
+        pub static TASKS: &[ManiSkillTask] = &[$(ManiSkillTask {
+            name: $name,
+            ids: &[$((reward_version!($v), concat!("maniskill/", $name, "-", stringify!($v)))),+],
+            build: $build,
+            script: $script,
+            mobile: $mobile,
+        }),*];
+    };
+}
+
+maniskill_tasks! {
+    "pick-cube" [v0, v1] mobile: false,
+        build: |id, v, o| boxed(pick_cube::PickCube::new(), id, v, o),
+        script: Some(|| Box::new(scripted::PickCubeScript::default()));
+    "stack-cube" [v0, v1] mobile: false,
+        build: |id, v, o| boxed(stack_cube::StackCube::new(), id, v, o),
+        script: Some(|| Box::new(scripted::StackCubeScript::default()));
+    "peg-insertion-side" [v0, v1] mobile: false,
+        build: |id, v, o| boxed(peg_insertion_side::PegInsertionSide::new(), id, v, o),
+        script: Some(|| Box::new(scripted::PegInsertionScript::default()));
+    "pick-single" [v0, v1] mobile: false,
+        build: stand_ins::pick_single,
+        script: Some(|| Box::new(pick_single::PickSingleScript::new(38)));
+    "pick-clutter" [v0, v1] mobile: false,
+        build: stand_ins::pick_clutter,
+        script: Some(|| Box::new(pick_single::PickSingleScript::new(41)));
+    "open-cabinet-drawer" [v0, v1] mobile: true,
+        build: stand_ins::open_cabinet_drawer,
+        script: Some(|| Box::new(open_cabinet_drawer::OpenDrawerScript::default()));
+    "move-bucket" [v0, v1] mobile: true,
+        build: stand_ins::move_bucket,
+        script: None;
+    // ManiSkill_Baselines train TurnFaucet-v0 unchanged: one reward only.
+    "turn-faucet" [v0] mobile: false,
+        build: stand_ins::turn_faucet,
+        script: Some(|| Box::new(turn_faucet::TurnFaucetScript::default()));
+}
+
+/// The task, reward version and canonical id of a ManiSkill id (or an alias of one).
+pub fn lookup(id: &str) -> Result<(&'static ManiSkillTask, RewardVersion, &'static str), EnvError> {
+    let canonical = crate::canonical_id(id)?;
+    TASKS
+        .iter()
+        .find_map(|t| {
+            t.ids
+                .iter()
+                .find(|(_, i)| *i == canonical)
+                .map(|&(v, i)| (t, v, i))
+        })
+        .ok_or_else(|| EnvError::BadOption {
+            task: canonical.to_string(),
+            reason: "not a ManiSkill task".into(),
+        })
+}
+
+/// The id [`TASKS`] declares for task `name` (e.g. `pick-cube`) with reward `version`.
+pub fn id_of(name: &str, version: RewardVersion) -> Option<&'static str> {
+    let task = TASKS.iter().find(|t| t.name == name)?;
+    task.ids.iter().find(|(v, _)| *v == version).map(|&(_, id)| id)
+}
+
+/// Whether a task id names a mobile-Panda task (false for ids that are not ManiSkill's).
+pub fn is_mobile(id: &str) -> bool {
+    lookup(id).is_ok_and(|(t, _, _)| t.mobile)
 }
 
 /// Builds `maniskill/<task>-v0|v1` with options beyond the registry's (control mode, reward
 /// mode).
 pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn Env>, EnvError> {
-    let unknown = || EnvError::UnknownTask {
-        id: id.to_string(),
-        known: tasks().iter().map(|t| t.id).collect::<Vec<_>>().join(", "),
-    };
-    let rest = id.strip_prefix("maniskill/").ok_or_else(unknown)?;
-    let (name, version) = if let Some(n) = rest.strip_suffix("-v0") {
-        (n, RewardVersion::V0)
-    } else if let Some(n) = rest.strip_suffix("-v1") {
-        (n, RewardVersion::V1)
-    } else {
-        return Err(unknown());
-    };
-    match name {
-        "pick-cube" => boxed(pick_cube::PickCube::new(), version, options),
-        "stack-cube" => boxed(stack_cube::StackCube::new(), version, options),
-        "peg-insertion-side" => boxed(
-            peg_insertion_side::PegInsertionSide::new(),
-            version,
-            options,
-        ),
-        other => stand_ins::build(other, version, options).unwrap_or_else(|| Err(unknown())),
+    let (task, version, id) = lookup(id)?;
+    if task.mobile && options.control.is_some() {
+        return Err(EnvError::BadOption {
+            task: id.to_string(),
+            reason: "mobile tasks have one control mode, base_pd_joint_vel_arm_pd_joint_vel".into(),
+        });
     }
+    (task.build)(id, version, options)
 }
 
-fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError> {
+fn entry(id: &'static str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError> {
     make_with_options(
         id,
         ManiSkillOptions {
@@ -606,37 +682,19 @@ fn entry(id: &str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, EnvError
     )
 }
 
-/// The tasks of this suite: MuJoCo ports of ManiSkill2 tasks (contact dynamics differ from
-/// PhysX), each with its ManiSkill2 reward (`-v0`) and the ManiSkill_Baselines reward (`-v1`).
+/// Registry entries of this suite, from [`TASKS`]: MuJoCo ports of ManiSkill2 tasks (contact
+/// dynamics differ from PhysX), each with its ManiSkill2 reward (`-v0`) and, where the
+/// Baselines changed it, the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
-    let mut tasks = vec![
-        TaskEntry {
-            id: "maniskill/pick-cube-v0",
-            build: |p| entry("maniskill/pick-cube-v0", p),
-        },
-        TaskEntry {
-            id: "maniskill/pick-cube-v1",
-            build: |p| entry("maniskill/pick-cube-v1", p),
-        },
-        TaskEntry {
-            id: "maniskill/stack-cube-v0",
-            build: |p| entry("maniskill/stack-cube-v0", p),
-        },
-        TaskEntry {
-            id: "maniskill/stack-cube-v1",
-            build: |p| entry("maniskill/stack-cube-v1", p),
-        },
-        TaskEntry {
-            id: "maniskill/peg-insertion-side-v0",
-            build: |p| entry("maniskill/peg-insertion-side-v0", p),
-        },
-        TaskEntry {
-            id: "maniskill/peg-insertion-side-v1",
-            build: |p| entry("maniskill/peg-insertion-side-v1", p),
-        },
-    ];
-    tasks.extend(stand_ins::tasks());
-    tasks
+    TASKS
+        .iter()
+        .flat_map(|t| t.ids.iter())
+        .map(|&(_, id)| TaskEntry {
+            id,
+            aliases: &[],
+            build: entry,
+        })
+        .collect()
 }
 
 /// Free-joint helpers for task objects.

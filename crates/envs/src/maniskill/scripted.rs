@@ -288,19 +288,12 @@ impl ScriptedPolicy for PegInsertionScript {
     }
 }
 
-/// The scripted solution of a task id (any reward version), if there is one. Every script
-/// drives the TCP with `pd_ee_delta_pose` (turning the hand to a cube's faces needs rotation).
+/// The scripted solution of a task id or alias (any reward version), if there is one (see
+/// [`super::TASKS`]). Every script drives the TCP with `pd_ee_delta_pose` (turning the hand to
+/// a cube's faces needs rotation).
 pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
-    let name = task_id.strip_prefix("maniskill/")?;
-    let name = name
-        .strip_suffix("-v0")
-        .or_else(|| name.strip_suffix("-v1"))?;
-    match name {
-        "pick-cube" => Some(Box::new(PickCubeScript::default())),
-        "stack-cube" => Some(Box::new(StackCubeScript::default())),
-        "peg-insertion-side" => Some(Box::new(PegInsertionScript::default())),
-        other => super::stand_ins::policy_for(other),
-    }
+    let (task, _, _) = super::lookup(task_id).ok()?;
+    task.script.map(|make| make())
 }
 
 /// Scripted success over seeded episodes.
@@ -321,11 +314,12 @@ impl ScriptedReport {
 
 /// Runs the scripted policy of `task_id` for `episodes` episodes seeded `seed`, `seed + 1`, ...
 pub fn run_scripted(task_id: &str, episodes: usize, seed: u64) -> Result<ScriptedReport, EnvError> {
+    let task_id = crate::canonical_id(task_id)?;
     let mut env = make_with_options(
         task_id,
         ManiSkillOptions {
             // The mobile tasks have their own single control mode.
-            control: (!super::stand_ins::is_mobile(task_id)).then_some(ControlMode::PdEeDeltaPose),
+            control: (!super::is_mobile(task_id)).then_some(ControlMode::PdEeDeltaPose),
             ..ManiSkillOptions::default()
         },
     )?;
