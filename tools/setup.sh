@@ -6,7 +6,9 @@
 #   - MuJoCo 3.17.0's shared library and headers, from the PyPI `mujoco` wheel;
 #   - the MJCF model files shipped in the `dm-control` and `gymnasium-robotics` wheels and the
 #     robot descriptions (URDF + meshes) of `mani-skill2` (unpacked, never pip-installed);
-#   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel.
+#   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel;
+#   - a Python venv in .deps/pyvenv with `tensorboard`, which the tests use to read back the
+#     event files s2v writes (tools/tb_readback.py).
 # Everything lands in the git-ignored `.deps/` folder next to this repository's root.
 # A second run finds every stamp in place and returns in well under a second.
 set -euo pipefail
@@ -21,6 +23,7 @@ DM_CONTROL_VERSION=1.0.50
 GYMNASIUM_ROBOTICS_VERSION=1.2.3
 MANI_SKILL2_VERSION=0.5.3
 TORCH_VERSION=2.13.0
+TENSORBOARD_VERSION=2.21.0
 APT_PACKAGES=(libegl1 libegl-mesa0 libgl1-mesa-dri)
 
 log() { printf '[setup] %s\n' "$*" >&2; }
@@ -159,10 +162,29 @@ install_torch_cuda_runtime() {
   log "CUDA runtime $CUDA_RUNTIME_VERSION and CUPTI $CUDA_CUPTI_VERSION in .deps/torch/lib"
 }
 
+# The test tooling venv. Its stamp holds the pinned version, so a bump recreates it.
+install_pyvenv() {
+  local venv="$DEPS/pyvenv" spec="tensorboard==$TENSORBOARD_VERSION"
+  stamp_ok pyvenv "$spec" && [[ -x "$venv/bin/python" ]] && return
+  log "creating .deps/pyvenv with $spec"
+  rm -rf "$venv"
+  # `python3 -m venv` needs ensurepip, which Debian packages separately.
+  if ! "$PYTHON" -c "import ensurepip" 2>/dev/null; then
+    APT_PACKAGES=(python3-venv)
+    install_apt
+  fi
+  "$PYTHON" -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: "$spec" >&2
+  "$venv/bin/python" -c "from tensorboard.backend.event_processing import event_accumulator"
+  stamp_set pyvenv "$spec"
+  log "$spec in .deps/pyvenv"
+}
+
 main() {
   install_apt
   install_mujoco
   install_models
+  install_pyvenv
   if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; install_torch_cuda_runtime; fi
 }
 

@@ -1,3 +1,5 @@
+use std::io::Write;
+
 use anyhow::Result;
 
 #[derive(clap::Args)]
@@ -7,18 +9,23 @@ pub struct Args {
     json: bool,
 }
 
+/// Writes through a fallible handle, so a closed pipe (`s2v envs | head`) is an error that
+/// `main` turns into a quiet exit, not a panic.
 pub fn run(args: Args) -> Result<()> {
+    let mut out = std::io::stdout().lock();
     if !args.json {
-        println!(
+        writeln!(
+            out,
             "{:<30} {:>5} {:>6} {:>7} {:>9}  {:<22} {:>7}  description",
             "task", "state", "action", "ep_len", "dt_s", "pixels (default)", "success"
-        );
+        )?;
     }
     for entry in s2v_envs::registry() {
-        let env = (entry.build)(None)?;
+        let env = s2v_envs::make(entry.id)?;
         let spec = env.spec();
         if args.json {
-            println!("{}", serde_json::json!({"id": entry.id, "spec": spec}));
+            let line = serde_json::json!({"id": entry.id, "aliases": entry.aliases, "spec": spec});
+            writeln!(out, "{line}")?;
             continue;
         }
         let img = &spec.default_image;
@@ -34,8 +41,14 @@ pub fn run(args: Args) -> Result<()> {
             },
             img.cameras.join("+")
         );
-        println!(
-            "{:<30} {:>5} {:>6} {:>7} {:>9.4}  {:<22} {:>7}  {}",
+        let aliases = if entry.aliases.is_empty() {
+            String::new()
+        } else {
+            format!(" (alias {})", entry.aliases.join(", "))
+        };
+        writeln!(
+            out,
+            "{:<30} {:>5} {:>6} {:>7} {:>9.4}  {:<22} {:>7}  {}{aliases}",
             entry.id,
             spec.state_dim,
             spec.action_dim,
@@ -44,7 +57,7 @@ pub fn run(args: Args) -> Result<()> {
             pixels,
             if spec.reports_success { "yes" } else { "no" },
             spec.description
-        );
+        )?;
     }
     Ok(())
 }

@@ -48,8 +48,12 @@ enum Command {
     Demo(cmd_compare::DemoArgs),
 }
 
-fn main() -> anyhow::Result<()> {
+/// Prints a failure as `error: <message: cause: ...>` and exits 1: a user error (unknown task,
+/// bad config key) is a message, not a stack trace. With `RUST_BACKTRACE` set, the full report
+/// (causes and backtrace) is printed instead. A closed stdout (`s2v envs | head`) ends quietly.
+fn main() -> std::process::ExitCode {
     s2v_learn::runtime::ensure_passive_omp();
+    s2v_sim::route_mujoco_messages();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("S2V_LOG")
@@ -58,6 +62,30 @@ fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            let backtrace = std::env::var_os("RUST_BACKTRACE").is_some_and(|v| v != "0");
+            if backtrace {
+                eprintln!("error: {e:?}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Whether the error comes from writing to a pipe whose reader has gone.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Envs(a) => cmd_envs::run(a),
         Command::Rollout(a) => cmd_rollout::run(a),

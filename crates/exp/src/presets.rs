@@ -30,12 +30,13 @@ impl Benchmark {
     }
 }
 
-/// The stage-1 (state SAC) preset for `task`.
+/// The stage-1 (state SAC) preset for `task`, an id or alias; the config holds the canonical id.
 pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
+    let task = s2v_envs::canonical_id(task).map_err(|e| e.to_string())?;
     let mut cfg = SacConfig::defaults(task);
     match Benchmark::of(task)? {
         Benchmark::Adroit => adroit(&mut cfg, task),
-        Benchmark::ManiSkill => maniskill(&mut cfg, task),
+        Benchmark::ManiSkill => maniskill(&mut cfg, task)?,
         Benchmark::Dmc => dmc(&mut cfg, drq_action_repeat(task)?),
     }
     Ok(cfg)
@@ -58,19 +59,12 @@ fn adroit(cfg: &mut SacConfig, task: &str) {
 
 /// The first author's ManiSkill2 SAC recipe: gamma 0.8 (PegInsertion 0.9, TurnFaucet and
 /// OpenCabinetDrawer 0.95), UTD 0.5, batch 1024, 16 envs; the rest as the Adroit code.
-fn maniskill(cfg: &mut SacConfig, task: &str) {
-    let t = task.to_ascii_lowercase();
-    cfg.sac.gamma = if t.contains("peginsertion") || t.contains("peg-insertion") {
-        0.9
-    } else if t.contains("turnfaucet")
-        || t.contains("turn-faucet")
-        || t.contains("opencabinetdrawer")
-        || t.contains("open-cabinet-drawer")
-        || t.contains("opendrawer")
-    {
-        0.95
-    } else {
-        0.8
+fn maniskill(cfg: &mut SacConfig, task: &str) -> Result<(), String> {
+    let (entry, _, _) = s2v_envs::maniskill::lookup(task).map_err(|e| e.to_string())?;
+    cfg.sac.gamma = match entry.name {
+        "peg-insertion-side" => 0.9,
+        "turn-faucet" | "open-cabinet-drawer" => 0.95,
+        _ => 0.8,
     };
     cfg.sac.utd = 0.5;
     cfg.sac.reward_scale = 1.0;
@@ -78,6 +72,7 @@ fn maniskill(cfg: &mut SacConfig, task: &str) {
     cfg.sac.buffer_size = 1_000_000;
     cfg.eval.every = 100_000;
     cfg.run.checkpoint_every = 500_000;
+    Ok(())
 }
 
 /// DrQ's action repeat for a DMC task (cartpole 8; reacher, cheetah, ball_in_cup 4; the rest 2),
@@ -133,19 +128,26 @@ fn paper_encoder(spec: &TaskSpec) -> EncoderKind {
     }
 }
 
-fn is_mobile(task: &str) -> bool {
-    task.contains("open-cabinet-drawer") || task.contains("move-bucket")
+/// `spec` with its id canonical (an env's spec already is; one written by hand may hold an
+/// alias), so the visual configs hold the canonical id too.
+fn canonical_spec(spec: &TaskSpec) -> Result<TaskSpec, String> {
+    let id = s2v_envs::canonical_id(&spec.id).map_err(|e| e.to_string())?;
+    Ok(TaskSpec {
+        id: id.to_string(),
+        ..spec.clone()
+    })
 }
 
 /// Stage 2 (DAgger) preset: the paper's table (buffer, lr, N_collect, batch, UTD, BC
 /// threshold per benchmark), the released code's 4000 learning-start steps, the paper's
 /// encoder on the benchmark's image, a 256x256 policy head.
 pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
+    let spec = &canonical_spec(spec)?;
     let mut cfg = DaggerConfig::defaults(spec);
     let d = &mut cfg.dagger;
     match Benchmark::of(&spec.id)? {
         Benchmark::ManiSkill => {
-            let mobile = is_mobile(&spec.id);
+            let mobile = s2v_envs::maniskill::is_mobile(&spec.id);
             d.buffer_size = if mobile { 60_000 } else { 300_000 };
             (d.n_collect, d.batch_size, d.utd, d.bc_threshold) =
                 (64, if mobile { 64 } else { 128 }, 1.0, 0.01);
@@ -171,6 +173,7 @@ pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
 /// AAC preset: the paper's table (buffer, discount, batch 512, lr 3e-4, UTD, autotuned
 /// entropy), the paper's AAC encoder, 256x256 actor head and 3x256 state critics.
 pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
+    let spec = &canonical_spec(spec)?;
     let mut cfg = AacConfig::defaults(spec);
     let s = &mut cfg.sac;
     (
@@ -182,7 +185,7 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
     ) = (512, 3e-4, 3e-4, 3e-4, true);
     match Benchmark::of(&spec.id)? {
         Benchmark::ManiSkill => {
-            s.buffer_size = if is_mobile(&spec.id) {
+            s.buffer_size = if s2v_envs::maniskill::is_mobile(&spec.id) {
                 200_000
             } else {
                 500_000
@@ -227,11 +230,36 @@ mod tests {
         assert_eq!(adroit.sac.updates_per_burst(), 16);
         assert_eq!(sac_preset("adroit/relocate").unwrap().sac.reward_scale, 1.0);
         assert_eq!(
-            sac_preset("maniskill/PegInsertionSide").unwrap().sac.gamma,
+            sac_preset("maniskill/peg-insertion-side-v1")
+                .unwrap()
+                .sac
+                .gamma,
             0.9
         );
-        assert_eq!(sac_preset("maniskill/PickCube").unwrap().sac.gamma, 0.8);
-        assert!(sac_preset("gym/whatever").unwrap_err().contains("prefix"));
+        assert_eq!(
+            sac_preset("maniskill/turn-faucet-v0").unwrap().sac.gamma,
+            0.95
+        );
+        assert_eq!(sac_preset("maniskill/pick-cube-v1").unwrap().sac.gamma, 0.8);
+        assert!(sac_preset("gym/whatever")
+            .unwrap_err()
+            .contains("unknown task 'gym/whatever'"));
+        // ManiSkill2's own names are not ids: a clear error, not a silent default gamma.
+        assert!(sac_preset("maniskill/PegInsertionSide").is_err());
+    }
+
+    #[test]
+    fn presets_hold_the_canonical_id_of_an_alias() {
+        assert_eq!(sac_preset("adroit/hammer").unwrap().task, "adroit/hammer-v1");
+        let mut spec = s2v_envs::make("adroit/pen").unwrap().spec().clone();
+        assert_eq!(spec.id, "adroit/pen-v1");
+        spec.id = "adroit/pen".into();
+        assert_eq!(dagger_preset(&spec).unwrap().task, "adroit/pen-v1");
+        assert_eq!(aac_preset(&spec).unwrap().task, "adroit/pen-v1");
+        spec.id = "adroit/pne".into();
+        assert!(dagger_preset(&spec)
+            .unwrap_err()
+            .contains("did you mean 'adroit/pen-v1'"));
     }
 
     #[test]

@@ -6,11 +6,13 @@
 
 mod assets;
 mod error;
+mod log;
 mod model;
 mod render;
 
 pub use assets::{asset_dir, deps_dir, AssetSource};
 pub use error::SimError;
+pub use log::route_mujoco_messages;
 pub use model::{Data, Model, ObjKind};
 pub use render::{Camera, Frame, Renderer, VisualPreset};
 

@@ -189,6 +189,7 @@ impl Model {
     }
 
     unsafe fn load(path: &CStr, vfs: *const ffi::mjVFS, name: String) -> Result<Self, SimError> {
+        crate::route_mujoco_messages();
         let mut error = vec![0 as std::os::raw::c_char; ERROR_LEN];
         let ptr = ffi::mj_loadXML(path.as_ptr(), vfs, error.as_mut_ptr(), ERROR_LEN as i32);
         match NonNull::new(ptr) {

@@ -1,0 +1,21 @@
+//! MuJoCo's warnings never create `MUJOCO_LOG.TXT` in the current directory. (Its own file: it
+//! changes the process's working directory.)
+
+use s2v_sim::Model;
+
+#[test]
+fn warnings_do_not_write_mujoco_log_txt_into_the_working_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    std::env::set_current_dir(dir.path()).unwrap();
+    // A deprecated compiler attribute: MuJoCo 3.17 warns while compiling.
+    let xml = r#"<mujoco><compiler settotalmass="2"/><worldbody>
+        <body><freejoint/><geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#;
+    let model = Model::from_xml_string(xml, dir.path().join("warns.xml")).unwrap();
+    assert_eq!(model.nv(), 6);
+    mujoco_rs::wrappers::mj_logging::log_warning("a warning from the test");
+    let written: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(written.is_empty(), "files written by MuJoCo: {written:?}");
+}
