@@ -6,7 +6,8 @@ use std::process::{Command, Stdio};
 
 fn s2v() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_s2v"));
-    cmd.env_remove("RUST_BACKTRACE").env_remove("RUST_LIB_BACKTRACE");
+    cmd.env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE");
     cmd
 }
 
@@ -17,8 +18,18 @@ fn train_sac_with_an_alias_records_the_canonical_id() {
     let out = s2v()
         .current_dir(tmp.path())
         .args(["train", "sac", "--task", "adroit/hammer"])
-        .args(["--set", "run.total_env_steps=50", "--set", "sac.learning_starts=0"])
-        .args(["--set", "sac.buffer_size=1000", "--set", "sac.batch_size=16"])
+        .args([
+            "--set",
+            "run.total_env_steps=50",
+            "--set",
+            "sac.learning_starts=0",
+        ])
+        .args([
+            "--set",
+            "sac.buffer_size=1000",
+            "--set",
+            "sac.batch_size=16",
+        ])
         .args(["--set", "env.num_envs=1", "--set", "eval.episodes=1"])
         .args(["--set", "run.progress=false"])
         .arg("--out")
@@ -29,7 +40,9 @@ fn train_sac_with_an_alias_records_the_canonical_id() {
     assert!(out.status.success(), "train failed: {stderr}");
     let config = std::fs::read_to_string(out_dir.join("config.toml")).unwrap();
     assert!(
-        config.lines().any(|l| l.trim() == r#"task = "adroit/hammer-v1""#),
+        config
+            .lines()
+            .any(|l| l.trim() == r#"task = "adroit/hammer-v1""#),
         "config.toml:\n{config}"
     );
     assert!(
@@ -48,8 +61,14 @@ fn an_unknown_task_is_one_error_line_with_a_suggestion_and_exit_1() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert!(stderr.starts_with("error: unknown task 'adroit/hamer'"), "{stderr}");
-    assert!(stderr.contains("did you mean 'adroit/hammer-v1'?"), "{stderr}");
+    assert!(
+        stderr.starts_with("error: unknown task 'adroit/hamer'"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("did you mean 'adroit/hammer-v1'?"),
+        "{stderr}"
+    );
     assert!(!stderr.contains("backtrace"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr}");
@@ -81,12 +100,19 @@ fn envs_writes_no_mujoco_log_and_stops_quietly_when_the_pipe_closes() {
     // The full listing compiles every model, warnings included (Adroit's `settotalmass`).
     let out = s2v().current_dir(tmp.path()).arg("envs").output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("adroit/hammer-v1"), "{stdout}");
     assert!(stdout.contains("(alias adroit/hammer)"), "{stdout}");
     let written: Vec<_> = std::fs::read_dir(tmp.path())
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    assert!(written.is_empty(), "files written into the working directory: {written:?}");
+    assert!(
+        written.is_empty(),
+        "files written into the working directory: {written:?}"
+    );
 }

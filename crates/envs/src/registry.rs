@@ -66,8 +66,17 @@ pub(crate) fn unknown_task(id: &str) -> EnvError {
     // Nearest name (ids and aliases alike), by edit distance, if it is close enough to be a typo.
     let suggestion = entries
         .iter()
-        .flat_map(|e| std::iter::once(e.id).chain(e.aliases.iter().copied()).map(move |n| (n, e.id)))
-        .map(|(name, canonical)| (strsim::levenshtein(&wanted, &name.to_ascii_lowercase()), canonical))
+        .flat_map(|e| {
+            std::iter::once(e.id)
+                .chain(e.aliases.iter().copied())
+                .map(move |n| (n, e.id))
+        })
+        .map(|(name, canonical)| {
+            (
+                strsim::levenshtein(&wanted, &name.to_ascii_lowercase()),
+                canonical,
+            )
+        })
         .min_by_key(|&(d, _)| d)
         .filter(|&(d, _)| d <= (id.len() / 3).max(3))
         .map(|(_, canonical)| canonical.to_string());

@@ -33,10 +33,7 @@ fn registry_lists_every_task_and_variant_with_reference_sizes() {
         // The plain name is an alias of the paper's reward version, not a second task.
         let plain = format!("adroit/{task}");
         assert!(!ids.contains(&plain.as_str()), "{plain} registered twice");
-        assert_eq!(
-            canonical_id(&plain).unwrap(),
-            format!("adroit/{task}-v1")
-        );
+        assert_eq!(canonical_id(&plain).unwrap(), format!("adroit/{task}-v1"));
         let env = make(&format!("adroit/{task}-v1")).unwrap();
         let spec = env.spec();
         assert_eq!(
@@ -123,8 +120,20 @@ fn reset_randomises_within_the_reference_ranges_and_repeats_per_seed() {
 
 #[test]
 fn task_state_round_trips_and_environments_do_not_share_models() {
-    let mut a = AdroitEnv::new(Hammer::default(), "adroit/hammer-v1", RewardVersion::DenseV1, None).unwrap();
-    let mut b = AdroitEnv::new(Hammer::default(), "adroit/hammer-v1", RewardVersion::DenseV1, None).unwrap();
+    let mut a = AdroitEnv::new(
+        Hammer::default(),
+        "adroit/hammer-v1",
+        RewardVersion::DenseV1,
+        None,
+    )
+    .unwrap();
+    let mut b = AdroitEnv::new(
+        Hammer::default(),
+        "adroit/hammer-v1",
+        RewardVersion::DenseV1,
+        None,
+    )
+    .unwrap();
     let first = a.reset(1).unwrap();
     let state = a.task_state();
     b.reset(2).unwrap();
@@ -150,7 +159,13 @@ fn task_state_round_trips_and_environments_do_not_share_models() {
 
 #[test]
 fn bad_task_state_and_bad_sizes_are_named() {
-    let mut env = AdroitEnv::new(Hammer::default(), "adroit/hammer-v1", RewardVersion::DenseV1, None).unwrap();
+    let mut env = AdroitEnv::new(
+        Hammer::default(),
+        "adroit/hammer-v1",
+        RewardVersion::DenseV1,
+        None,
+    )
+    .unwrap();
     let q = vec![0.0; 33];
     let err = env
         .reset_to(&q, &q, &serde_json::json!({ "board": [0, 0, 0] }))

@@ -84,7 +84,7 @@ fn single(version: RewardVersion) -> ManiSkillEnv<PickSingle> {
         version,
         ManiSkillOptions::default(),
     )
-        .expect("pick-single builds (run `make setup` first)")
+    .expect("pick-single builds (run `make setup` first)")
 }
 
 /// Moves the object so its centre of mass sits at `at`, everything at rest.

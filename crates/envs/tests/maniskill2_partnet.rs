@@ -242,7 +242,8 @@ fn turn_faucet_rewards_follow_the_spec_on_a_real_model() {
         "maniskill/turn-faucet-v0",
         RewardVersion::V0,
         ManiSkillOptions::default(),
-    ).unwrap();
+    )
+    .unwrap();
     e.reset(1).unwrap();
     let q = e.task().joint_qpos();
     let mut st = e.physics_state();

@@ -14,7 +14,7 @@ fn env(version: RewardVersion) -> ManiSkillEnv<StackCube> {
         version,
         ManiSkillOptions::default(),
     )
-        .expect("stack-cube builds (run `make setup` first)")
+    .expect("stack-cube builds (run `make setup` first)")
 }
 
 /// Places cube A and B (yaw 0, at rest) and zeroes all velocities.

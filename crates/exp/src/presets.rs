@@ -250,7 +250,10 @@ mod tests {
 
     #[test]
     fn presets_hold_the_canonical_id_of_an_alias() {
-        assert_eq!(sac_preset("adroit/hammer").unwrap().task, "adroit/hammer-v1");
+        assert_eq!(
+            sac_preset("adroit/hammer").unwrap().task,
+            "adroit/hammer-v1"
+        );
         let mut spec = s2v_envs::make("adroit/pen").unwrap().spec().clone();
         assert_eq!(spec.id, "adroit/pen-v1");
         spec.id = "adroit/pen".into();

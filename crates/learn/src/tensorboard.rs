@@ -42,11 +42,13 @@ impl TbWriter {
                 let name = format!("events.out.tfevents.{}.{host}.{pid}.{n}", now.as_secs());
                 run_dir.join(name)
             })
-            .find_map(|path| match OpenOptions::new().write(true).create_new(true).open(&path) {
-                Ok(f) => Some(Ok((f, path))),
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => None,
-                Err(e) => Some(Err(e)),
-            })
+            .find_map(
+                |path| match OpenOptions::new().write(true).create_new(true).open(&path) {
+                    Ok(f) => Some(Ok((f, path))),
+                    Err(e) if e.kind() == io::ErrorKind::AlreadyExists => None,
+                    Err(e) => Some(Err(e)),
+                },
+            )
             .expect("the counter is unbounded")?;
         let mut writer = Self {
             out: BufWriter::new(file),
@@ -159,7 +161,11 @@ fn crc32c(data: &[u8]) -> u32 {
             let mut c = i as u32;
             let mut k = 0;
             while k < 8 {
-                c = if c & 1 != 0 { 0x82f6_3b78 ^ (c >> 1) } else { c >> 1 };
+                c = if c & 1 != 0 {
+                    0x82f6_3b78 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
                 k += 1;
             }
             table[i] = c;

@@ -50,7 +50,10 @@ fn tensorboard_reads_back_every_scalar() {
         tb.add_scalars(
             step,
             t0 + i * 0.25,
-            &scalars(&[("train/return", 10.5 * i - 3.0), ("loss/critic", 0.125 / (i + 1.0))]),
+            &scalars(&[
+                ("train/return", 10.5 * i - 3.0),
+                ("loss/critic", 0.125 / (i + 1.0)),
+            ]),
         )
         .unwrap();
     }
@@ -95,4 +98,24 @@ fn a_resumed_run_adds_a_second_file_that_tensorboard_reads_too() {
     let got = read_back(dir.path());
     let steps: Vec<(u64, f64)> = got["train/return"].iter().map(|r| (r.0, r.2)).collect();
     assert_eq!(steps, [(100, 1.0), (200, 2.0)]);
+}
+
+#[test]
+fn a_corrupted_checksum_is_caught_by_tensorboard() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut tb = TbWriter::create(dir.path()).unwrap();
+    for step in [1, 2, 3] {
+        tb.add_scalars(step, 1.0e9, &scalars(&[("x", step as f64)]))
+            .unwrap();
+    }
+    let path = tb.path().to_path_buf();
+    drop(tb);
+    assert_eq!(read_back(dir.path())["x"].len(), 3);
+    // Flip a bit in the last record's payload checksum: the reader stops before that event.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 1;
+    std::fs::write(&path, bytes).unwrap();
+    let steps: Vec<u64> = read_back(dir.path())["x"].iter().map(|r| r.0).collect();
+    assert_eq!(steps, [1, 2]);
 }

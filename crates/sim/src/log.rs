@@ -32,6 +32,9 @@ fn to_stderr(message: &MjLogMessage) {
     let _ = std::panic::catch_unwind(|| {
         let body = message.body().unwrap_or_default();
         let sep = if body.is_empty() { "" } else { "\n" };
-        eprintln!("MuJoCo {level}: {}{sep}{body}", message.subject().trim_end());
+        eprintln!(
+            "MuJoCo {level}: {}{sep}{body}",
+            message.subject().trim_end()
+        );
     });
 }

@@ -651,7 +651,10 @@ pub fn lookup(id: &str) -> Result<(&'static ManiSkillTask, RewardVersion, &'stat
 /// The id [`TASKS`] declares for task `name` (e.g. `pick-cube`) with reward `version`.
 pub fn id_of(name: &str, version: RewardVersion) -> Option<&'static str> {
     let task = TASKS.iter().find(|t| t.name == name)?;
-    task.ids.iter().find(|(v, _)| *v == version).map(|&(_, id)| id)
+    task.ids
+        .iter()
+        .find(|(v, _)| *v == version)
+        .map(|&(_, id)| id)
 }
 
 /// Whether a task id names a mobile-Panda task (false for ids that are not ManiSkill's).

@@ -75,7 +75,8 @@ pub(super) fn pick_single(
     version: RewardVersion,
     options: ManiSkillOptions,
 ) -> Result<Box<dyn Env>, EnvError> {
-    let task = ycb_models(id, &options)?.map_or_else(PickSingle::new, |(_, m)| PickSingle::with_models(m));
+    let task =
+        ycb_models(id, &options)?.map_or_else(PickSingle::new, |(_, m)| PickSingle::with_models(m));
     boxed(task, id, version, options)
 }
 
