@@ -60,7 +60,7 @@ pub fn canonical_id(id: &str) -> Result<&'static str, EnvError> {
 }
 
 /// The error for an id no table declares.
-pub(crate) fn unknown_task(id: &str) -> EnvError {
+fn unknown_task(id: &str) -> EnvError {
     let entries = registry();
     let wanted = id.to_ascii_lowercase();
     // Nearest name (ids and aliases alike), by edit distance, if it is close enough to be a typo.

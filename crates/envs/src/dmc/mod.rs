@@ -97,7 +97,10 @@ macro_rules! dmc_tasks {
             let canonical = crate::canonical_id(id)?;
             match canonical {
                 $($id => boxed($task, canonical, pixels),)*
-                _ => Err(crate::registry::unknown_task(id)),
+                other => Err(EnvError::BadOption {
+                    task: other.to_string(),
+                    reason: "not a DMC task".into(),
+                }),
             }
         }
     };
