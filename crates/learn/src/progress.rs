@@ -272,7 +272,7 @@ mod tests {
             env_steps: 64 * i,
             updates: 16 * i,
             wall_s: 0.5 * i as f64,
-            train_return: (i % 3 == 0).then_some(i as f64),
+            train_return: i.is_multiple_of(3).then_some(i as f64),
             eval_return: (i == 8).then_some(250.0),
             eval_success: (i == 8).then_some(0.5),
             losses: vec![("critic_loss", 0.25 / i as f64), ("alpha", 2e-5)],
