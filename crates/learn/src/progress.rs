@@ -14,7 +14,7 @@
 
 use std::io::{IsTerminal, Write};
 
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// What the run loop knows after one iteration.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -96,16 +96,7 @@ impl ProgressReporter {
             return Self::with_output(Output::Off, total_env_steps);
         }
         if std::io::stderr().is_terminal() {
-            let bar = ProgressBar::new(total_env_steps).with_position(at_env_steps);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{bar:30.cyan/blue} {human_pos}/{human_len} env steps  ETA {eta}  {msg}",
-                )
-                .expect("the template is valid")
-                .progress_chars("=> "),
-            );
-            // The resumed steps were not made now: they must not shorten the ETA.
-            bar.reset_eta();
+            let bar = bar(total_env_steps, at_env_steps, ProgressDrawTarget::stderr());
             return Self::with_output(Output::Bar(bar), total_env_steps);
         }
         Self::plain(
@@ -194,6 +185,20 @@ impl ProgressReporter {
             bar.finish();
         }
     }
+}
+
+fn bar(total: u64, at: u64, target: ProgressDrawTarget) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(total), target).with_position(at);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30.cyan/blue} {human_pos}/{human_len} env steps  ETA {eta}  {msg}",
+        )
+        .expect("the template is valid")
+        .progress_chars("=> "),
+    );
+    // The resumed steps were not made now: they must not shorten the ETA.
+    bar.reset_eta();
+    bar
 }
 
 /// The smallest multiple of `every` above `x`.
@@ -348,6 +353,23 @@ mod tests {
         assert_eq!(out.lines().len(), 3);
         // The first iteration has no interval to measure a rate over.
         assert!(out.lines()[0].starts_with("env_steps=64/100 steps/s=- updates/s=- "));
+    }
+
+    #[test]
+    fn the_bar_shows_position_rounded_rate_and_last_returns() {
+        let output = Output::Bar(bar(1280, 0, ProgressDrawTarget::hidden()));
+        let mut p = ProgressReporter::with_output(output, 1280);
+        for i in 1..=9 {
+            p.update(&iteration(i));
+        }
+        let Output::Bar(b) = &p.output else {
+            unreachable!()
+        };
+        assert_eq!(b.position(), 576);
+        // 512 env steps in 4 s since the first iteration; the return of i = 9, the eval of i = 8.
+        assert_eq!(b.message(), "128 steps/s  train 9.0  eval 250.0");
+        p.finish();
+        assert!(b.is_finished());
     }
 
     #[test]
