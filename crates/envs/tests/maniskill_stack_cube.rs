@@ -8,8 +8,13 @@ use s2v_envs::maniskill::{ManiSkillEnv, ManiSkillOptions, RewardMode, RewardVers
 use s2v_envs::Env;
 
 fn env(version: RewardVersion) -> ManiSkillEnv<StackCube> {
-    ManiSkillEnv::new(StackCube::new(), version, ManiSkillOptions::default())
-        .expect("stack-cube builds (run `make setup` first)")
+    ManiSkillEnv::new(
+        StackCube::new(),
+        s2v_envs::maniskill::id_of("stack-cube", version).unwrap(),
+        version,
+        ManiSkillOptions::default(),
+    )
+    .expect("stack-cube builds (run `make setup` first)")
 }
 
 /// Places cube A and B (yaw 0, at rest) and zeroes all velocities.

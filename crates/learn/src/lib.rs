@@ -22,6 +22,7 @@ pub mod run_dir;
 pub mod run_loop;
 pub mod runtime;
 pub mod sac;
+pub mod tensorboard;
 pub mod toml_config;
 pub mod train;
 pub mod visual;
