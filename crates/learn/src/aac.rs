@@ -403,10 +403,10 @@ pub fn train_aac(opts: AacOptions) -> Result<AacSummary> {
                 .alpha_opt
                 .load_state("alpha_opt", &get)
                 .map_err(anyhow::Error::msg)?;
-            RunDir::open(&opts.out_dir, Some(p.counters.env_steps))?
+            RunDir::resume(&opts.out_dir, p.counters.env_steps)?
         }
         None => {
-            let run = RunDir::open(&opts.out_dir, None)?;
+            let run = RunDir::create(&opts.out_dir)?;
             run.write_text("config.toml", &cfg.to_toml())?;
             let meta = json!({
                 "kind": "aac",

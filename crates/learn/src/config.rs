@@ -18,6 +18,8 @@ pub enum ConfigError {
     Parse { origin: String, message: String },
     #[error("--set {assignment}: {message}")]
     Override { assignment: String, message: String },
+    #[error("config key {key}: {message}")]
+    Value { key: String, message: String },
     #[error("invalid config: {0}")]
     Invalid(String),
 }
@@ -131,6 +133,12 @@ impl RunConfig {
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.total_env_steps == 0 {
+            return Err(ConfigError::Invalid(
+                "run.total_env_steps must be at least 1 (a run of 0 env steps does nothing)"
+                    .into(),
+            ));
+        }
         if !self.max_wall_s.is_finite() || self.max_wall_s < 0.0 {
             return Err(ConfigError::Invalid(
                 "run.max_wall_s must be a non-negative number of seconds (0 = no limit)".into(),
@@ -153,6 +161,41 @@ impl EvalConfig {
 }
 
 impl SacParams {
+    /// Every number finite and in its range (shared by SAC and AAC).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = [
+            ("sac.lr_actor", self.lr_actor),
+            ("sac.lr_critic", self.lr_critic),
+            ("sac.lr_alpha", self.lr_alpha),
+            ("sac.reward_scale", self.reward_scale),
+            ("sac.utd", self.utd),
+            ("sac.init_alpha", self.init_alpha),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::Value {
+                    key: key.into(),
+                    message: format!("{v} must be a positive finite number"),
+                });
+            }
+        }
+        for (key, v) in [("sac.gamma", self.gamma), ("sac.tau", self.tau)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(ConfigError::Value {
+                    key: key.into(),
+                    message: format!("{v} must be in [0, 1]"),
+                });
+            }
+        }
+        if let Some(t) = self.target_entropy.filter(|t| !t.is_finite()) {
+            return Err(ConfigError::Value {
+                key: "sac.target_entropy".into(),
+                message: format!("{t} is not a finite number"),
+            });
+        }
+        Ok(())
+    }
+
     /// Updates in one burst of `training_freq` env steps.
     pub fn updates_per_burst(&self) -> u64 {
         ((self.training_freq as f64 * self.utd).round() as u64).max(1)
@@ -230,6 +273,7 @@ impl TomlConfig for SacConfig {
         if self.env.action_repeat == 0 {
             return bad("env.action_repeat must be at least 1");
         }
+        s.validate()?;
         if !(0.0..=1.0).contains(&s.gamma) {
             return bad("sac.gamma must be in [0, 1]");
         }
@@ -248,10 +292,10 @@ impl TomlConfig for SacConfig {
         if s.actor_update_every == 0 || s.target_update_every == 0 {
             return bad("sac.actor_update_every and sac.target_update_every must be at least 1");
         }
-        if s.init_alpha < 0.0 {
-            return bad("sac.init_alpha must be non-negative");
-        }
-        if self.network.log_std_min >= self.network.log_std_max {
+        if !self.network.log_std_min.is_finite()
+            || !self.network.log_std_max.is_finite()
+            || self.network.log_std_min >= self.network.log_std_max
+        {
             return bad("network.log_std_min must be below network.log_std_max");
         }
         Ok(())

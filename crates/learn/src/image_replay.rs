@@ -49,32 +49,55 @@ pub struct ImageReplayConfig {
 }
 
 impl ImageReplayConfig {
-    fn frame_capacity(&self) -> usize {
+    fn checked_frame_capacity(&self) -> Option<usize> {
         self.capacity
-            + self.capacity.div_ceil(self.episode_len_hint.max(1))
-            + self.num_envs * (self.stack + 1)
+            .checked_add(self.capacity.div_ceil(self.episode_len_hint.max(1)))?
+            .checked_add(self.num_envs.checked_mul(self.stack.checked_add(1)?)?)
     }
 
-    /// Bytes the storage allocates for this configuration, computed before allocating.
+    fn frame_capacity(&self) -> usize {
+        self.checked_frame_capacity()
+            .expect("checked in ImageReplay::new")
+    }
+
+    /// Bytes the storage needs, or `None` when that number does not even fit in a `u64`.
+    pub fn checked_required_bytes(&self) -> Option<u64> {
+        let frame = (self.frame.height as u64)
+            .checked_mul(self.frame.width as u64)?
+            .checked_mul(
+            (self.frame.rgb_channels as u64)
+                .checked_add((self.frame.depth_channels as u64).checked_mul(2)?)?,
+        )?;
+        let frames = (self.checked_frame_capacity()? as u64).checked_mul(frame)?;
+        // f32 states, action, reward; terminated; round; frame ids of obs + the next frame.
+        let per_transition = (self.state_dim as u64)
+            .checked_mul(2)?
+            .checked_add(self.action_dim as u64)?
+            .checked_add(1)?
+            .checked_mul(4)?
+            .checked_add(1 + 4)?
+            .checked_add((self.stack as u64).checked_add(1)?.checked_mul(8)?)?;
+        frames.checked_add((self.capacity as u64).checked_mul(per_transition)?)
+    }
+
+    /// Bytes the storage allocates for this configuration, computed before allocating
+    /// (`u64::MAX` when it overflows).
     pub fn required_bytes(&self) -> u64 {
-        let frames = self.frame_capacity() as u64 * self.frame.bytes();
-        let per_transition = 4 * (2 * self.state_dim + self.action_dim + 1) // f32 states, action, reward
-            + 1 // terminated
-            + 4 // round
-            + 8 * (self.stack + 1); // frame ids of obs + the next frame
-        frames + self.capacity as u64 * per_transition as u64
+        self.checked_required_bytes().unwrap_or(u64::MAX)
     }
 
     /// The largest capacity whose storage fits in `bytes`.
     pub fn largest_capacity_within(&self, bytes: u64) -> usize {
+        let fits = |capacity: usize| {
+            (Self {
+                capacity,
+                ..self.clone()
+            })
+            .checked_required_bytes()
+            .is_some_and(|b| b <= bytes)
+        };
         let (mut lo, mut hi) = (0usize, self.capacity.max(1));
-        while (Self {
-            capacity: hi,
-            ..self.clone()
-        })
-        .required_bytes()
-            <= bytes
-        {
+        while fits(hi) {
             lo = hi;
             hi = hi.saturating_mul(2);
             if hi == lo {
@@ -83,13 +106,7 @@ impl ImageReplayConfig {
         }
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            if (Self {
-                capacity: mid,
-                ..self.clone()
-            })
-            .required_bytes()
-                <= bytes
-            {
+            if fits(mid) {
                 lo = mid;
             } else {
                 hi = mid;
@@ -180,16 +197,16 @@ impl ImageReplay {
     /// Allocates the storage, refusing before allocation if it would not fit in `available`
     /// bytes (pass [`available_memory_bytes`] in real runs).
     pub fn new(cfg: ImageReplayConfig, available: Option<u64>) -> Result<Self, ImageReplayError> {
-        let need = cfg.required_bytes();
-        if let Some(avail) = available {
-            if need > avail {
-                return Err(ImageReplayError::TooLarge {
-                    capacity: cfg.capacity,
-                    need_gib: need as f64 / (1u64 << 30) as f64,
-                    avail_gib: avail as f64 / (1u64 << 30) as f64,
-                    fits: cfg.largest_capacity_within(avail),
-                });
-            }
+        // Without a figure from the OS, still refuse what no allocation can hold.
+        let avail = available.unwrap_or(isize::MAX as u64).min(isize::MAX as u64);
+        let need = cfg.checked_required_bytes();
+        if need.is_none_or(|n| n > avail) {
+            return Err(ImageReplayError::TooLarge {
+                capacity: cfg.capacity,
+                need_gib: need.unwrap_or(u64::MAX) as f64 / (1u64 << 30) as f64,
+                avail_gib: avail as f64 / (1u64 << 30) as f64,
+                fits: cfg.largest_capacity_within(avail),
+            });
         }
         let fc = cfg.frame_capacity();
         let plane = cfg.frame.plane();
@@ -555,6 +572,23 @@ mod tests {
                 > need / 3
         );
         assert!(err_text(10_000).contains("largest capacity that fits"));
+    }
+
+    #[test]
+    fn capacities_whose_size_overflows_are_refused_not_a_panic() {
+        for cap in [usize::MAX / 2, usize::MAX] {
+            let c = cfg(cap, 2);
+            assert_eq!(c.checked_required_bytes(), None);
+            for avail in [Some(1u64 << 34), None] {
+                let err = ImageReplay::new(c.clone(), avail).err().expect("refused");
+                let ImageReplayError::TooLarge { fits, .. } = err else {
+                    panic!("{err}")
+                };
+                let limit = avail.unwrap_or(isize::MAX as u64);
+                assert!(cfg(fits, 2).required_bytes() <= limit);
+                assert!(cfg(fits + 1, 2).required_bytes() > limit);
+            }
+        }
     }
 
     fn err_text(cap: usize) -> String {

@@ -31,10 +31,72 @@ pub struct Batch {
     pub terminated: Tensor,
 }
 
+/// Why a replay buffer could not be allocated.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("replay capacity must be positive (sac.buffer_size)")]
+    Empty,
+    #[error(
+        "state replay of {capacity} transitions needs {need} but only {avail_gib:.2} GiB of memory \
+         is available; the largest capacity that fits is {fits} (set sac.buffer_size to at most that)"
+    )]
+    TooLarge {
+        capacity: usize,
+        /// `"N.NN GiB"`, or "more bytes than the address space holds".
+        need: String,
+        avail_gib: f64,
+        fits: usize,
+    },
+}
+
+/// Bytes the arrays of a buffer of this shape take, if that is representable.
+pub fn required_bytes(capacity: usize, obs_dim: usize, action_dim: usize) -> Option<u64> {
+    let per_row = 2u64
+        .checked_mul(obs_dim as u64)?
+        .checked_add(action_dim as u64)?
+        .checked_add(3)?
+        .checked_mul(4)?;
+    per_row.checked_mul(capacity as u64)
+}
+
 impl ReplayBuffer {
-    pub fn new(capacity: usize, obs_dim: usize, action_dim: usize) -> Self {
-        assert!(capacity > 0, "replay capacity must be positive");
-        Self {
+    /// Allocates the buffer, refusing (before allocating) a capacity that does not fit in the
+    /// memory the OS reports available.
+    pub fn new(capacity: usize, obs_dim: usize, action_dim: usize) -> Result<Self, ReplayError> {
+        Self::with_memory(
+            capacity,
+            obs_dim,
+            action_dim,
+            crate::image_replay::available_memory_bytes(),
+        )
+    }
+
+    /// As [`ReplayBuffer::new`] with the available memory given (`None`: unknown, only
+    /// overflow is checked).
+    pub fn with_memory(
+        capacity: usize,
+        obs_dim: usize,
+        action_dim: usize,
+        available: Option<u64>,
+    ) -> Result<Self, ReplayError> {
+        if capacity == 0 {
+            return Err(ReplayError::Empty);
+        }
+        let need = required_bytes(capacity, obs_dim, action_dim)
+            .filter(|&b| b <= isize::MAX as u64);
+        let avail = available.unwrap_or(isize::MAX as u64);
+        if need.is_none_or(|b| b > avail) {
+            let per_row = required_bytes(1, obs_dim, action_dim).unwrap_or(u64::MAX).max(1);
+            return Err(ReplayError::TooLarge {
+                capacity,
+                need: need
+                    .map(|b| format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64))
+                    .unwrap_or_else(|| "more bytes than the address space holds".into()),
+                avail_gib: avail as f64 / (1u64 << 30) as f64,
+                fits: (avail / per_row).min(usize::MAX as u64) as usize,
+            });
+        }
+        Ok(Self {
             capacity,
             obs_dim,
             action_dim,
@@ -46,7 +108,7 @@ impl ReplayBuffer {
             truncated: vec![0.0; capacity],
             next: 0,
             len: 0,
-        }
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -60,7 +122,8 @@ impl ReplayBuffer {
     }
     /// Bytes held by the preallocated arrays.
     pub fn bytes(&self) -> usize {
-        4 * self.capacity * (2 * self.obs_dim + self.action_dim + 3)
+        // Checked at construction: this fits.
+        required_bytes(self.capacity, self.obs_dim, self.action_dim).unwrap_or(u64::MAX) as usize
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -210,5 +273,32 @@ impl ReplayBuffer {
         self.next = next;
         self.len = len;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_capacities_are_refused_with_the_largest_that_fits() {
+        let gib = 1u64 << 30;
+        // 1e9 transitions of a 5-dim state, 1-dim action: 56 GB, on a 24 GiB machine.
+        let err = ReplayBuffer::with_memory(1_000_000_000, 5, 1, Some(24 * gib))
+            .err()
+            .expect("refused");
+        let fits = match &err {
+            ReplayError::TooLarge { fits, .. } => *fits,
+            other => panic!("{other}"),
+        };
+        assert!(required_bytes(fits, 5, 1).unwrap() <= 24 * gib);
+        assert!(required_bytes(fits + 1, 5, 1).unwrap() > 24 * gib);
+        assert!(err.to_string().contains(&fits.to_string()), "{err}");
+        // Sizes whose byte count overflows are refused, not a panic or an abort.
+        for (cap, avail) in [(10_000_000_000_000usize, Some(24 * gib)), (usize::MAX, None)] {
+            let err = ReplayBuffer::with_memory(cap, 5, 1, avail).err().expect("refused");
+            assert!(matches!(err, ReplayError::TooLarge { .. }), "{err}");
+        }
+        assert!(ReplayBuffer::with_memory(1000, 5, 1, Some(gib)).is_ok());
     }
 }

@@ -11,19 +11,127 @@ use crate::config::ConfigError;
 /// Keys that may be absent from a serialised config (optional fields) yet set by the user.
 const OPTIONAL_KEYS: [&str; 1] = ["target_entropy"];
 
+/// Where a number must lie (beyond being finite, which every float must be).
+#[derive(Clone, Copy, Debug)]
+enum Range {
+    /// `> 0`.
+    Positive,
+    /// `>= 0`.
+    NonNegative,
+    /// `[0, 1]`.
+    Unit,
+    /// `>= 1` (sizes and counts).
+    AtLeastOne,
+}
+
+/// Ranges of keys of every config (SAC, DAgger, AAC), by dotted path; keys a config lacks are
+/// simply not there. Checked on the TOML tree, so every config gets them from one table.
+const RANGES: [(&str, Range); 20] = [
+    ("run.max_wall_s", Range::NonNegative),
+    ("run.total_env_steps", Range::AtLeastOne),
+    ("sac.gamma", Range::Unit),
+    ("sac.tau", Range::Unit),
+    ("sac.lr_actor", Range::Positive),
+    ("sac.lr_critic", Range::Positive),
+    ("sac.lr_alpha", Range::Positive),
+    ("sac.reward_scale", Range::Positive),
+    ("sac.utd", Range::Positive),
+    // Its log is the learnt parameter.
+    ("sac.init_alpha", Range::Positive),
+    ("sac.batch_size", Range::AtLeastOne),
+    ("sac.buffer_size", Range::AtLeastOne),
+    ("dagger.lr", Range::Positive),
+    ("dagger.utd", Range::Positive),
+    ("dagger.bc_threshold", Range::NonNegative),
+    ("dagger.batch_size", Range::AtLeastOne),
+    ("dagger.buffer_size", Range::AtLeastOne),
+    ("env.pixels.width", Range::AtLeastOne),
+    ("env.pixels.height", Range::AtLeastOne),
+    ("eval.episodes", Range::AtLeastOne),
+];
+
+/// Every float in `value` finite, every key of [`RANGES`] in its range; errors name the key.
+pub fn check_values(value: &toml::Value, path: &str) -> Result<(), ConfigError> {
+    let bad = |message: String| {
+        Err(ConfigError::Value {
+            key: path.to_string(),
+            message,
+        })
+    };
+    let number = match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                check_values(v, &key)?;
+            }
+            return Ok(());
+        }
+        toml::Value::Array(a) => {
+            for (i, v) in a.iter().enumerate() {
+                check_values(v, &format!("{path}[{i}]"))?;
+            }
+            return Ok(());
+        }
+        toml::Value::Float(f) => {
+            if !f.is_finite() {
+                return bad(format!("{f} is not a finite number"));
+            }
+            *f
+        }
+        toml::Value::Integer(i) => *i as f64,
+        _ => return Ok(()),
+    };
+    let Some((_, range)) = RANGES.iter().find(|(k, _)| *k == path) else {
+        return Ok(());
+    };
+    let (ok, want) = match range {
+        Range::Positive => (number > 0.0, "must be positive"),
+        Range::NonNegative => (number >= 0.0, "must be non-negative"),
+        Range::Unit => ((0.0..=1.0).contains(&number), "must be in [0, 1]"),
+        Range::AtLeastOne => (number >= 1.0, "must be at least 1"),
+    };
+    if ok {
+        Ok(())
+    } else {
+        bad(format!("{value} {want}"))
+    }
+}
+
 pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
+    /// The config's own cross-field checks.
     fn validate(&self) -> Result<(), ConfigError>;
+
+    /// [`check_values`] (finite floats, known ranges) and then [`TomlConfig::validate`]: what
+    /// every config read from a file or changed by `--set` passes.
+    fn check(&self) -> Result<(), ConfigError> {
+        check_values(
+            &toml::Value::Table(toml::Table::try_from(self).expect("serialisable")),
+            "",
+        )?;
+        self.validate()
+    }
 
     fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a config always serialises")
     }
 
     fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse = |message: String| ConfigError::Parse {
             origin: origin.to_string(),
-            message: e.to_string(),
-        })?;
-        cfg.validate()?;
+            message,
+        };
+        // Values first, so a NaN is reported as such whatever the field's type.
+        let tree: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let tree = toml::Value::Table(tree);
+        check_values(&tree, "").map_err(|e| parse(e.to_string()))?;
+        let cfg: Self = tree
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        cfg.check()?;
         Ok(cfg)
     }
 
@@ -39,12 +147,13 @@ pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
             message,
         };
         let overlay: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        check_values(&toml::Value::Table(overlay.clone()), "").map_err(|e| parse(e.to_string()))?;
         let mut base = toml::Table::try_from(self).expect("serialisable");
         merge_tables(&mut base, overlay, "").map_err(parse)?;
         let merged: Self = toml::Value::Table(base)
             .try_into()
             .map_err(|e: toml::de::Error| parse(e.to_string()))?;
-        merged.validate()?;
+        merged.check()?;
         Ok(merged)
     }
 
@@ -90,10 +199,11 @@ pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
                 };
             }
         }
+        check_values(&root, "").map_err(|e| err(e.to_string()))?;
         let cfg: Self = root
             .try_into()
             .map_err(|e: toml::de::Error| err(e.to_string()))?;
-        cfg.validate()?;
+        cfg.check().map_err(|e| err(e.to_string()))?;
         Ok(cfg)
     }
 }

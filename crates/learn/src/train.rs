@@ -173,7 +173,7 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
         action_high: spec.action_high.clone(),
     };
     let mut agent = SacAgent::new(&shape, &cfg, device);
-    let mut buffer = ReplayBuffer::new(cfg.sac.buffer_size, spec.state_dim, spec.action_dim);
+    let mut buffer = ReplayBuffer::new(cfg.sac.buffer_size, spec.state_dim, spec.action_dim)?;
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.run.seed);
     let per_burst = cfg.sac.updates_per_burst();
     let mut p = Progress {
@@ -207,9 +207,9 @@ pub fn train(opts: TrainOptions) -> Result<TrainSummary> {
             .context("checkpoint sidecar has no readable progress")?;
         rng.set_word_pos(p.rng_word_pos.parse().context("rng position")?);
         last = stats_from_array(p.last_stats);
-        RunDir::open(&opts.out_dir, Some(p.env_steps))?
+        RunDir::resume(&opts.out_dir, p.env_steps)?
     } else {
-        let run = RunDir::open(&opts.out_dir, None)?;
+        let run = RunDir::create(&opts.out_dir)?;
         run.write_text("config.toml", &cfg.to_toml())?;
         let meta = json!({
             "kind": "sac",

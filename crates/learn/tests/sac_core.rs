@@ -16,7 +16,7 @@ use tch::{Device, Kind, Tensor};
 
 fn random_buffer(obs: usize, act: usize, n: usize, seed: u64) -> ReplayBuffer {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut b = ReplayBuffer::new(n, obs, act);
+    let mut b = ReplayBuffer::new(n, obs, act).unwrap();
     for _ in 0..n {
         let o: Vec<f32> = (0..obs).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let x: Vec<f32> = (0..obs).map(|_| rng.gen_range(-1.0..1.0)).collect();
