@@ -1,12 +1,21 @@
 //! `s2v compare` and `s2v report`: multi-seed S2V-vs-AAC experiments as child `s2v train`
 //! processes, then the report.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 use s2v_exp::compare::{self, plan, Job, MethodSets, Outcome};
 use s2v_exp::report::{write_report, ReportOptions};
+use s2v_exp::runs::Method;
+use s2v_learn::aac::AacConfig;
+use s2v_learn::config::SacConfig;
+use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::run_dir::DirLock;
+use s2v_learn::toml_config::TomlConfig;
 
 #[derive(clap::Args, Clone, Default)]
 pub struct Args {
@@ -22,6 +31,11 @@ pub struct Args {
     /// Training processes at once.
     #[arg(long, default_value_t = 1)]
     jobs: usize,
+    /// libtorch threads per training process (`run.threads`, recorded in each run). Default:
+    /// 1 with --jobs > 1 (never derived from the core count: results would then depend on
+    /// the machine), else the preset's.
+    #[arg(long)]
+    threads: Option<usize>,
     #[arg(long, default_value = "runs/compare")]
     out: PathBuf,
     /// Env steps for stage 1 (default: the preset's).
@@ -57,23 +71,129 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// A config as a TOML tree, to compare a recorded run with what is asked now.
+fn tree<C: TomlConfig>(c: &C) -> toml::Value {
+    toml::Value::Table(toml::Table::try_from(c).expect("serialisable"))
+}
+
+/// What each method's runs of one task will be: the configs every job resolves to, built
+/// here, before anything starts, with the same code `s2v train` uses; so a bad `--set-*` key
+/// or value of any method stops the whole compare before its first run.
+struct Requested {
+    sac: SacConfig,
+    dagger: DaggerConfig,
+    aac: AacConfig,
+}
+
+fn requested(task: &str, sets: &MethodSets) -> Result<Requested> {
+    let ctx = |m: &str| format!("compare: the {m} settings for {task}");
+    let sac = crate::cmd_train::resolve_config(task, None, None, &sets.sac)
+        .with_context(|| ctx("stage-1 (--set-sac, --budget-sac)"))?;
+    let spec = s2v_envs::make(task)?.spec().clone();
+    let mut dagger = s2v_exp::presets::dagger_preset(&spec).map_err(anyhow::Error::msg)?;
+    // As `s2v train dagger` does: the student repeats actions as long as its teacher.
+    dagger.env.pixels.action_repeat = sac.env.action_repeat;
+    let dagger = crate::cmd_train::layer(dagger, task, None, None, &sets.dagger, |c, s| {
+        c.run.seed = s
+    })
+    .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
+    let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
+    let aac = crate::cmd_train::layer(aac, task, None, None, &sets.aac, |c, s| c.run.seed = s)
+        .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
+    Ok(Requested { sac, dagger, aac })
+}
+
+/// Keys that may differ between a recorded run and this call: how many threads a run got
+/// and whether it drew a progress bar do not change what it trains.
+const IGNORED_KEYS: [&str; 4] = ["run.seed", "run.threads", "run.env_threads", "run.progress"];
+
+/// Where a run already in `job.dir` (finished or resumable) was recorded with other settings
+/// than asked now: one line per differing key. A rerun must never report old runs as if
+/// they had the new budget.
+fn recorded_mismatch(job: &Job, asked: &toml::Value) -> Option<String> {
+    let path = job.dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).ok()?;
+    let Ok(recorded) = toml::from_str::<toml::Table>(&text) else {
+        return Some(format!("{}: unreadable", path.display()));
+    };
+    let mut diffs = Vec::new();
+    crate::cmd_train::differences(&toml::Value::Table(recorded), asked, "", &mut diffs);
+    let lines: Vec<String> = diffs
+        .into_iter()
+        .filter(|(k, _, _)| !IGNORED_KEYS.contains(&k.as_str()))
+        .map(|(k, old, new)| format!("{k} recorded {old}, asked {new}"))
+        .collect();
+    (!lines.is_empty()).then(|| format!("{}: {}", job.dir.display(), lines.join(", ")))
+}
+
+/// Signals that stop a compare; its trainers get SIGTERM and are waited for.
+struct Stop {
+    term: Arc<AtomicBool>,
+    int: Arc<AtomicBool>,
+}
+
+impl Stop {
+    fn install() -> Result<Self> {
+        let stop = Stop {
+            term: Arc::new(AtomicBool::new(false)),
+            int: Arc::new(AtomicBool::new(false)),
+        };
+        signal_hook::flag::register(signal_hook::consts::SIGTERM, stop.term.clone())?;
+        signal_hook::flag::register(signal_hook::consts::SIGINT, stop.int.clone())?;
+        Ok(stop)
+    }
+
+    /// The exit code for the signal received, if any.
+    fn requested(&self) -> Option<i32> {
+        if self.term.load(Ordering::SeqCst) {
+            Some(128 + libc::SIGTERM)
+        } else if self.int.load(Ordering::SeqCst) {
+            Some(128 + libc::SIGINT)
+        } else {
+            None
+        }
+    }
+
+    /// Forwards SIGTERM to every running trainer (they checkpoint and exit), waits for all of
+    /// them, and ends this process with the signal's exit code. No run is marked finished.
+    fn stop_children(&self, code: i32, running: &mut Vec<(usize, (Child, PathBuf))>) -> ! {
+        eprintln!(
+            "compare: stopping on a signal; asking {} trainer(s) to checkpoint and exit",
+            running.len()
+        );
+        for (_, (child, _)) in running.iter() {
+            // SAFETY: kill(2) with a PID we spawned and have not reaped yet.
+            unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+        }
+        for (_, (child, log)) in running.iter_mut() {
+            let status = child.wait();
+            eprintln!(
+                "compare: trainer {} exited ({}); log {}",
+                child.id(),
+                status.map(|s| s.to_string()).unwrap_or_else(|e| e.to_string()),
+                log.display()
+            );
+        }
+        eprintln!("compare: stopped; rerun the same command to resume the unfinished runs");
+        std::process::exit(code)
+    }
+}
+
 /// Runs the plan and writes the report; returns a summary line.
 pub fn compare_and_report(args: &Args) -> Result<String> {
+    anyhow::ensure!(
+        args.seeds >= 1,
+        "--seeds {}: need at least 1 (seeds 0..N are run)",
+        args.seeds
+    );
+    anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     let mut tasks = args.tasks.clone();
     if let Some(s) = &args.suite {
         tasks.extend(compare::suite(s)?);
     }
     anyhow::ensure!(!tasks.is_empty(), "name at least one --task or a --suite");
     let known: Vec<&str> = s2v_envs::registry().iter().map(|e| e.id).collect();
-    let (available, missing): (Vec<String>, Vec<String>) =
-        tasks.into_iter().partition(|t| known.contains(&t.as_str()));
-    for t in &missing {
-        eprintln!("not yet available: {t} (skipped)");
-    }
-    anyhow::ensure!(
-        !available.is_empty(),
-        "none of the requested tasks exists; see `s2v envs`"
-    );
+    compare::check_tasks(&tasks, &known)?;
     let mut sets = MethodSets {
         sac: args.set_sac.clone(),
         dagger: args.set_dagger.clone(),
@@ -82,18 +202,64 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     budget(&mut sets.sac, args.budget_sac);
     budget(&mut sets.dagger, args.budget_dagger);
     budget(&mut sets.aac, args.budget_aac);
-    if args.jobs > 1 {
-        // Share the cores: libtorch threads per process, environments on one thread each.
-        let threads = (s2v_learn::runtime::available_cores() / args.jobs).max(1);
-        for list in [&mut sets.sac, &mut sets.dagger, &mut sets.aac] {
-            list.insert(0, format!("run.threads={threads}"));
+    // A fixed thread count, never one derived from this machine's cores or from --jobs: the
+    // thread count changes libtorch's reduction order, so results would depend on the
+    // machine (issue 17, item 14). Recorded in every run's config.
+    let threads = args.threads.or((args.jobs > 1).then_some(1));
+    for list in [&mut sets.sac, &mut sets.dagger, &mut sets.aac] {
+        if let Some(t) = threads {
+            list.insert(0, format!("run.threads={t}"));
+        }
+        if args.jobs > 1 {
             list.insert(0, "run.env_threads=1".into());
         }
     }
     let seeds: Vec<u64> = (0..args.seeds).collect();
-    let jobs = plan(&args.out, &available, &seeds, &sets);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let jobs = plan(&args.out, &tasks, &seeds, &sets);
+    // Every method's settings of every task, checked before the first run.
+    let mut asked = std::collections::BTreeMap::new();
+    for task in &tasks {
+        asked.insert(task.clone(), requested(task, &sets)?);
+    }
+    if std::fs::metadata(&args.out).is_ok_and(|m| !m.is_dir()) {
+        bail!(
+            "--out {} exists and is not a directory; choose a new --out",
+            args.out.display()
+        );
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| {
+        format!(
+            "creating --out {} (choose a writable --out)",
+            args.out.display()
+        )
+    })?;
+    // One compare per output folder: its runs, done markers and report are its own.
+    let _lock = DirLock::acquire(&args.out)?;
+    let mismatched: Vec<String> = jobs
+        .iter()
+        .filter_map(|j| {
+            let r = &asked[&j.task];
+            let mut t = match j.method {
+                Method::Sac => tree(&r.sac),
+                Method::Dagger => tree(&r.dagger),
+                Method::Aac => tree(&r.aac),
+            };
+            if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
+                run.insert("seed".into(), toml::Value::Integer(j.seed as i64));
+            }
+            recorded_mismatch(j, &t)
+        })
+        .collect();
+    if !mismatched.is_empty() {
+        bail!(
+            "{} already holds runs made with other settings than this call asks for; they are \
+             neither reported as the new settings nor changed. Rerun with their settings, or use \
+             a new --out (runs cannot be extended here):\n  {}",
+            args.out.display(),
+            mismatched.join("\n  ")
+        );
+    }
+    let stop = Stop::install()?;
     let exe = std::env::current_exe().context("locating the s2v executable")?;
     let total = jobs.len();
     let mut started = 0;
@@ -115,17 +281,32 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
                 job.seed,
                 job.dir.display()
             );
-            let child = Command::new(&exe)
-                .args(&argv)
+            let mut cmd = Command::new(&exe);
+            cmd.args(&argv)
                 .stdin(Stdio::null())
                 .stdout(file.try_clone()?)
                 .stderr(file)
+                // Its own process group: a Ctrl-C reaches only compare, which forwards a
+                // SIGTERM (the trainers checkpoint on it) and waits.
+                .process_group(0);
+            // SAFETY: prctl is async-signal-safe; it runs in the child before exec.
+            // If compare dies without forwarding (SIGKILL), the kernel sends the SIGTERM.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                    Ok(())
+                });
+            }
+            let child = cmd
                 .spawn()
                 .with_context(|| format!("starting {}", exe.display()))?;
             Ok((child, log))
         },
-        |running: &mut Vec<(usize, (Child, PathBuf))>| wait_any(running),
+        |running: &mut Vec<(usize, (Child, PathBuf))>| wait_any(running, &stop),
     )?;
+    if let Some(code) = stop.requested() {
+        stop.stop_children(code, &mut Vec::new());
+    }
     let failed: Vec<String> = jobs
         .iter()
         .zip(&outcomes)
@@ -186,8 +367,12 @@ fn default_scale_note() -> String {
 }
 
 /// Waits for any child to exit; returns its index in `running` and whether it succeeded.
-fn wait_any(running: &mut Vec<(usize, (Child, PathBuf))>) -> (usize, Result<()>) {
+/// On SIGTERM/SIGINT it stops every child and exits (see [`Stop::stop_children`]).
+fn wait_any(running: &mut Vec<(usize, (Child, PathBuf))>, stop: &Stop) -> (usize, Result<()>) {
     loop {
+        if let Some(code) = stop.requested() {
+            stop.stop_children(code, running);
+        }
         for k in 0..running.len() {
             let status = running[k].1 .0.try_wait();
             let done = match status {

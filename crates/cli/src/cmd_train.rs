@@ -2,9 +2,9 @@
 //! the trainer.
 
 use s2v_learn::toml_config::TomlConfig;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use s2v_learn::aac::{train_aac, AacConfig, AacOptions};
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::{train_dagger, DaggerConfig, DaggerOptions};
@@ -66,17 +66,172 @@ pub fn resolve_config(
     seed: Option<u64>,
     sets: &[String],
 ) -> Result<SacConfig> {
-    let mut cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
+    let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
+    layer(cfg, task, file, seed, sets, |c, s| c.run.seed = s)
+}
+
+/// A config's task, from its TOML tree (every config has a top-level `task`).
+fn task_of<C: TomlConfig>(cfg: &C) -> String {
+    toml::Table::try_from(cfg)
+        .ok()
+        .and_then(|t| t.get("task").and_then(|v| v.as_str()).map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// The file over the preset, then the seed, then the `--set`s; a task named by the file or
+/// by `--set task=...` must be `--task`'s (the preset was chosen for it).
+pub fn layer<C: TomlConfig>(
+    mut cfg: C,
+    task: &str,
+    file: Option<&PathBuf>,
+    seed: Option<u64>,
+    sets: &[String],
+    set_seed: impl FnOnce(&mut C, u64),
+) -> Result<C> {
     if let Some(f) = file {
         cfg = cfg.merge_file(f)?;
+        let file_task = task_of(&cfg);
+        if file_task != task {
+            bail!(
+                "--config {} sets task = \"{file_task}\" but --task is {task}; the preset, action \
+                 repeat and budget follow --task, so make them agree (or drop the file's task line)",
+                f.display()
+            );
+        }
     }
     if let Some(s) = seed {
-        cfg.run.seed = s;
+        set_seed(&mut cfg, s);
     }
     for s in sets {
         cfg = cfg.set(s)?;
+        let set_task = task_of(&cfg);
+        if set_task != task {
+            s2v_envs::make(&set_task).with_context(|| format!("--set {s}"))?;
+            bail!(
+                "--set {s} names task {set_task} but --task is {task}; pass --task {set_task} \
+                 instead (the preset depends on the task)"
+            );
+        }
     }
     Ok(cfg)
+}
+
+/// The budget keys a `--resume` may change: extending a run is explicit and recorded.
+const RESUME_MAY_CHANGE: [&str; 2] = ["run.total_env_steps", "run.max_wall_s"];
+
+/// Dotted keys whose values differ between two TOML trees, with both values.
+pub fn differences(a: &toml::Value, b: &toml::Value, path: &str, out: &mut Vec<(String, String, String)>) {
+    match (a, b) {
+        (toml::Value::Table(x), toml::Value::Table(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for k in keys {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => differences(u, v, &p, out),
+                    (u, v) => out.push((
+                        p,
+                        u.map(|u| u.to_string()).unwrap_or_else(|| "(unset)".into()),
+                        v.map(|v| v.to_string()).unwrap_or_else(|| "(unset)".into()),
+                    )),
+                }
+            }
+        }
+        (x, y) if x != y => out.push((path.to_string(), x.to_string(), y.to_string())),
+        _ => {}
+    }
+}
+
+/// On `--resume DIR`: the run's own config, checked against every flag given with it. Flags
+/// that would change the run are refused (they used to be dropped in silence); the one
+/// change allowed is a larger budget (`--set run.total_env_steps=N`, `run.max_wall_s`).
+fn resume_config<C: TomlConfig>(a: &SacArgs, kind: &str, dir: &Path) -> Result<(C, PathBuf)> {
+    let meta = dir.join("meta.json");
+    if let Some(recorded) = std::fs::read_to_string(&meta)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|m| m["kind"].as_str().map(str::to_string))
+    {
+        if recorded != kind {
+            bail!(
+                "--resume {d}: that is a {recorded} run (see {m}); resume it with \
+                 `s2v train {recorded} --resume {d}`",
+                d = dir.display(),
+                m = meta.display()
+            );
+        }
+    }
+    let path = dir.join("config.toml");
+    let toml = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "--resume {}: cannot read its config.toml (is it an s2v run directory?)",
+            dir.display()
+        )
+    })?;
+    let recorded = C::from_toml(&toml, &path.display().to_string())?;
+    let tree = |c: &C| toml::Value::Table(toml::Table::try_from(c).expect("serialisable"));
+    let before = tree(&recorded);
+    if let Some(t) = &a.task {
+        let rt = task_of(&recorded);
+        if *t != rt {
+            bail!("--resume {}: the run is for task {rt}, not --task {t}; a resumed run keeps its task (use a new --out for {t})", dir.display());
+        }
+    }
+    if let Some(s) = a.seed {
+        let rs = before.get("run").and_then(|r| r.get("seed")).and_then(|v| v.as_integer());
+        if rs != Some(s as i64) {
+            bail!(
+                "--resume {}: the run has seed {}, not --seed {s}; a resumed run keeps its seed (use a new --out)",
+                dir.display(),
+                rs.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
+            );
+        }
+    }
+    if let Some(o) = &a.out {
+        let same = match (o.canonicalize(), dir.canonicalize()) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => o == dir,
+        };
+        if !same {
+            bail!(
+                "--resume {} writes into that directory; --out {} names another one (drop --out, or start a fresh run there without --resume)",
+                dir.display(),
+                o.display()
+            );
+        }
+    }
+    let mut cfg = recorded;
+    if let Some(f) = &a.config {
+        cfg = cfg.merge_file(f)?;
+    }
+    for s in &a.set {
+        cfg = cfg.set(s)?;
+    }
+    let mut diffs = Vec::new();
+    differences(&before, &tree(&cfg), "", &mut diffs);
+    let refused: Vec<String> = diffs
+        .iter()
+        .filter(|(k, _, _)| !RESUME_MAY_CHANGE.contains(&k.as_str()))
+        .map(|(k, old, new)| format!("{k}: recorded {old}, asked {new}"))
+        .collect();
+    if !refused.is_empty() {
+        bail!(
+            "--resume {}: a resumed run keeps its recorded config ({}); these would change it: {}. \
+             Only the budget may grow (--set run.total_env_steps=N); for anything else start a new run with a new --out",
+            dir.display(),
+            path.display(),
+            refused.join("; ")
+        );
+    }
+    for (k, old, new) in &diffs {
+        if k == "run.total_env_steps" && new.parse::<u64>().ok() < old.parse::<u64>().ok() {
+            bail!(
+                "--resume {}: run.total_env_steps can only grow (recorded {old}, asked {new}); a shorter run is a new run",
+                dir.display()
+            );
+        }
+        eprintln!("extending the run's budget: {k} {old} -> {new} (recorded in the run)");
+    }
+    Ok((cfg, dir.to_path_buf()))
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -101,26 +256,12 @@ fn visual_config<C: TomlConfig>(
     set_seed: impl FnOnce(&mut C, u64),
 ) -> Result<(C, PathBuf, bool)> {
     if let Some(dir) = &a.resume {
-        let path = dir.join("config.toml");
-        let toml = std::fs::read_to_string(&path)
-            .with_context(|| format!("--resume {}: no config.toml there", dir.display()))?;
-        return Ok((
-            C::from_toml(&toml, &path.display().to_string())?,
-            dir.clone(),
-            true,
-        ));
+        let (cfg, dir) = resume_config(a, kind, dir)?;
+        return Ok((cfg, dir, true));
     }
     let task = a.task.as_deref().expect("clap requires --task");
-    let mut cfg = preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-    if let Some(f) = &a.config {
-        cfg = cfg.merge_file(f)?;
-    }
-    if let Some(s) = a.seed {
-        set_seed(&mut cfg, s);
-    }
-    for s in &a.set {
-        cfg = cfg.set(s)?;
-    }
+    let cfg = preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
+    let cfg = layer(cfg, task, a.config.as_ref(), a.seed, &a.set, set_seed)?;
     let out = a.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "runs/{kind}/{}/seed{}",
@@ -232,10 +373,8 @@ fn aac(a: SacArgs) -> Result<()> {
 
 fn sac(a: SacArgs) -> Result<()> {
     let (config, out, resume) = if let Some(dir) = &a.resume {
-        let toml = std::fs::read_to_string(dir.join("config.toml"))
-            .with_context(|| format!("--resume {}: no config.toml there", dir.display()))?;
-        let cfg = SacConfig::from_toml(&toml, &dir.join("config.toml").display().to_string())?;
-        (cfg, dir.clone(), true)
+        let (cfg, dir) = resume_config::<SacConfig>(&a, "sac", dir)?;
+        (cfg, dir, true)
     } else {
         let task = a.task.as_deref().expect("clap requires --task");
         let cfg = resolve_config(task, a.config.as_ref(), a.seed, &a.set)?;

@@ -53,6 +53,52 @@ pub fn suite(name: &str) -> Result<Vec<String>> {
     })
 }
 
+/// Edit distance, for "did you mean" suggestions.
+fn distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// The known id closest to `id`, if it is close enough to be a likely misspelling.
+pub fn did_you_mean<'a>(id: &str, known: &[&'a str]) -> Option<&'a str> {
+    known
+        .iter()
+        .map(|k| (distance(id, k), *k))
+        .min()
+        .filter(|(d, k)| *d <= (k.len() / 3).max(2))
+        .map(|(_, k)| k)
+}
+
+/// Every task must exist: an unknown id is an error before anything starts (it used to be
+/// skipped with exit code 0).
+pub fn check_tasks(tasks: &[String], known: &[&str]) -> Result<()> {
+    let unknown: Vec<String> = tasks
+        .iter()
+        .filter(|t| !known.contains(&t.as_str()))
+        .map(|t| match did_you_mean(t, known) {
+            Some(k) => format!("'{t}' (did you mean {k}?)"),
+            None => format!("'{t}'"),
+        })
+        .collect();
+    if !unknown.is_empty() {
+        bail!(
+            "unknown task {}; nothing was started; `s2v envs` lists the tasks",
+            unknown.join(", ")
+        );
+    }
+    Ok(())
+}
+
 /// Per-method extra `--set` overrides (budgets, threads, sizes).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct MethodSets {
@@ -165,10 +211,20 @@ pub enum JobState {
 
 pub const DONE_MARKER: &str = "done.json";
 
-/// Inspects (and, for a crashed run without checkpoint, moves aside) a job's directory.
+/// Inspects (and, for a crashed run without checkpoint, moves aside) a job's directory. A
+/// directory another process is writing (an orphaned trainer, another `compare`) is refused,
+/// never moved.
 pub fn prepare(job: &Job) -> Result<JobState> {
     if job.dir.join(DONE_MARKER).is_file() {
         return Ok(JobState::Finished);
+    }
+    if let Some(h) = s2v_learn::run_dir::DirLock::holder(&job.dir) {
+        bail!(
+            "{} is being written by another process (pid {} on host {}); not touching it",
+            job.dir.display(),
+            h.pid,
+            h.host
+        );
     }
     if job.dir.join("checkpoints/latest.json").is_file() {
         return Ok(JobState::Resume);
@@ -255,7 +311,13 @@ pub fn execute<H>(
                 break;
             }
             pending.remove(&i);
-            let state = prepare(&jobs[i])?;
+            let state = match prepare(&jobs[i]) {
+                Ok(s) => s,
+                Err(e) => {
+                    outcomes[i] = Some(Outcome::Failed(e.to_string()));
+                    continue;
+                }
+            };
             if state == JobState::Finished {
                 outcomes[i] = Some(Outcome::Skipped);
                 continue;
@@ -381,6 +443,38 @@ mod tests {
         let args = invocation(dagger, &state);
         assert_eq!(&args[..3], &["train", "dagger", "--resume"]);
         assert!(args.contains(&"--teacher".to_string()));
+    }
+
+    #[test]
+    fn a_run_dir_another_process_writes_is_neither_moved_nor_started() {
+        let tmp = tempfile::tempdir().unwrap();
+        let jobs = plan(
+            tmp.path(),
+            &["dmc/cartpole-swingup".into()],
+            &[0],
+            &MethodSets::default(),
+        );
+        std::fs::create_dir_all(&jobs[2].dir).unwrap();
+        let live = s2v_learn::run_dir::RunDir::create(&jobs[2].dir).unwrap();
+        let err = prepare(&jobs[2]).unwrap_err().to_string();
+        assert!(err.contains(&std::process::id().to_string()), "{err}");
+        assert!(jobs[2].dir.is_dir());
+        let mut calls = Vec::new();
+        let outcomes = fake_run(&jobs, &[], &mut calls);
+        assert!(matches!(outcomes[2], Outcome::Failed(_)), "{outcomes:?}");
+        assert_eq!(calls.len(), 2);
+        drop(live);
+    }
+
+    #[test]
+    fn unknown_tasks_are_refused_with_a_suggestion() {
+        let known = ["dmc/cartpole-balance", "dmc/cartpole-swingup", "dmc/walker-run"];
+        let err = check_tasks(&["dmc/cartpol-balance".into()], &known)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("did you mean dmc/cartpole-balance"), "{err}");
+        assert!(check_tasks(&["nope/xyz".into()], &known).is_err());
+        check_tasks(&["dmc/walker-run".into()], &known).unwrap();
     }
 
     #[test]
