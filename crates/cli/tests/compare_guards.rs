@@ -1,0 +1,210 @@
+//! Issue 17 for `s2v compare`, with real processes: one compare per `--out`, signals reach the
+//! trainers, bad input stops everything before the first run, old runs are never reported as
+//! a new budget.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const TASK: &str = "dmc/cartpole-balance";
+
+fn s2v() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
+    c.env("RUST_BACKTRACE", "0")
+        .env("RUST_LIB_BACKTRACE", "0")
+        .env("S2V_LOG", "warn")
+        .stdin(Stdio::null());
+    c
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// `compare` of one seed of TASK into `out` with a stage-1 budget of `sac_steps`.
+fn compare_args(out: &Path, sac_steps: u64, extra: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "compare", "--task", TASK, "--seeds", "1", "--jobs", "1", "--threads", "1",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    a.extend(["--out".into(), out.display().to_string()]);
+    a.extend(["--budget-sac".into(), sac_steps.to_string()]);
+    for s in [
+        "run.progress=false",
+        "run.checkpoint_every=0",
+        "run.log_every=100000000",
+        "eval.every=0",
+        "eval.episodes=1",
+        "sac.buffer_size=5000",
+    ] {
+        a.extend(["--set-sac".into(), s.into()]);
+    }
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
+fn lock_pid(dir: &Path) -> Option<u32> {
+    std::fs::read_to_string(dir.join(".s2v-lock"))
+        .ok()
+        .and_then(|t| t.split_whitespace().next().and_then(|p| p.parse().ok()))
+}
+
+fn wait_for_lock(dir: &Path, within: Duration) -> u32 {
+    let t = Instant::now();
+    loop {
+        if let Some(p) = lock_pid(dir) {
+            return p;
+        }
+        assert!(t.elapsed() < within, "nobody locked {}", dir.display());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            !s.rsplit_once(')')
+                .is_some_and(|(_, r)| r.trim_start().starts_with('Z'))
+        })
+        .unwrap_or(false)
+}
+
+#[test]
+fn a_second_compare_is_refused_and_sigterm_stops_the_trainers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    let log = std::fs::File::create(tmp.path().join("first.log")).unwrap();
+    let mut first = s2v()
+        .args(compare_args(&out, 50_000_000, &[]))
+        .stdout(log.try_clone().unwrap())
+        .stderr(log)
+        .spawn()
+        .unwrap();
+    assert_eq!(wait_for_lock(&out, Duration::from_secs(60)), first.id());
+    let run_dir = out.join("dmc_cartpole-balance/sac/seed0");
+    let trainer = wait_for_lock(&run_dir, Duration::from_secs(60));
+    assert_ne!(trainer, first.id());
+
+    let second = s2v()
+        .args(compare_args(&out, 50_000_000, &[]))
+        .output()
+        .unwrap();
+    let msg = text(&second);
+    assert!(!second.status.success(), "{msg}");
+    assert!(msg.contains(&format!("pid {}", first.id())), "{msg}");
+    assert!(alive(trainer), "the second compare disturbed the first one's trainer");
+    assert!(run_dir.is_dir(), "the live run dir was moved");
+    assert!(!out.join("dmc_cartpole-balance/sac/seed0.interrupted-1").exists());
+
+    // SIGTERM to compare reaches its trainer; compare waits for it and fails.
+    Command::new("kill")
+        .args(["-TERM", &first.id().to_string()])
+        .status()
+        .unwrap();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = first.try_wait().unwrap() {
+            break s;
+        }
+        if t.elapsed() > Duration::from_secs(60) {
+            let _ = first.kill();
+            panic!("compare did not exit after SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(!status.success());
+    let t = Instant::now();
+    while alive(trainer) && t.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(!alive(trainer), "trainer {trainer} outlived its compare");
+    assert!(!run_dir.join("done.json").exists(), "a stopped run was marked finished");
+}
+
+#[test]
+fn bad_input_is_refused_before_anything_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    let run = |args: Vec<String>| s2v().args(args).output().unwrap();
+    // A misspelt task: an error with a suggestion, not a skip with exit 0.
+    let mut a = compare_args(&out, 200, &[]);
+    let i = a.iter().position(|x| x == TASK).unwrap();
+    a[i] = "dmc/cartpol-balance".into();
+    let o = run(a);
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("did you mean dmc/cartpole-balance"), "{}", text(&o));
+    // No seeds.
+    let mut a = compare_args(&out, 200, &[]);
+    let i = a.iter().position(|x| x == "--seeds").unwrap();
+    a[i + 1] = "0".into();
+    let o = run(a);
+    assert!(!o.status.success() && text(&o).contains("--seeds"), "{}", text(&o));
+    // A bad key or value of any method, even the last one to run.
+    for (flag, set, key) in [
+        ("--set-aac", "sac.lr_actr=1e-3", "lr_actr"),
+        ("--set-dagger", "dagger.lr=nan", "dagger.lr"),
+        ("--set-sac", "sac.reward_scale=inf", "sac.reward_scale"),
+    ] {
+        let o = run(compare_args(&out, 200, &[flag, set]));
+        assert!(!o.status.success(), "{flag} {set}: {}", text(&o));
+        assert!(text(&o).contains(key), "{flag} {set}: {}", text(&o));
+    }
+    assert!(!out.exists(), "something was started: {:?}", out);
+}
+
+#[test]
+fn a_rerun_with_another_budget_does_not_report_the_old_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    // A finished stage-1 run of 200 env steps, as compare leaves it (its resolved config and
+    // the done marker; the rest of the run does not matter here).
+    let dir = out.join("dmc_cartpole-balance/sac/seed0");
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = s2v()
+        .args([
+            "train",
+            "sac",
+            "--task",
+            TASK,
+            "--seed",
+            "0",
+            "--set",
+            "run.total_env_steps=200",
+            "--set",
+            "run.threads=1",
+            "--set",
+            "run.progress=false",
+            "--set",
+            "run.checkpoint_every=0",
+            "--set",
+            "run.log_every=100000000",
+            "--set",
+            "eval.every=0",
+            "--set",
+            "eval.episodes=1",
+            "--set",
+            "sac.buffer_size=5000",
+            "--print-config",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::write(dir.join("config.toml"), &o.stdout).unwrap();
+    std::fs::write(dir.join(".s2v-run"), "{}").unwrap();
+    std::fs::write(dir.join("done.json"), "{}").unwrap();
+    // Asking for 400 now: refused, naming the run and both budgets; nothing else starts.
+    let o = s2v().args(compare_args(&out, 400, &[])).output().unwrap();
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(msg.contains(&dir.display().to_string()), "{msg}");
+    assert!(msg.contains("run.total_env_steps recorded 200, asked 400"), "{msg}");
+    assert!(!out.join("dmc_cartpole-balance/dagger").exists());
+    assert!(!out.join("dmc_cartpole-balance/aac").exists());
+    assert!(!out.join("report").exists());
+}
