@@ -55,7 +55,8 @@ fn bench_tch(a: &Args) -> f64 {
     };
     let mut agent = SacAgent::new(&shape, &cfg, tch::Device::Cpu);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let mut buffer = ReplayBuffer::new(100_000, a.obs, a.act).expect("a 100k-transition replay fits");
+    let mut buffer =
+        ReplayBuffer::new(100_000, a.obs, a.act).expect("a 100k-transition replay fits");
     for _ in 0..100_000 {
         let o: Vec<f32> = (0..a.obs).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let n: Vec<f32> = (0..a.obs).map(|_| rng.gen_range(-1.0..1.0)).collect();

@@ -71,6 +71,20 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// The thread settings of every trainer: a fixed count, never one derived from this
+/// machine's cores or from `--jobs` (it used to be cores / jobs). The thread count changes
+/// libtorch's reduction order, so results would follow the machine (issue 17, item 14).
+fn thread_sets(jobs: usize, threads: Option<usize>) -> Vec<String> {
+    let mut sets = Vec::new();
+    if jobs > 1 {
+        sets.push("run.env_threads=1".to_string());
+    }
+    if let Some(t) = threads.or((jobs > 1).then_some(1)) {
+        sets.push(format!("run.threads={t}"));
+    }
+    sets
+}
+
 /// A config as a TOML tree, to compare a recorded run with what is asked now.
 fn tree<C: TomlConfig>(c: &C) -> toml::Value {
     toml::Value::Table(toml::Table::try_from(c).expect("serialisable"))
@@ -170,7 +184,9 @@ impl Stop {
             eprintln!(
                 "compare: trainer {} exited ({}); log {}",
                 child.id(),
-                status.map(|s| s.to_string()).unwrap_or_else(|e| e.to_string()),
+                status
+                    .map(|s| s.to_string())
+                    .unwrap_or_else(|e| e.to_string()),
                 log.display()
             );
         }
@@ -202,16 +218,9 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     budget(&mut sets.sac, args.budget_sac);
     budget(&mut sets.dagger, args.budget_dagger);
     budget(&mut sets.aac, args.budget_aac);
-    // A fixed thread count, never one derived from this machine's cores or from --jobs: the
-    // thread count changes libtorch's reduction order, so results would depend on the
-    // machine (issue 17, item 14). Recorded in every run's config.
-    let threads = args.threads.or((args.jobs > 1).then_some(1));
     for list in [&mut sets.sac, &mut sets.dagger, &mut sets.aac] {
-        if let Some(t) = threads {
-            list.insert(0, format!("run.threads={t}"));
-        }
-        if args.jobs > 1 {
-            list.insert(0, "run.env_threads=1".into());
+        for (k, s) in thread_sets(args.jobs, args.threads).into_iter().enumerate() {
+            list.insert(k, s);
         }
     }
     let seeds: Vec<u64> = (0..args.seeds).collect();
@@ -538,4 +547,20 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         .collect();
     println!("{}\n{summary}", rows.join("\n"));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_counts_follow_the_arguments_only() {
+        assert_eq!(thread_sets(2, None), ["run.env_threads=1", "run.threads=1"]);
+        assert_eq!(
+            thread_sets(4, Some(3)),
+            ["run.env_threads=1", "run.threads=3"]
+        );
+        assert_eq!(thread_sets(1, Some(2)), ["run.threads=2"]);
+        assert!(thread_sets(1, None).is_empty());
+    }
 }

@@ -120,12 +120,21 @@ pub fn layer<C: TomlConfig>(
 const RESUME_MAY_CHANGE: [&str; 2] = ["run.total_env_steps", "run.max_wall_s"];
 
 /// Dotted keys whose values differ between two TOML trees, with both values.
-pub fn differences(a: &toml::Value, b: &toml::Value, path: &str, out: &mut Vec<(String, String, String)>) {
+pub fn differences(
+    a: &toml::Value,
+    b: &toml::Value,
+    path: &str,
+    out: &mut Vec<(String, String, String)>,
+) {
     match (a, b) {
         (toml::Value::Table(x), toml::Value::Table(y)) => {
             let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
             for k in keys {
-                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
                 match (x.get(k), y.get(k)) {
                     (Some(u), Some(v)) => differences(u, v, &p, out),
                     (u, v) => out.push((
@@ -177,7 +186,10 @@ fn resume_config<C: TomlConfig>(a: &SacArgs, kind: &str, dir: &Path) -> Result<(
         }
     }
     if let Some(s) = a.seed {
-        let rs = before.get("run").and_then(|r| r.get("seed")).and_then(|v| v.as_integer());
+        let rs = before
+            .get("run")
+            .and_then(|r| r.get("seed"))
+            .and_then(|v| v.as_integer());
         if rs != Some(s as i64) {
             bail!(
                 "--resume {}: the run has seed {}, not --seed {s}; a resumed run keeps its seed (use a new --out)",

@@ -28,7 +28,15 @@ fn text(o: &Output) -> String {
 /// `compare` of one seed of TASK into `out` with a stage-1 budget of `sac_steps`.
 fn compare_args(out: &Path, sac_steps: u64, extra: &[&str]) -> Vec<String> {
     let mut a: Vec<String> = [
-        "compare", "--task", TASK, "--seeds", "1", "--jobs", "1", "--threads", "1",
+        "compare",
+        "--task",
+        TASK,
+        "--seeds",
+        "1",
+        "--jobs",
+        "1",
+        "--threads",
+        "1",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -98,9 +106,14 @@ fn a_second_compare_is_refused_and_sigterm_stops_the_trainers() {
     let msg = text(&second);
     assert!(!second.status.success(), "{msg}");
     assert!(msg.contains(&format!("pid {}", first.id())), "{msg}");
-    assert!(alive(trainer), "the second compare disturbed the first one's trainer");
+    assert!(
+        alive(trainer),
+        "the second compare disturbed the first one's trainer"
+    );
     assert!(run_dir.is_dir(), "the live run dir was moved");
-    assert!(!out.join("dmc_cartpole-balance/sac/seed0.interrupted-1").exists());
+    assert!(!out
+        .join("dmc_cartpole-balance/sac/seed0.interrupted-1")
+        .exists());
 
     // SIGTERM to compare reaches its trainer; compare waits for it and fails.
     Command::new("kill")
@@ -124,7 +137,10 @@ fn a_second_compare_is_refused_and_sigterm_stops_the_trainers() {
         std::thread::sleep(Duration::from_millis(100));
     }
     assert!(!alive(trainer), "trainer {trainer} outlived its compare");
-    assert!(!run_dir.join("done.json").exists(), "a stopped run was marked finished");
+    assert!(
+        !run_dir.join("done.json").exists(),
+        "a stopped run was marked finished"
+    );
 }
 
 #[test]
@@ -138,13 +154,21 @@ fn bad_input_is_refused_before_anything_starts() {
     a[i] = "dmc/cartpol-balance".into();
     let o = run(a);
     assert!(!o.status.success(), "{}", text(&o));
-    assert!(text(&o).contains("did you mean dmc/cartpole-balance"), "{}", text(&o));
+    assert!(
+        text(&o).contains("did you mean dmc/cartpole-balance"),
+        "{}",
+        text(&o)
+    );
     // No seeds.
     let mut a = compare_args(&out, 200, &[]);
     let i = a.iter().position(|x| x == "--seeds").unwrap();
     a[i + 1] = "0".into();
     let o = run(a);
-    assert!(!o.status.success() && text(&o).contains("--seeds"), "{}", text(&o));
+    assert!(
+        !o.status.success() && text(&o).contains("--seeds"),
+        "{}",
+        text(&o)
+    );
     // A bad key or value of any method, even the last one to run.
     for (flag, set, key) in [
         ("--set-aac", "sac.lr_actr=1e-3", "lr_actr"),
@@ -203,7 +227,10 @@ fn a_rerun_with_another_budget_does_not_report_the_old_runs() {
     let msg = text(&o);
     assert!(!o.status.success(), "{msg}");
     assert!(msg.contains(&dir.display().to_string()), "{msg}");
-    assert!(msg.contains("run.total_env_steps recorded 200, asked 400"), "{msg}");
+    assert!(
+        msg.contains("run.total_env_steps recorded 200, asked 400"),
+        "{msg}"
+    );
     assert!(!out.join("dmc_cartpole-balance/dagger").exists());
     assert!(!out.join("dmc_cartpole-balance/aac").exists());
     assert!(!out.join("report").exists());

@@ -218,9 +218,18 @@ fn a_users_folder_a_file_and_a_read_only_place_are_refused_with_the_path() {
     let o = run(&sac_args(&mine, 200));
     let msg = text(&o);
     assert!(!o.status.success(), "{msg}");
-    assert!(msg.contains(&mine.display().to_string()) && msg.contains("--out"), "{msg}");
-    assert_eq!(std::fs::read_to_string(mine.join("config.toml")).unwrap(), "# my notes\n");
-    assert_eq!(std::fs::read_to_string(mine.join("meta.json")).unwrap(), "{\"mine\": true}");
+    assert!(
+        msg.contains(&mine.display().to_string()) && msg.contains("--out"),
+        "{msg}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(mine.join("config.toml")).unwrap(),
+        "# my notes\n"
+    );
+    assert_eq!(
+        std::fs::read_to_string(mine.join("meta.json")).unwrap(),
+        "{\"mine\": true}"
+    );
     assert!(mine.join("checkpoints/keep.safetensors").is_file());
     let entries = std::fs::read_dir(&mine).unwrap().count();
     assert_eq!(entries, 3, "files were added to the user's folder");
@@ -229,7 +238,10 @@ fn a_users_folder_a_file_and_a_read_only_place_are_refused_with_the_path() {
     std::fs::write(&file, "x").unwrap();
     let o = run(&sac_args(&file, 200));
     let msg = text(&o);
-    assert!(!o.status.success() && msg.contains(&file.display().to_string()), "{msg}");
+    assert!(
+        !o.status.success() && msg.contains(&file.display().to_string()),
+        "{msg}"
+    );
     assert!(msg.contains("not a directory"), "{msg}");
     // A place that cannot be written (a read-only folder; as root, which ignores modes, /sys).
     let ro = tmp.path().join("ro");
@@ -246,14 +258,21 @@ fn a_users_folder_a_file_and_a_read_only_place_are_refused_with_the_path() {
     let msg = text(&o);
     std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
     assert!(!o.status.success(), "{msg}");
-    assert!(msg.contains(&target.display().to_string()) && msg.contains("writable"), "{msg}");
+    assert!(
+        msg.contains(&target.display().to_string()) && msg.contains("writable"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn config_task_conflicts_unknown_set_task_and_a_zero_budget_are_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let cfg = tmp.path().join("swingup.toml");
-    std::fs::write(&cfg, "task = \"dmc/cartpole-swingup\"\n[env]\naction_repeat = 8\n").unwrap();
+    std::fs::write(
+        &cfg,
+        "task = \"dmc/cartpole-swingup\"\n[env]\naction_repeat = 8\n",
+    )
+    .unwrap();
     let o = run(&[
         "train".into(),
         "sac".into(),
@@ -299,4 +318,39 @@ fn config_task_conflicts_unknown_set_task_and_a_zero_budget_are_errors() {
         assert!(!o.status.success(), "--set {set} accepted: {msg}");
         assert!(msg.contains(expect), "--set {set}: {msg}");
     }
+}
+
+/// Issue 17, item 16: nothing in SAC's training depends on the total budget (schedules count
+/// env steps from the start; the budget only says when to stop), so a run's curve is a prefix
+/// of a longer run's, line for line.
+#[test]
+fn a_runs_curve_does_not_depend_on_its_budget() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (short, long) = (tmp.path().join("short"), tmp.path().join("long"));
+    let mut a = spawn_quiet(&sac_args(&short, 256), &tmp.path().join("short.log"));
+    let mut b = spawn_quiet(&sac_args(&long, 512), &tmp.path().join("long.log"));
+    assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
+    let lines = |dir: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(dir.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                let m = v.as_object_mut().unwrap();
+                m.retain(|k, _| !k.starts_with("time_") && k != "wall_s");
+                v
+            })
+            .filter(|v| v["env_steps"].as_u64().unwrap() <= 256)
+            .collect()
+    };
+    let (x, y) = (lines(&short), lines(&long));
+    assert!(
+        x.iter().filter(|v| v.get("eval_return").is_some()).count() >= 2,
+        "{x:?}"
+    );
+    assert!(
+        x.last().unwrap()["updates"].as_u64().unwrap() > 0,
+        "no update ran: {x:?}"
+    );
+    assert_eq!(x, y);
 }

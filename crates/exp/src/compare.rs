@@ -468,7 +468,11 @@ mod tests {
 
     #[test]
     fn unknown_tasks_are_refused_with_a_suggestion() {
-        let known = ["dmc/cartpole-balance", "dmc/cartpole-swingup", "dmc/walker-run"];
+        let known = [
+            "dmc/cartpole-balance",
+            "dmc/cartpole-swingup",
+            "dmc/walker-run",
+        ];
         let err = check_tasks(&["dmc/cartpol-balance".into()], &known)
             .unwrap_err()
             .to_string();

@@ -135,8 +135,7 @@ impl RunConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.total_env_steps == 0 {
             return Err(ConfigError::Invalid(
-                "run.total_env_steps must be at least 1 (a run of 0 env steps does nothing)"
-                    .into(),
+                "run.total_env_steps must be at least 1 (a run of 0 env steps does nothing)".into(),
             ));
         }
         if !self.max_wall_s.is_finite() || self.max_wall_s < 0.0 {

@@ -65,9 +65,9 @@ impl ImageReplayConfig {
         let frame = (self.frame.height as u64)
             .checked_mul(self.frame.width as u64)?
             .checked_mul(
-            (self.frame.rgb_channels as u64)
-                .checked_add((self.frame.depth_channels as u64).checked_mul(2)?)?,
-        )?;
+                (self.frame.rgb_channels as u64)
+                    .checked_add((self.frame.depth_channels as u64).checked_mul(2)?)?,
+            )?;
         let frames = (self.checked_frame_capacity()? as u64).checked_mul(frame)?;
         // f32 states, action, reward; terminated; round; frame ids of obs + the next frame.
         let per_transition = (self.state_dim as u64)
@@ -198,7 +198,9 @@ impl ImageReplay {
     /// bytes (pass [`available_memory_bytes`] in real runs).
     pub fn new(cfg: ImageReplayConfig, available: Option<u64>) -> Result<Self, ImageReplayError> {
         // Without a figure from the OS, still refuse what no allocation can hold.
-        let avail = available.unwrap_or(isize::MAX as u64).min(isize::MAX as u64);
+        let avail = available
+            .unwrap_or(isize::MAX as u64)
+            .min(isize::MAX as u64);
         let need = cfg.checked_required_bytes();
         if need.is_none_or(|n| n > avail) {
             return Err(ImageReplayError::TooLarge {

@@ -82,11 +82,13 @@ impl ReplayBuffer {
         if capacity == 0 {
             return Err(ReplayError::Empty);
         }
-        let need = required_bytes(capacity, obs_dim, action_dim)
-            .filter(|&b| b <= isize::MAX as u64);
+        let need =
+            required_bytes(capacity, obs_dim, action_dim).filter(|&b| b <= isize::MAX as u64);
         let avail = available.unwrap_or(isize::MAX as u64);
         if need.is_none_or(|b| b > avail) {
-            let per_row = required_bytes(1, obs_dim, action_dim).unwrap_or(u64::MAX).max(1);
+            let per_row = required_bytes(1, obs_dim, action_dim)
+                .unwrap_or(u64::MAX)
+                .max(1);
             return Err(ReplayError::TooLarge {
                 capacity,
                 need: need
@@ -295,8 +297,13 @@ mod tests {
         assert!(required_bytes(fits + 1, 5, 1).unwrap() > 24 * gib);
         assert!(err.to_string().contains(&fits.to_string()), "{err}");
         // Sizes whose byte count overflows are refused, not a panic or an abort.
-        for (cap, avail) in [(10_000_000_000_000usize, Some(24 * gib)), (usize::MAX, None)] {
-            let err = ReplayBuffer::with_memory(cap, 5, 1, avail).err().expect("refused");
+        for (cap, avail) in [
+            (10_000_000_000_000usize, Some(24 * gib)),
+            (usize::MAX, None),
+        ] {
+            let err = ReplayBuffer::with_memory(cap, 5, 1, avail)
+                .err()
+                .expect("refused");
             assert!(matches!(err, ReplayError::TooLarge { .. }), "{err}");
         }
         assert!(ReplayBuffer::with_memory(1000, 5, 1, Some(gib)).is_ok());

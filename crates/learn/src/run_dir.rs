@@ -33,17 +33,13 @@ pub enum RunDirError {
         "{path} exists and is not a directory; choose a new --out (a path that does not exist yet)"
     )]
     NotADirectory { path: PathBuf },
-    #[error(
-        "cannot create a run directory at {path}: {source}; choose a writable --out"
-    )]
+    #[error("cannot create a run directory at {path}: {source}; choose a writable --out")]
     Create {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
-    #[error(
-        "cannot write in {path}: {source}; choose a writable --out (or fix the permissions)"
-    )]
+    #[error("cannot write in {path}: {source}; choose a writable --out (or fix the permissions)")]
     NotWritable {
         path: PathBuf,
         #[source]
@@ -472,7 +468,11 @@ mod tests {
         let dead = child.id();
         child.wait().unwrap();
         std::fs::write(tmp.path().join(MARKER), "{}").unwrap();
-        std::fs::write(tmp.path().join(LOCK_FILE), format!("{dead} {}\n", hostname())).unwrap();
+        std::fs::write(
+            tmp.path().join(LOCK_FILE),
+            format!("{dead} {}\n", hostname()),
+        )
+        .unwrap();
         let _run = RunDir::resume(tmp.path(), 0).unwrap();
         let text = std::fs::read_to_string(tmp.path().join(LOCK_FILE)).unwrap();
         assert!(text.starts_with(&std::process::id().to_string()), "{text}");

@@ -6,7 +6,10 @@ use s2v_learn::dagger::DaggerConfig;
 use s2v_learn::toml_config::TomlConfig;
 
 fn spec() -> s2v_envs::TaskSpec {
-    s2v_envs::make("dmc/cartpole-balance").unwrap().spec().clone()
+    s2v_envs::make("dmc/cartpole-balance")
+        .unwrap()
+        .spec()
+        .clone()
 }
 
 fn refused<C: TomlConfig>(cfg: &C, assignment: &str, key: &str) {
@@ -40,7 +43,10 @@ fn nan_and_infinite_values_are_refused_naming_the_key() {
         refused(&aac, a, k);
     }
     let dagger = DaggerConfig::defaults(&spec());
-    for (a, k) in [("dagger.lr=nan", "dagger.lr"), ("dagger.bc_threshold=inf", "dagger.bc_threshold")] {
+    for (a, k) in [
+        ("dagger.lr=nan", "dagger.lr"),
+        ("dagger.bc_threshold=inf", "dagger.bc_threshold"),
+    ] {
         refused(&dagger, a, k);
     }
 }
@@ -77,11 +83,19 @@ fn files_are_checked_too() {
     let file = tmp.path().join("bad.toml");
     std::fs::write(&file, "[sac]\nreward_scale = inf\n").unwrap();
     let err = sac.merge_file(&file).unwrap_err().to_string();
-    assert!(err.contains("sac.reward_scale") && err.contains("bad.toml"), "{err}");
+    assert!(
+        err.contains("sac.reward_scale") && err.contains("bad.toml"),
+        "{err}"
+    );
     let text = sac.to_toml().replace("lr_actor = 0.0003", "lr_actor = nan");
     assert!(text.contains("lr_actor = nan"));
-    let err = SacConfig::from_toml(&text, "x/config.toml").unwrap_err().to_string();
-    assert!(err.contains("sac.lr_actor") && err.contains("x/config.toml"), "{err}");
+    let err = SacConfig::from_toml(&text, "x/config.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("sac.lr_actor") && err.contains("x/config.toml"),
+        "{err}"
+    );
     // The sample round-trips.
     SacConfig::from_toml(&sac.to_toml(), "ok").unwrap();
 }
