@@ -170,7 +170,7 @@ impl Stop {
 
     /// Forwards SIGTERM to every running trainer (they checkpoint and exit), waits for all of
     /// them, and ends this process with the signal's exit code. No run is marked finished.
-    fn stop_children(&self, code: i32, running: &mut Vec<(usize, (Child, PathBuf))>) -> ! {
+    fn stop_children(&self, code: i32, running: &mut [(usize, (Child, PathBuf))]) -> ! {
         eprintln!(
             "compare: stopping on a signal; asking {} trainer(s) to checkpoint and exit",
             running.len()
@@ -314,7 +314,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         |running: &mut Vec<(usize, (Child, PathBuf))>| wait_any(running, &stop),
     )?;
     if let Some(code) = stop.requested() {
-        stop.stop_children(code, &mut Vec::new());
+        stop.stop_children(code, &mut []);
     }
     let failed: Vec<String> = jobs
         .iter()

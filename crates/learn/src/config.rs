@@ -168,7 +168,6 @@ impl SacParams {
             ("sac.lr_alpha", self.lr_alpha),
             ("sac.reward_scale", self.reward_scale),
             ("sac.utd", self.utd),
-            ("sac.init_alpha", self.init_alpha),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -177,6 +176,15 @@ impl SacParams {
                     message: format!("{v} must be a positive finite number"),
                 });
             }
+        }
+        if !(self.init_alpha.is_finite() && self.init_alpha >= 0.0) {
+            return Err(ConfigError::Value {
+                key: "sac.init_alpha".into(),
+                message: format!(
+                    "{} must be a non-negative finite number (0 with autotune off: no entropy term)",
+                    self.init_alpha
+                ),
+            });
         }
         for (key, v) in [("sac.gamma", self.gamma), ("sac.tau", self.tau)] {
             if !(0.0..=1.0).contains(&v) {

@@ -36,8 +36,8 @@ const RANGES: [(&str, Range); 20] = [
     ("sac.lr_alpha", Range::Positive),
     ("sac.reward_scale", Range::Positive),
     ("sac.utd", Range::Positive),
-    // Its log is the learnt parameter.
-    ("sac.init_alpha", Range::Positive),
+    // 0 with autotune off: no entropy term.
+    ("sac.init_alpha", Range::NonNegative),
     ("sac.batch_size", Range::AtLeastOne),
     ("sac.buffer_size", Range::AtLeastOne),
     ("dagger.lr", Range::Positive),

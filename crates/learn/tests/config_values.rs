@@ -57,7 +57,7 @@ fn out_of_range_values_are_refused_naming_the_key() {
     for (a, k) in [
         ("sac.lr_actor=0", "sac.lr_actor"),
         ("sac.lr_alpha=-1e-3", "sac.lr_alpha"),
-        ("sac.init_alpha=0", "sac.init_alpha"),
+        ("sac.init_alpha=-1", "sac.init_alpha"),
         ("sac.reward_scale=-1", "sac.reward_scale"),
         ("sac.tau=1.5", "sac.tau"),
         ("run.total_env_steps=0", "run.total_env_steps"),
