@@ -241,7 +241,7 @@ fn resume_config<C: TomlConfig>(a: &SacArgs, kind: &str, dir: &Path) -> Result<(
                 dir.display()
             );
         }
-        eprintln!("extending the run's budget: {k} {old} -> {new} (recorded in the run)");
+        eprintln!("extending the run's budget: {k} {old} -> {new}");
     }
     Ok((cfg, dir.to_path_buf()))
 }
@@ -282,6 +282,25 @@ fn visual_config<C: TomlConfig>(
         ))
     });
     Ok((cfg, out, false))
+}
+
+/// A run that returns before the budget it was given (and not by its wall-clock limit) did
+/// not do what was asked: that is an error, never exit code 0.
+fn check_budget_reached(
+    asked: &s2v_learn::config::RunConfig,
+    env_steps: u64,
+    wall_s: f64,
+    dir: &Path,
+) -> Result<()> {
+    if asked.budget_spent(env_steps, wall_s) {
+        return Ok(());
+    }
+    bail!(
+        "the run in {} stopped at {env_steps} env steps, before the {} asked for; its checkpoint \
+         is kept (this s2v's trainer may not support extending a run's budget yet)",
+        dir.display(),
+        asked.total_env_steps
+    )
 }
 
 fn eval_text(e: Option<&s2v_learn::eval::EvalResult>) -> String {
@@ -332,6 +351,7 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         config.run.total_env_steps,
         out.display()
     );
+    let budget = config.run.clone();
     let s = train_dagger(DaggerOptions {
         config,
         teacher: a.teacher,
@@ -339,6 +359,7 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         resume,
         stop_after_env_steps: None,
     })?;
+    check_budget_reached(&budget, s.env_steps, s.timers.wall, &s.run_dir)?;
     let t = &s.timers;
     println!(
         "done: {} env steps, {} rounds, {} updates ({:.1}% of those allowed), final BC loss {:.4}, {:.0} s wall \
@@ -368,12 +389,14 @@ fn aac(a: SacArgs) -> Result<()> {
         config.run.total_env_steps,
         out.display()
     );
+    let budget = config.run.clone();
     let s = train_aac(AacOptions {
         config,
         out_dir: out,
         resume,
         stop_after_env_steps: None,
     })?;
+    check_budget_reached(&budget, s.env_steps, s.timers.wall, &s.run_dir)?;
     let t = &s.timers;
     println!(
         "done: {} env steps, {} updates, {:.0} s wall ({:.0} collect, {:.0} render, {:.0} update, {:.0} eval); \
@@ -410,6 +433,7 @@ fn sac(a: SacArgs) -> Result<()> {
         config.run.total_env_steps,
         out.display()
     );
+    let budget = config.run.clone();
     let summary = train(TrainOptions {
         config,
         out_dir: out,
@@ -418,6 +442,12 @@ fn sac(a: SacArgs) -> Result<()> {
         stop_after_env_steps: None,
         visual_preset: None,
     })?;
+    check_budget_reached(
+        &budget,
+        summary.env_steps,
+        summary.timers.wall,
+        &summary.run_dir,
+    )?;
     let t = &summary.timers;
     let eval = summary
         .last_eval
