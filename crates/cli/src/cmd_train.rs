@@ -80,52 +80,93 @@ pub fn resolve_config(
     seed: Option<u64>,
     sets: &[String],
 ) -> Result<SacConfig> {
+    let task = s2v_envs::canonical_id(task)?;
     let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
-    overlay(
+    layer(
         cfg,
         task,
         file,
         seed,
         sets,
-        |c| &mut c.run.seed,
-        |c| &c.task,
+        |c, s| c.run.seed = s,
     )
 }
 
-/// Applies `--config FILE`, `--seed` and `--set`s over a preset, refusing a file or `--set`
-/// that names another task than `--task`.
-fn overlay<C: TomlConfig>(
+/// A config's task, from its TOML tree (every config has a top-level `task`).
+fn task_of<C: TomlConfig>(cfg: &C) -> String {
+    toml::Table::try_from(cfg)
+        .ok()
+        .and_then(|t| t.get("task").and_then(|v| v.as_str()).map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// The file over the preset, then the seed, then the `--set`s; a task named by the file or
+/// by `--set task=...` must be `--task`'s (the preset was chosen for it).
+pub fn layer<C: TomlConfig>(
     mut cfg: C,
     task: &str,
     file: Option<&PathBuf>,
     seed: Option<u64>,
     sets: &[String],
-    seed_of: impl Fn(&mut C) -> &mut u64,
-    task_of: impl Fn(&C) -> &String,
+    set_seed: impl FnOnce(&mut C, u64),
 ) -> Result<C> {
-    let preset_task = task_of(&cfg).clone();
     if let Some(f) = file {
         cfg = cfg.merge_file(f)?;
-        if task_of(&cfg) != &preset_task {
+        let file_task = task_of(&cfg);
+        if file_task != task {
             bail!(
-                "--config {} is for task '{}' but --task is '{task}'; remove `task` from the file \
-                 or pass --task {}",
-                f.display(),
-                task_of(&cfg),
-                task_of(&cfg)
+                "--config {} sets task = \"{file_task}\" but --task is {task}; the preset, action \
+                 repeat and budget follow --task, so make them agree (or drop the file's task line)",
+                f.display()
             );
         }
     }
     if let Some(s) = seed {
-        *seed_of(&mut cfg) = s;
+        set_seed(&mut cfg, s);
     }
     for s in sets {
         cfg = cfg.set(s)?;
-        if task_of(&cfg) != &preset_task {
-            bail!("--set {s}: the task is chosen with --task, not --set");
+        let set_task = task_of(&cfg);
+        if set_task != task {
+            s2v_envs::make(&set_task).with_context(|| format!("--set {s}"))?;
+            bail!(
+                "--set {s} names task {set_task} but --task is {task}; pass --task {set_task} \
+                 instead (the preset depends on the task)"
+            );
         }
     }
     Ok(cfg)
+}
+
+/// Dotted keys whose values differ between two TOML trees, with both values.
+pub fn differences(
+    a: &toml::Value,
+    b: &toml::Value,
+    path: &str,
+    out: &mut Vec<(String, String, String)>,
+) {
+    match (a, b) {
+        (toml::Value::Table(x), toml::Value::Table(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for k in keys {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => differences(u, v, &p, out),
+                    (u, v) => out.push((
+                        p,
+                        u.map(|u| u.to_string()).unwrap_or_else(|| "(unset)".into()),
+                        v.map(|v| v.to_string()).unwrap_or_else(|| "(unset)".into()),
+                    )),
+                }
+            }
+        }
+        (x, y) if x != y => out.push((path.to_string(), x.to_string(), y.to_string())),
+        _ => {}
+    }
 }
 
 /// On `--resume`: refuses flags that would change the run; returns a budget extension.
@@ -274,7 +315,7 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         }
     }
     let Some(o) = options(common, "dagger", || {
-        let task = common.task.as_deref().expect("clap requires --task");
+        let task = s2v_envs::canonical_id(common.task.as_deref().expect("clap requires --task"))?;
         let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
         // The student repeats each action as long as the teacher did, so that every label is
         // the teacher's action for exactly that control interval; `--set` still wins.
@@ -283,14 +324,13 @@ fn dagger(a: DaggerArgs) -> Result<()> {
             s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
         preset.env.pixels.action_repeat = repeat;
         preset.teacher = teacher.display().to_string();
-        let cfg = overlay(
+        let cfg = layer(
             preset,
             task,
             common.config.as_ref(),
             common.seed,
             &common.set,
-            |c| &mut c.run.seed,
-            |c| &c.task,
+            |c, s| c.run.seed = s,
         )?;
         let (t, s) = (cfg.task.clone(), cfg.run.seed);
         Ok((cfg, t, s))
@@ -311,16 +351,15 @@ fn dagger(a: DaggerArgs) -> Result<()> {
 
 fn aac(a: SacArgs) -> Result<()> {
     let Some(o) = options(&a, "aac", || {
-        let task = a.task.as_deref().expect("clap requires --task");
+        let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
         let preset = s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-        let cfg = overlay(
+        let cfg = layer(
             preset,
             task,
             a.config.as_ref(),
             a.seed,
             &a.set,
-            |c: &mut AacConfig| &mut c.run.seed,
-            |c| &c.task,
+            |c: &mut AacConfig, s| c.run.seed = s,
         )?;
         let (t, s) = (cfg.task.clone(), cfg.run.seed);
         Ok((cfg, t, s))
@@ -335,7 +374,7 @@ fn aac(a: SacArgs) -> Result<()> {
 
 fn sac(a: SacArgs) -> Result<()> {
     let Some(o) = options(&a, "sac", || {
-        let task = a.task.as_deref().expect("clap requires --task");
+        let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
         let cfg = resolve_config(task, a.config.as_ref(), a.seed, &a.set)?;
         let (t, s) = (cfg.task.clone(), cfg.run.seed);
         Ok((cfg, t, s))

@@ -104,7 +104,7 @@ impl Algorithm for SacTeacher {
         };
         Ok(Self {
             agent: SacAgent::new(&shape, cfg, ctx.device),
-            buffer: ReplayBuffer::new(cfg.sac.buffer_size, spec.state_dim, spec.action_dim),
+            buffer: ReplayBuffer::new(cfg.sac.buffer_size, spec.state_dim, spec.action_dim)?,
             rng: ChaCha8Rng::seed_from_u64(cfg.run.seed),
             state_dim: spec.state_dim,
             action_low: spec.action_low.clone(),
