@@ -82,14 +82,7 @@ pub fn resolve_config(
 ) -> Result<SacConfig> {
     let task = s2v_envs::canonical_id(task)?;
     let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
-    layer(
-        cfg,
-        task,
-        file,
-        seed,
-        sets,
-        |c, s| c.run.seed = s,
-    )
+    layer(cfg, task, file, seed, sets, |c, s| c.run.seed = s)
 }
 
 /// A config's task, from its TOML tree (every config has a top-level `task`).
@@ -169,38 +162,99 @@ pub fn differences(
     }
 }
 
-/// On `--resume`: refuses flags that would change the run; returns a budget extension.
-fn resume_extension(a: &SacArgs) -> Result<Option<u64>> {
-    let dir = a.resume.as_ref().expect("resuming");
-    let refused = [
-        ("--task", a.task.is_some()),
-        ("--config", a.config.is_some()),
-        ("--seed", a.seed.is_some()),
-        ("--out", a.out.is_some()),
-    ];
-    if let Some((flag, _)) = refused.iter().find(|(_, given)| *given) {
-        bail!(
-            "--resume {} continues that run with its own config; {flag} would change it \
-             (start a new run with --out to train differently)",
-            dir.display()
-        );
-    }
-    let mut extension = None;
-    for s in &a.set {
-        match s.split_once('=') {
-            Some((k, v)) if k.trim() == "run.total_env_steps" => {
-                extension = Some(v.trim().replace('_', "").parse::<u64>().with_context(|| {
-                    format!("--set {s}: run.total_env_steps must be a whole number of env steps")
-                })?);
-            }
-            _ => bail!(
-                "--resume {}: --set {s} would change the run's config; only \
-                 `--set run.total_env_steps=N` (a budget extension) is allowed on resume",
-                dir.display()
-            ),
+/// The budget keys a `--resume` may change: extending a run is explicit and recorded.
+const RESUME_MAY_CHANGE: [&str; 2] = ["run.total_env_steps", "run.max_wall_s"];
+
+/// On `--resume DIR`: the run's own config, checked against every flag given with it. Flags
+/// that would change the run are refused (they used to be dropped in silence); the one
+/// change allowed is a larger budget (`--set run.total_env_steps=N`, `run.max_wall_s`).
+fn resume_config<C: TomlConfig>(a: &SacArgs, kind: &str, dir: &Path) -> Result<(C, PathBuf)> {
+    let meta = dir.join("meta.json");
+    if let Ok(recorded) = s2v_learn::record::RunMeta::read(dir).map(|m| m.method.to_string()) {
+        if recorded != kind {
+            bail!(
+                "--resume {d}: that is a {recorded} run (see {m}); resume it with \
+                 `s2v train {recorded} --resume {d}`",
+                d = dir.display(),
+                m = meta.display()
+            );
         }
     }
-    Ok(extension)
+    let path = dir.join("config.toml");
+    let toml = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "--resume {}: cannot read its config.toml (is it an s2v run directory?)",
+            dir.display()
+        )
+    })?;
+    let recorded = C::from_toml(&toml, &path.display().to_string())?;
+    let tree = |c: &C| toml::Value::Table(toml::Table::try_from(c).expect("serialisable"));
+    let before = tree(&recorded);
+    if let Some(t) = &a.task {
+        let rt = task_of(&recorded);
+        if *t != rt {
+            bail!("--resume {}: the run is for task {rt}, not --task {t}; a resumed run keeps its task (use a new --out for {t})", dir.display());
+        }
+    }
+    if let Some(s) = a.seed {
+        let rs = before
+            .get("run")
+            .and_then(|r| r.get("seed"))
+            .and_then(|v| v.as_integer());
+        if rs != Some(s as i64) {
+            bail!(
+                "--resume {}: the run has seed {}, not --seed {s}; a resumed run keeps its seed (use a new --out)",
+                dir.display(),
+                rs.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
+            );
+        }
+    }
+    if let Some(o) = &a.out {
+        let same = match (o.canonicalize(), dir.canonicalize()) {
+            (Ok(x), Ok(y)) => x == y,
+            _ => o == dir,
+        };
+        if !same {
+            bail!(
+                "--resume {} writes into that directory; --out {} names another one (drop --out, or start a fresh run there without --resume)",
+                dir.display(),
+                o.display()
+            );
+        }
+    }
+    let mut cfg = recorded;
+    if let Some(f) = &a.config {
+        cfg = cfg.merge_file(f)?;
+    }
+    for s in &a.set {
+        cfg = cfg.set(s)?;
+    }
+    let mut diffs = Vec::new();
+    differences(&before, &tree(&cfg), "", &mut diffs);
+    let refused: Vec<String> = diffs
+        .iter()
+        .filter(|(k, _, _)| !RESUME_MAY_CHANGE.contains(&k.as_str()))
+        .map(|(k, old, new)| format!("{k}: recorded {old}, asked {new}"))
+        .collect();
+    if !refused.is_empty() {
+        bail!(
+            "--resume {}: a resumed run keeps its recorded config ({}); these would change it: {}. \
+             Only the budget may grow (--set run.total_env_steps=N); for anything else start a new run with a new --out",
+            dir.display(),
+            path.display(),
+            refused.join("; ")
+        );
+    }
+    for (k, old, new) in &diffs {
+        if k == "run.total_env_steps" && new.parse::<u64>().ok() < old.parse::<u64>().ok() {
+            bail!(
+                "--resume {}: run.total_env_steps can only grow (recorded {old}, asked {new}); a shorter run is a new run",
+                dir.display()
+            );
+        }
+        eprintln!("extending the run's budget: {k} {old} -> {new}");
+    }
+    Ok((cfg, dir.to_path_buf()))
 }
 
 fn options<C>(
@@ -209,17 +263,16 @@ fn options<C>(
     fresh: impl FnOnce() -> Result<(C, String, u64)>,
 ) -> Result<Option<RunOptions<C>>>
 where
-    C: TomlConfig,
+    C: s2v_learn::run_loop::TrainConfig,
 {
     if let Some(dir) = &a.resume {
+        let (cfg, dir) = resume_config::<C>(a, kind, dir)?;
         if a.print_config {
-            bail!(
-                "--print-config with --resume: the config is {}",
-                dir.join("config.toml").display()
-            );
+            print!("{}", cfg.to_toml());
+            return Ok(None);
         }
-        let mut o = RunOptions::resume(dir.clone());
-        o.extend_total_env_steps = resume_extension(a)?;
+        let mut o = RunOptions::resume(dir);
+        o.extend_budget = Some((cfg.run().total_env_steps, cfg.run().max_wall_s));
         return Ok(Some(o));
     }
     let (cfg, task, seed) = fresh()?;
@@ -298,7 +351,14 @@ fn teacher_sidecar(path: &Path) -> Result<PathBuf> {
 
 fn dagger(a: DaggerArgs) -> Result<()> {
     let common = &a.common;
-    if let (Some(dir), Some(t)) = (&common.resume, &a.teacher) {
+    let is_dagger_run = |dir: &Path| {
+        s2v_learn::record::RunMeta::read(dir)
+            .is_ok_and(|m| m.method == s2v_learn::record::Method::Dagger)
+    };
+    if let (Some(dir), Some(t)) = (
+        common.resume.as_ref().filter(|d| is_dagger_run(d)),
+        &a.teacher,
+    ) {
         // The run records its teacher; a different one is refused.
         let cfg = DaggerConfig::from_toml(
             &std::fs::read_to_string(dir.join("config.toml"))

@@ -155,7 +155,7 @@ fn bad_input_is_refused_before_anything_starts() {
     let o = run(a);
     assert!(!o.status.success(), "{}", text(&o));
     assert!(
-        text(&o).contains("did you mean dmc/cartpole-balance"),
+        text(&o).contains("did you mean 'dmc/cartpole-balance'"),
         "{}",
         text(&o)
     );

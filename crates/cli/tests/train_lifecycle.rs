@@ -145,25 +145,19 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
     let before = rows(&out);
     assert_eq!(before.last().unwrap().env_steps, steps);
 
-    // Resume with a budget extension just past the stop: it finishes, keeping every row up to
-    // the stop exactly as written.
+    // Resume with a wall-clock budget two seconds past the stop (a recorded extension): it
+    // finishes with a final evaluation, keeping every row up to the stop exactly as written.
+    let wall = before.last().unwrap().wall_s + 2.0;
     let mut c = s2v();
     c.args(["train", "sac", "--resume"]).arg(&out);
-    c.args(["--set", &format!("run.total_env_steps={}", steps + 160)]);
+    c.args(["--set", &format!("run.max_wall_s={wall}")]);
     run_ok(&mut c);
     let after = rows(&out);
     assert_eq!(&after[..before.len()], &before[..]);
-    assert_eq!(after.last().unwrap().env_steps, steps + 160);
-    assert!(
-        after.last().unwrap().eval_return.is_some(),
-        "final evaluation"
-    );
+    assert!(after.last().unwrap().env_steps > steps);
+    assert!(after.last().unwrap().eval_return.is_some(), "final evaluation");
     let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
-    assert_eq!(
-        meta.total_env_steps,
-        steps + 160,
-        "the extension is recorded"
-    );
+    assert_eq!(meta.max_wall_s, wall, "the extension is recorded");
 
     // Resume refuses flags that would change the run.
     let out2 = s2v()
@@ -173,7 +167,7 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
         .output()
         .unwrap();
     assert!(!out2.status.success());
-    assert!(String::from_utf8_lossy(&out2.stderr).contains("sac.gamma=0.5"));
+    assert!(String::from_utf8_lossy(&out2.stderr).contains("sac.gamma"));
 }
 
 /// SIGKILLs `c` once its run has a checkpoint and at least one row after it.
@@ -296,10 +290,7 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("is a state SAC teacher, not an AAC actor (visual policy)"),
-        "{err}"
-    );
+    assert!(err.contains("that is a sac run"), "{err}");
     let tiny = tmp.path().join("aac");
     let mut c = s2v();
     c.args(["train", "aac", "--task", TASK, "--out"]).arg(&tiny);
@@ -313,9 +304,12 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
     ]);
     with_sets(&mut c, &sets);
     run_ok(&mut c);
+    let student = tmp.path().join("student");
     let out = s2v()
         .args(["train", "dagger", "--task", TASK, "--teacher"])
         .arg(&tiny)
+        .arg("--out")
+        .arg(&student)
         .output()
         .unwrap();
     assert!(!out.status.success());
@@ -324,4 +318,5 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
         err.contains("is an AAC actor (visual policy), not a state SAC teacher"),
         "{err}"
     );
+    assert!(!student.exists(), "a refused run leaves no directory behind");
 }

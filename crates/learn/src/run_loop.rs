@@ -142,8 +142,9 @@ pub struct RunOptions<C> {
     pub config: Option<C>,
     pub out_dir: PathBuf,
     pub resume: bool,
-    /// On resume: a new `run.total_env_steps` (an explicit, recorded budget extension).
-    pub extend_total_env_steps: Option<u64>,
+    /// On resume: a new budget `(run.total_env_steps, run.max_wall_s)` — an explicit,
+    /// recorded extension (a smaller step budget is refused).
+    pub extend_budget: Option<(u64, f64)>,
     /// Builds the envs instead of the config's factory (tests with hand-made tasks).
     pub factory: Option<EnvFactory>,
     /// Stop as if interrupted (checkpoint, then return) once this many env steps are done.
@@ -157,7 +158,7 @@ impl<C> RunOptions<C> {
             config: Some(config),
             out_dir: out_dir.into(),
             resume: false,
-            extend_total_env_steps: None,
+            extend_budget: None,
             factory: None,
             stop_after_env_steps: None,
         }
@@ -169,7 +170,7 @@ impl<C> RunOptions<C> {
             config: None,
             out_dir: run_dir.into(),
             resume: true,
-            extend_total_env_steps: None,
+            extend_budget: None,
             factory: None,
             stop_after_env_steps: None,
         }
@@ -349,14 +350,21 @@ where
         (None, None) => bail!("a fresh run needs a config"),
     };
     let mut extended = false;
-    if let Some(total) = opts.extend_total_env_steps {
+    if let Some((total, wall)) = opts.extend_budget {
         if resumed.is_none() {
             bail!("a budget extension applies only to --resume");
         }
-        if total != cfg.run().total_env_steps {
-            cfg.run_mut().total_env_steps = total;
-            extended = true;
+        let run = cfg.run_mut();
+        if total < run.total_env_steps {
+            bail!(
+                "--resume {}: run.total_env_steps can only grow (recorded {}, asked {total})",
+                opts.out_dir.display(),
+                run.total_env_steps
+            );
         }
+        extended = total != run.total_env_steps || wall != run.max_wall_s;
+        run.total_env_steps = total;
+        run.max_wall_s = wall;
     }
     cfg.validate()?;
     if cfg.run().total_env_steps == 0 {
@@ -375,6 +383,18 @@ where
         );
     }
 
+    // The algorithm is built (teacher loaded, replay sized) before the run directory is
+    // touched, so a refused teacher or buffer leaves nothing behind.
+    runtime::seed_torch(cfg.run().seed, 0, 0);
+    let mut algo = A::build(
+        &cfg,
+        &BuildCtx {
+            device,
+            spec: &spec,
+            run_dir: &opts.out_dir,
+            resuming: resumed.is_some(),
+        },
+    )?;
     let mut p = LoopProgress::fresh(cfg.run(), cfg.eval());
     let mut run = match &resumed {
         Some((loaded, state)) => {
@@ -384,16 +404,6 @@ where
         }
         None => RunDir::create(&opts.out_dir)?,
     };
-    runtime::seed_torch(cfg.run().seed, 0, 0);
-    let mut algo = A::build(
-        &cfg,
-        &BuildCtx {
-            device,
-            spec: &spec,
-            run_dir: &run.path,
-            resuming: resumed.is_some(),
-        },
-    )?;
     let meta_now = |algo: &A, cfg: &A::Config| {
         let mut meta = RunMeta {
             method: A::Config::METHOD,
@@ -428,6 +438,7 @@ where
                 run.write_text("config.toml", &cfg.to_toml())?;
                 let mut meta = RunMeta::read(&run.path)?;
                 meta.total_env_steps = cfg.run().total_env_steps;
+                meta.max_wall_s = cfg.run().max_wall_s;
                 run.write_text("meta.json", &serde_json::to_string_pretty(&meta)?)?;
                 eprintln!(
                     "extending {} to {} env steps",
