@@ -460,6 +460,8 @@ where
     let wall_now = || wall_before + started.elapsed().as_secs_f64();
     let mut progress =
         ProgressReporter::new(r.progress, r.total_env_steps, p.env_steps, r.log_every);
+    let mut tb = crate::tensorboard::TbWriter::create(&run.path)
+        .with_context(|| format!("creating TensorBoard events in {}", run.path.display()))?;
     let build_envs =
         |steps: u64| VecEnv::new(factory.clone(), n, env_threads, segment_seed(r.seed, steps));
     let mut envs = build_envs(p.env_steps)?;
@@ -536,6 +538,8 @@ where
             p.timers.wall = wall_now();
             let row = metrics_row(&cfg, &mut p, eval_now.as_ref(), &mut algo);
             run.log(&row)?;
+            tb.add_scalars(steps, unix_now(), &tensorboard_scalars(&row))
+                .with_context(|| format!("writing {}", tb.path().display()))?;
             progress.update(&ProgressLine {
                 env_steps: steps,
                 updates: p.updates,
@@ -582,6 +586,31 @@ where
         },
         algo,
     ))
+}
+
+fn unix_now() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// A metrics row as TensorBoard scalars (`eval/return`, `train/return`, `loss/<name>`, ...).
+fn tensorboard_scalars(row: &MetricsRow) -> Vec<(String, f64)> {
+    let mut out = vec![
+        ("time/wall_s".to_string(), row.wall_s),
+        ("train/updates".to_string(), row.updates as f64),
+    ];
+    let optional = [
+        ("train/return", row.train_return),
+        ("train/success", row.train_success),
+        ("eval/return", row.eval_return),
+        ("eval/success", row.eval_success),
+    ];
+    out.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (k.to_string(), v))));
+    out.extend(row.losses().into_iter().map(|(k, v)| (format!("loss/{k}"), v)));
+    out.extend(row.phases().into_iter().map(|(k, v)| (format!("time/{k}_s"), v)));
+    out
 }
 
 fn metrics_row<A: Algorithm>(

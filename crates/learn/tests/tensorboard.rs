@@ -119,3 +119,31 @@ fn a_corrupted_checksum_is_caught_by_tensorboard() {
     let steps: Vec<u64> = read_back(dir.path())["x"].iter().map(|r| r.0).collect();
     assert_eq!(steps, [1, 2]);
 }
+
+#[path = "common/mod.rs"]
+mod common;
+
+#[test]
+fn a_training_run_writes_events_tensorboard_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = common::tiny_config("dmc/cartpole-balance");
+    cfg.run.total_env_steps = 400;
+    cfg.run.log_every = 100;
+    cfg.run.checkpoint_every = 0;
+    cfg.eval.every = 200;
+    cfg.eval.episodes = 1;
+    cfg.sac.learning_starts = 100;
+    let out = dir.path().join("run");
+    s2v_learn::train::train(s2v_learn::run_loop::RunOptions::new(cfg, &out)).unwrap();
+    let events = read_back(&out);
+    let eval = &events["eval/return"];
+    assert_eq!(
+        eval.iter().map(|e| e.0).collect::<Vec<_>>(),
+        vec![200, 400],
+        "{events:?}"
+    );
+    let (rows, _) = s2v_learn::record::read_metrics(&out).unwrap();
+    let last = rows.last().unwrap();
+    assert!((eval[1].2 - last.eval_return.unwrap()).abs() < 1e-3);
+    assert!(events.contains_key("loss/critic_loss"));
+}
