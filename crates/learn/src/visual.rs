@@ -134,7 +134,8 @@ pub fn open_image_replay(
         state_dim: spec.state_dim,
         action_dim: spec.action_dim,
         num_envs,
-        episode_len_hint: spec.episode_len.div_ceil(pix.action_repeat).max(1),
+        // `spec` is the wrapped env's: its episode length is already in agent steps.
+        episode_len_hint: spec.episode_len.max(1),
     };
     eprintln!(
         "image replay: {:.3} GiB for {} transitions of {}x{}x{} frames (stack {})",
