@@ -33,9 +33,13 @@ pub struct EnvArgs {
     /// Frames per rendering measurement.
     #[arg(long, default_value_t = 200)]
     frames: usize,
-    /// Repetitions; the best of each is reported (other load only slows a run down).
-    #[arg(long, default_value_t = 3)]
+    /// Timed repetitions after one warm-up; the median and range are reported. Compared runs
+    /// (raw / env, 1 / 2 threads) alternate, so a load change hits both.
+    #[arg(long, default_value_t = 5)]
     repeats: usize,
+    /// Environments in the vectorised measurements.
+    #[arg(long, default_value_t = 8)]
+    num_envs: usize,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -46,12 +50,60 @@ pub fn run(args: Args) -> Result<()> {
     }
 }
 
-fn best_rate(repeats: usize, mut f: impl FnMut() -> Result<f64>) -> Result<f64> {
-    let mut best: f64 = 0.0;
-    for _ in 0..repeats.max(1) {
-        best = best.max(f()?);
+/// Median and range of repeated measurements.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Spread {
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    pub(crate) fn of(v: &[f64]) -> Self {
+        let mut s = v.to_vec();
+        s.sort_by(|a, b| a.total_cmp(b));
+        let n = s.len();
+        let median = if n % 2 == 1 {
+            s[n / 2]
+        } else {
+            (s[n / 2 - 1] + s[n / 2]) / 2.0
+        };
+        Self {
+            median,
+            min: s[0],
+            max: s[n - 1],
+        }
     }
-    Ok(best)
+}
+
+impl std::fmt::Display for Spread {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = f.precision().unwrap_or(0);
+        let text = format!("{:.p$} ({:.p$}-{:.p$})", self.median, self.min, self.max);
+        write!(f, "{text:>w$}", w = f.width().unwrap_or(0))
+    }
+}
+
+/// Runs every closure once untimed (warm-up), then `repeats` rounds in which each runs once,
+/// in order, so that compared measurements alternate. Returns the rates per closure.
+fn alternate(
+    repeats: usize,
+    runs: &mut [&mut dyn FnMut() -> Result<f64>],
+) -> Result<Vec<Vec<f64>>> {
+    for r in runs.iter_mut() {
+        r()?;
+    }
+    let mut out = vec![Vec::new(); runs.len()];
+    for _ in 0..repeats.max(1) {
+        for (i, r) in runs.iter_mut().enumerate() {
+            out[i].push(r()?);
+        }
+    }
+    Ok(out)
+}
+
+fn ratios(a: &[f64], b: &[f64]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x / y).collect()
 }
 
 fn bench_env(args: EnvArgs) -> Result<()> {
@@ -64,7 +116,7 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         .context("this task exposes no physics to benchmark")?;
     let model = physics.model().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let actions: Vec<Vec<f64>> = (0..args.steps)
+    let actions: Vec<Vec<f64>> = (0..args.steps.max(1))
         .map(|_| {
             spec.action_low
                 .iter()
@@ -75,7 +127,8 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         .collect();
     let n_sub = spec.substeps;
     println!(
-        "s2v bench env: task {} ({} physics steps per env step, {} env steps per run, best of {})",
+        "s2v bench env: task {} ({} physics steps per env step, {} env steps per run, \
+         median (min-max) of {} runs after a warm-up; compared runs alternate)",
         spec.id, n_sub, args.steps, args.repeats
     );
 
@@ -88,7 +141,7 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         data.set_time(start_state.time);
         data.forward();
     };
-    let raw = best_rate(args.repeats, || {
+    let mut raw_run = || -> Result<f64> {
         restore(&mut data);
         let t = Instant::now();
         for (i, a) in actions.iter().enumerate() {
@@ -100,10 +153,9 @@ fn bench_env(args: EnvArgs) -> Result<()> {
                 data.step();
             }
         }
-        Ok((args.steps * n_sub) as f64 / t.elapsed().as_secs_f64())
-    })?;
-
-    let stepped = best_rate(args.repeats, || {
+        Ok((actions.len() * n_sub) as f64 / t.elapsed().as_secs_f64())
+    };
+    let mut env_run = || -> Result<f64> {
         env.reset(0)?;
         let t = Instant::now();
         for a in &actions {
@@ -111,21 +163,22 @@ fn bench_env(args: EnvArgs) -> Result<()> {
                 env.reset(0)?;
             }
         }
-        Ok(args.steps as f64 / t.elapsed().as_secs_f64())
-    })?;
-    let env_physics = stepped * n_sub as f64;
-    println!(
-        "  raw mj_step                    {:>12.0} physics steps/s",
-        raw
+        Ok((actions.len() * n_sub) as f64 / t.elapsed().as_secs_f64())
+    };
+    let rates = alternate(args.repeats, &mut [&mut raw_run, &mut env_run])?;
+    let (raw, stepped) = (Spread::of(&rates[0]), Spread::of(&rates[1]));
+    let per_env_step = Spread::of(
+        &rates[1]
+            .iter()
+            .map(|r| r / n_sub as f64)
+            .collect::<Vec<_>>(),
     );
+    let ratio = Spread::of(&ratios(&rates[1], &rates[0]));
+    println!("  raw mj_step                    {raw:>30} physics steps/s");
+    println!("  s2v env, state only            {per_env_step:>30} env steps/s = {stepped} physics steps/s");
     println!(
-        "  s2v env, state only            {:>12.0} env steps/s = {:.0} physics steps/s",
-        stepped, env_physics
-    );
-    println!(
-        "  env / raw                      {:>12.3}   (overhead {:+.1}%)",
-        env_physics / raw,
-        (raw / env_physics - 1.0) * 100.0
+        "  env / raw (per pair)           {ratio:>30.3}   (overhead {:+.1}% at the median)",
+        (1.0 / ratio.median - 1.0) * 100.0
     );
 
     for preset in [
@@ -133,17 +186,10 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         VisualPreset::FastAa,
         VisualPreset::Reference,
     ] {
-        let cfg = PixelConfig {
-            width: 84,
-            height: 84,
-            cameras: vec![],
-            depth: false,
-            preset,
-        };
         let mut penv = s2v_envs::make_with(
             &args.task,
             &EnvOptions {
-                pixels: Some(cfg),
+                pixels: Some(pixels_84(preset)),
                 ..Default::default()
             },
         )?;
@@ -151,69 +197,98 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         for a in actions.iter().take(20) {
             penv.step_state_only(a)?;
         }
-        let fps = best_rate(args.repeats, || {
+        let mut render = || -> Result<f64> {
             let t = Instant::now();
             for _ in 0..args.frames {
                 penv.render()?;
             }
             Ok(args.frames as f64 / t.elapsed().as_secs_f64())
-        })?;
+        };
+        let fps = Spread::of(&alternate(args.repeats, &mut [&mut render])?[0]);
         println!(
-            "  render 84x84 {:<10}        {:>12.1} frames/s",
-            preset.as_str(),
-            fps
+            "  render 84x84 {:<10}        {fps:>30.1} frames/s",
+            preset.as_str()
         );
     }
 
-    let num_envs = 4;
+    let n = args.num_envs.max(1);
     for (label, pixels) in [
-        ("state", None),
-        (
-            "pixels 84x84 fast",
-            Some(PixelConfig {
-                width: 84,
-                height: 84,
-                cameras: vec![],
-                depth: false,
-                preset: VisualPreset::Fast,
-            }),
-        ),
+        ("state only", None),
+        ("pixels 84x84 fast", Some(pixels_84(VisualPreset::Fast))),
     ] {
-        for threads in [1, 2] {
-            let task = args.task.clone();
-            let options = EnvOptions {
-                pixels: pixels.clone(),
-                ..Default::default()
-            };
-            let factory: EnvFactory = Arc::new(move |_| s2v_envs::make_with(&task, &options));
-            let mut venv = VecEnv::new(factory, num_envs, threads, 0)?;
-            venv.reset()?;
-            let batches = if pixels.is_some() {
-                (args.frames / num_envs).max(10)
-            } else {
-                args.steps / num_envs
-            };
-            let rate = best_rate(args.repeats, || {
-                let t = Instant::now();
-                for b in 0..batches {
-                    let batch: Vec<f64> = (0..num_envs)
-                        .flat_map(|i| actions[(b * num_envs + i) % actions.len()].clone())
-                        .collect();
-                    venv.step(&batch)?;
-                }
-                Ok((batches * num_envs) as f64 / t.elapsed().as_secs_f64())
-            })?;
-            println!("  VecEnv {num_envs} envs, {threads} thread(s), {label:<18} {rate:>10.0} env steps/s");
-        }
+        let task = args.task.clone();
+        let options = EnvOptions {
+            pixels: pixels.clone(),
+            ..Default::default()
+        };
+        let factory: EnvFactory = Arc::new(move |_| s2v_envs::make_with(&task, &options));
+        let batches = if pixels.is_some() {
+            (args.frames / n).max(10)
+        } else {
+            (args.steps / n).max(10)
+        };
+        let mut venvs = vec![
+            VecEnv::new(factory.clone(), n, 1, 0)?,
+            VecEnv::new(factory.clone(), n, 2, 0)?,
+            VecEnv::new_async(factory.clone(), n, n.div_ceil(2), 2, 0)?,
+        ];
+        let [one, two, asy] = venvs.as_mut_slice() else {
+            unreachable!()
+        };
+        let (mut r1, mut r2, mut ra) = (
+            || run_vec(one, &actions, batches),
+            || run_vec(two, &actions, batches),
+            || run_vec(asy, &actions, batches),
+        );
+        let rates = alternate(args.repeats, &mut [&mut r1, &mut r2, &mut ra])?;
+        let [s1, s2, sa] = [0, 1, 2].map(|i| Spread::of(&rates[i]));
+        let ratio = Spread::of(&ratios(&rates[1], &rates[0]));
+        println!("  VecEnv {n} envs, {label:<18} 1 thread  {s1:>26} env steps/s");
+        println!("  VecEnv {n} envs, {label:<18} 2 threads {s2:>26} env steps/s");
+        println!("  VecEnv {n} envs, {label:<18} 2 threads / 1 thread (per pair) {ratio:.2}");
+        println!(
+            "  VecEnv {n} envs, {label:<18} async, batch {}, 2 workers {sa:>15} env steps/s",
+            n.div_ceil(2)
+        );
     }
     Ok(())
 }
 
+fn pixels_84(preset: VisualPreset) -> PixelConfig {
+    PixelConfig {
+        width: 84,
+        height: 84,
+        cameras: vec![],
+        depth: false,
+        preset,
+    }
+}
+
+/// Env steps/s of `batches` calls to `step` with the benchmark's actions (one row per row
+/// of the last result, so the same code drives both modes). Starts from a reset.
+fn run_vec(venv: &mut VecEnv, actions: &[Vec<f64>], batches: usize) -> Result<f64> {
+    let mut last = venv.reset()?;
+    let t = Instant::now();
+    let mut steps = 0;
+    for b in 0..batches {
+        let rows = last.env_ids.len();
+        let batch: Vec<f64> = (0..rows)
+            .flat_map(|i| actions[(b * rows + i) % actions.len()].iter().copied())
+            .collect();
+        last = venv.step(&batch)?;
+        steps += rows;
+    }
+    Ok(steps as f64 / t.elapsed().as_secs_f64())
+}
+
 #[derive(clap::Args)]
 pub struct VisualArgs {
-    /// Timed updates per encoder (after one warm-up).
+    /// Timed updates per encoder and thread count (after one warm-up).
     #[arg(long, default_value_t = 3)]
     updates: usize,
+    /// Torch intra-op thread counts to measure, in turn.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
     /// Agent steps per pixel-throughput measurement.
     #[arg(long, default_value_t = 100)]
     steps: usize,
@@ -229,8 +304,8 @@ fn bench_visual(a: VisualArgs) -> Result<()> {
     let rt = s2v_learn::runtime::init("cpu", 0).map_err(anyhow::Error::msg)?;
     let device = rt.torch_device;
     println!(
-        "s2v bench visual: {} torch threads on {}",
-        rt.threads, rt.device
+        "s2v bench visual on {}: BC updates/s at torch threads {:?}",
+        rt.device, a.threads
     );
     let cases: [(&str, EncoderKind, usize); 5] = [
         ("dmc/walker-run", EncoderKind::Dmc84, 100),
@@ -292,14 +367,23 @@ fn bench_visual(a: VisualArgs) -> Result<()> {
             let loss = (policy.act(&x) - &target).square().mean(tch::Kind::Float);
             opt.minimize(&loss);
         };
-        step();
-        let t = Instant::now();
-        for _ in 0..a.updates {
+        let mut rates = Vec::new();
+        for &threads in &a.threads {
+            s2v_learn::runtime::init("cpu", threads).map_err(anyhow::Error::msg)?;
             step();
+            let t = Instant::now();
+            for _ in 0..a.updates {
+                step();
+            }
+            rates.push(format!(
+                "{:.2} ({} thr)",
+                a.updates as f64 / t.elapsed().as_secs_f64(),
+                threads
+            ));
         }
-        let upd_rate = a.updates as f64 / t.elapsed().as_secs_f64();
         println!(
-            "  {task:<34} {kind:?} input {c}x{h}x{w}: env with pixels {env_rate:>7.1} steps/s; BC update at batch {batch}: {upd_rate:>6.2} updates/s"
+            "  {task:<34} {kind:?} input {c}x{h}x{w}: env with pixels {env_rate:>7.1} steps/s; BC updates/s at batch {batch}: {}",
+            rates.join(", ")
         );
     }
     Ok(())

@@ -1,11 +1,13 @@
 //! `s2v bench sac`: SAC updates per second on libtorch for the stack.md shapes (MLP 256x256,
 //! batch 256, obs 24, act 6), and the same update in PyTorch (tools/bench_sac_pytorch.py)
-//! when a Python with torch is available, with their ratio.
+//! when a Python with torch is available, with their ratio, at each requested thread count.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
+
+use crate::cmd_bench::Spread;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2v_learn::config::SacConfig;
@@ -29,9 +31,13 @@ pub struct Args {
     /// Interleaved repetitions of (libtorch, PyTorch); the median of each is reported.
     #[arg(long, default_value_t = 3)]
     repeats: usize,
-    /// Torch intra-op threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
-    threads: usize,
+    /// Torch intra-op thread counts to measure, in turn (0 = the runtime's default rule).
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<usize>,
+    /// The PyTorch script (default: `tools/bench_sac_pytorch.py` in the checkout that holds
+    /// the binary, else in the current directory or one above it).
+    #[arg(long)]
+    script: Option<PathBuf>,
     /// Python with torch installed (default: $S2V_TORCH_PYTHON, then /tmp/venv-torch/bin/python,
     /// then python3).
     #[arg(long)]
@@ -100,8 +106,45 @@ fn python(a: &Args) -> PathBuf {
     PathBuf::from("python3")
 }
 
-fn bench_pytorch(a: &Args, threads: usize) -> Result<f64, String> {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tools/bench_sac_pytorch.py");
+const SCRIPT: &str = "tools/bench_sac_pytorch.py";
+
+/// The PyTorch script: `--script`, else `tools/` in an ancestor of the binary's folder
+/// (`target/release/s2v` sits two below the checkout), else of the current directory.
+fn find_script(a: &Args) -> Result<PathBuf, String> {
+    if let Some(p) = &a.script {
+        return if p.is_file() {
+            Ok(p.clone())
+        } else {
+            Err(format!("--script {}: no such file", p.display()))
+        };
+    }
+    let exe = std::env::current_exe().and_then(|p| p.canonicalize());
+    let cwd = std::env::current_dir();
+    let roots: Vec<PathBuf> = [
+        exe.ok().and_then(|p| p.parent().map(PathBuf::from)),
+        cwd.ok(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    roots
+        .iter()
+        .flat_map(|r| r.ancestors())
+        .map(|d| d.join(SCRIPT))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            format!(
+                "{SCRIPT} not found above {} (pass --script)",
+                roots
+                    .iter()
+                    .map(|r| r.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(" or ")
+            )
+        })
+}
+
+fn bench_pytorch(a: &Args, script: &std::path::Path, threads: usize) -> Result<f64, String> {
     let py = python(a);
     let out = std::process::Command::new(&py)
         .arg(&script)
@@ -148,47 +191,68 @@ fn bench_pytorch(a: &Args, threads: usize) -> Result<f64, String> {
         .ok_or_else(|| "the PyTorch script printed no updates_per_s".into())
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    v[v.len() / 2]
-}
-
 pub fn run(a: Args) -> Result<()> {
-    let rt = s2v_learn::runtime::init("cpu", a.threads).map_err(anyhow::Error::msg)?;
+    let script = find_script(&a);
     println!(
-        "SAC update: MLP {h}x{h}, batch {b}, obs {o}, act {c}, {t} torch threads, {s} s per run",
+        "SAC update: MLP {h}x{h}, batch {b}, obs {o}, act {c}, torch threads {t:?}, {s} s per run, \
+         libtorch and PyTorch runs alternate; median (min-max) of {r}",
         h = a.hidden,
         b = a.batch,
         o = a.obs,
         c = a.act,
-        t = rt.threads,
-        s = a.seconds
+        t = a.threads,
+        s = a.seconds,
+        r = a.repeats.max(1)
     );
-    let mut tch_runs = Vec::new();
-    let mut py_runs = Vec::new();
-    let mut py_error = None;
-    for _ in 0..a.repeats.max(1) {
-        tch_runs.push(bench_tch(&a));
-        if py_error.is_none() {
-            match bench_pytorch(&a, rt.threads) {
-                Ok(r) => py_runs.push(r),
-                Err(e) => py_error = Some(e),
+    let mut py_error = script.as_ref().err().cloned();
+    let mut medians = Vec::new();
+    for &threads in &a.threads {
+        let rt = s2v_learn::runtime::init("cpu", threads).map_err(anyhow::Error::msg)?;
+        let mut tch_runs = Vec::new();
+        let mut py_runs = Vec::new();
+        for _ in 0..a.repeats.max(1) {
+            tch_runs.push(bench_tch(&a));
+            if let (None, Ok(script)) = (&py_error, &script) {
+                match bench_pytorch(&a, script, rt.threads) {
+                    Ok(r) => py_runs.push(r),
+                    Err(e) => py_error = Some(e),
+                }
             }
         }
+        let tch_rate = Spread::of(&tch_runs);
+        print!(
+            "  {} thread(s): libtorch (tch 0.26, libtorch 2.13.0) {tch_rate:.1} updates/s",
+            rt.threads
+        );
+        if py_runs.len() == tch_runs.len() {
+            let py_rate = Spread::of(&py_runs);
+            let ratio = Spread::of(
+                &tch_runs
+                    .iter()
+                    .zip(&py_runs)
+                    .map(|(t, p)| t / p)
+                    .collect::<Vec<_>>(),
+            );
+            println!("; PyTorch {py_rate:.1}; libtorch / PyTorch (per pair) {ratio:.2}");
+            medians.push((rt.threads, tch_rate.median, Some(py_rate.median)));
+        } else {
+            println!();
+            medians.push((rt.threads, tch_rate.median, None));
+        }
     }
-    let tch_rate = median(tch_runs.clone());
-    println!("libtorch (tch 0.26, libtorch 2.13.0): {tch_rate:.1} updates/s (runs {tch_runs:.1?})");
-    match py_error {
-        Some(e) => println!(
+    if let [(t1, l1, p1), (t2, l2, p2), ..] = medians[..] {
+        print!("  {t2} / {t1} threads: libtorch {:.2}", l2 / l1);
+        match (p1, p2) {
+            (Some(p1), Some(p2)) => println!(", PyTorch {:.2}", p2 / p1),
+            _ => println!(),
+        }
+    }
+    if let Some(e) = py_error {
+        println!(
             "PyTorch: skipped ({e}); create one with `python3 -m venv /tmp/venv-torch && \
              /tmp/venv-torch/bin/pip install numpy && /tmp/venv-torch/bin/pip install --no-deps \
              .deps/wheels/torch-2.13.0-*.whl` or pass --python"
-        ),
-        None => {
-            let py_rate = median(py_runs.clone());
-            println!("PyTorch: {py_rate:.1} updates/s (runs {py_runs:.1?})");
-            println!("ratio libtorch / PyTorch: {:.2}", tch_rate / py_rate);
-        }
+        );
     }
     Ok(())
 }

@@ -168,18 +168,26 @@ impl Slot {
     }
 }
 
-/// Spins (bounded by [`SPIN`]) until `ready`; false if it is still not.
+/// Spins (bounded by [`SPIN`]) until `ready`; false if it is still not. After the first few
+/// microseconds each round also yields, so that on a loaded machine the thread being waited
+/// for (or anyone else) can take this core.
 fn spin_until(ready: impl Fn() -> bool) -> bool {
+    const PURE_SPIN: Duration = Duration::from_micros(5);
     let start = Instant::now();
     loop {
         if ready() {
             return true;
         }
-        if start.elapsed() >= SPIN {
+        let waited = start.elapsed();
+        if waited >= SPIN {
             return false;
         }
-        for _ in 0..32 {
-            std::hint::spin_loop();
+        if waited < PURE_SPIN {
+            for _ in 0..32 {
+                std::hint::spin_loop();
+            }
+        } else {
+            std::thread::yield_now();
         }
     }
 }
@@ -476,7 +484,9 @@ impl VecEnv {
             let spec = factory(0)?.spec().clone();
             return Err(EnvError::BadOption {
                 task: spec.id,
-                reason: format!("async batch size {batch_size} must be 1..={num_envs} (the number of envs)"),
+                reason: format!(
+                    "async batch size {batch_size} must be 1..={num_envs} (the number of envs)"
+                ),
             });
         }
         let threads = num_threads.clamp(1, num_envs);

@@ -147,14 +147,13 @@ fn async_mode_keeps_every_env_trajectory_whatever_the_timing() {
             episodes += batch.episodes.len();
             batch = venv.step(&actions).unwrap();
         }
-        assert!(episodes >= n, "every env crossed an auto-reset ({episodes})");
+        assert!(
+            episodes >= n,
+            "every env crossed an auto-reset ({episodes})"
+        );
         for (i, rows) in seen.iter().enumerate() {
             let k = rows.len().min(steps + 1);
-            assert_eq!(
-                &rows[..k],
-                &reference[i][..k],
-                "threads {threads} env {i}"
-            );
+            assert_eq!(&rows[..k], &reference[i][..k], "threads {threads} env {i}");
             assert!(rows[125].final_obs.is_some() && rows[125].truncated);
         }
     }
@@ -163,7 +162,10 @@ fn async_mode_keeps_every_env_trajectory_whatever_the_timing() {
 #[test]
 fn async_reset_waits_for_running_steps_and_rejects_bad_batches() {
     let mut venv = VecEnv::new_async(uneven_factory(None), 4, 3, 2, 0).unwrap();
-    assert!(matches!(venv.step(&[0.0; 3]), Err(EnvError::NotReset { .. })));
+    assert!(matches!(
+        venv.step(&[0.0; 3]),
+        Err(EnvError::NotReset { .. })
+    ));
     let b = venv.reset().unwrap();
     assert_eq!(b.env_ids.len(), 3);
     assert!(matches!(
@@ -174,7 +176,9 @@ fn async_reset_waits_for_running_steps_and_rejects_bad_batches() {
     // A second reset while a step is still queued: every env starts a fresh episode.
     let b = venv.reset().unwrap();
     assert_eq!(b.rewards, vec![0.0; 3]);
-    let err = VecEnv::new_async(uneven_factory(None), 4, 5, 2, 0).err().unwrap();
+    let err = VecEnv::new_async(uneven_factory(None), 4, 5, 2, 0)
+        .err()
+        .unwrap();
     assert!(err.to_string().contains("batch size 5"), "{err}");
 }
 
@@ -191,7 +195,11 @@ fn many_envs_per_thread_equal_sequential_envs() {
             let mut actions = Vec::new();
             for (i, rows) in reference.iter().enumerate() {
                 let r = &rows[k];
-                assert_eq!(batch.states[i * 5..(i + 1) * 5], r.state[..], "env {i} step {k}");
+                assert_eq!(
+                    batch.states[i * 5..(i + 1) * 5],
+                    r.state[..],
+                    "env {i} step {k}"
+                );
                 assert_eq!(batch.rewards[i], r.reward);
                 assert_eq!(batch.final_obs[i], r.final_obs);
                 actions.push(policy(i, k, &r.state));

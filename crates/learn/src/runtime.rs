@@ -1,5 +1,10 @@
 //! Where and how tensors run: device selection with a clear CPU fallback, the intra-op thread
 //! count, and the library versions recorded in every run and checkpoint.
+//!
+//! Thread rule (chosen by measurement, see [`DEFAULT_TORCH_THREADS`] and
+//! [`default_env_threads`]): torch gets 1 thread, the envs get every core. Training
+//! alternates between stepping the envs and updating the networks, so the two never run at
+//! once; `compare --jobs J` should give each job `cores / J` env threads and 1 torch thread.
 
 use serde::{Deserialize, Serialize};
 use tch::Device;
@@ -67,26 +72,42 @@ pub enum DeviceRequest {
     Cuda(usize),
 }
 
+/// Default torch intra-op threads (`run.threads = 0`): 1. Measured on the 2-core machine
+/// (`s2v bench sac`, docs/benchmarks.md): a SAC update of the 256x256 MLPs runs about 2x
+/// *slower* on 2 threads than on 1, in libtorch and in PyTorch alike, because each op is too
+/// small to split; the conv encoders gain little from a second thread and lose it as soon as
+/// the envs or another process want the core.
+pub const DEFAULT_TORCH_THREADS: usize = 1;
+
+/// Default env threads (`run.env_threads = 0`): every core this process may use (the
+/// `VecEnv` caps it at its number of envs). The caller's thread is one of them, and it does
+/// no torch work while the envs step, so nothing is oversubscribed; measured with `s2v bench
+/// env` (VecEnv 8 envs, 2 threads / 1 thread, docs/benchmarks.md).
+pub fn default_env_threads() -> usize {
+    available_cores()
+}
+
 /// [`init`] for a run's config, warning on stderr about any device fallback; also returns
-/// the env threads (`run.env_threads`, or the cores torch leaves free, at least 1).
+/// the env threads (`run.env_threads`, or [`default_env_threads`]).
 pub fn init_for_run(run: &crate::config::RunConfig) -> Result<(Runtime, usize), String> {
     let rt = init(&run.device, run.threads)?;
     if let Some(msg) = &rt.fallback {
         eprintln!("warning: {msg}");
     }
     let env_threads = if run.env_threads == 0 {
-        available_cores().saturating_sub(rt.threads).max(1)
+        default_env_threads()
     } else {
         run.env_threads
     };
     Ok((rt, env_threads))
 }
 
-/// Selects the device and sets libtorch's intra-op thread count (`threads == 0`: all cores).
-/// A CUDA request without a usable GPU falls back to the CPU and says why.
+/// Selects the device and sets libtorch's intra-op thread count (`threads == 0`:
+/// [`DEFAULT_TORCH_THREADS`]). A CUDA request without a usable GPU falls back to the CPU and
+/// says why.
 pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
     let threads = if threads == 0 {
-        available_cores()
+        DEFAULT_TORCH_THREADS
     } else {
         threads
     };
