@@ -235,20 +235,31 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         let [one, two, asy] = venvs.as_mut_slice() else {
             unreachable!()
         };
-        let (mut r1, mut r2, mut ra) = (
+        let per_thread = batches * n / 2;
+        let (mut r1, mut r2, mut ra, mut i1, mut i2) = (
             || run_vec(one, &actions, batches),
             || run_vec(two, &actions, batches),
             || run_vec(asy, &actions, batches),
+            || run_independent(&factory, 1, &actions, per_thread),
+            || run_independent(&factory, 2, &actions, per_thread),
         );
-        let rates = alternate(args.repeats, &mut [&mut r1, &mut r2, &mut ra])?;
-        let [s1, s2, sa] = [0, 1, 2].map(|i| Spread::of(&rates[i]));
+        let rates = alternate(
+            args.repeats,
+            &mut [&mut r1, &mut r2, &mut ra, &mut i1, &mut i2],
+        )?;
+        let [s1, s2, sa, si1, si2] = [0, 1, 2, 3, 4].map(|i| Spread::of(&rates[i]));
         let ratio = Spread::of(&ratios(&rates[1], &rates[0]));
+        let ceiling = Spread::of(&ratios(&rates[4], &rates[3]));
         println!("  VecEnv {n} envs, {label:<18} 1 thread  {s1:>26} env steps/s");
         println!("  VecEnv {n} envs, {label:<18} 2 threads {s2:>26} env steps/s");
         println!("  VecEnv {n} envs, {label:<18} 2 threads / 1 thread (per pair) {ratio:.2}");
         println!(
             "  VecEnv {n} envs, {label:<18} async, batch {}, 2 workers {sa:>15} env steps/s",
             n.div_ceil(2)
+        );
+        println!(
+            "  ceiling, {label:<18} 1 env per thread, no sync: 1 thread {si1}, 2 threads {si2}; \
+             2 / 1 (per pair) {ceiling:.2}"
         );
     }
     Ok(())
@@ -262,6 +273,44 @@ fn pixels_84(preset: VisualPreset) -> PixelConfig {
         depth: false,
         preset,
     }
+}
+
+/// Aggregate env steps/s of `threads` threads each stepping its own env `steps` times with
+/// no synchronisation: how much a second thread can give on this machine right now (other
+/// load and shared caches included), the ceiling for any VecEnv's 2-thread / 1-thread ratio.
+fn run_independent(
+    factory: &EnvFactory,
+    threads: usize,
+    actions: &[Vec<f64>],
+    steps: usize,
+) -> Result<f64> {
+    let start = std::sync::Barrier::new(threads);
+    let elapsed = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let (factory, start) = (factory.clone(), &start);
+                scope.spawn(move || -> Result<f64> {
+                    let mut env = factory(t)?;
+                    let reset = env.reset(t as u64);
+                    start.wait();
+                    reset?;
+                    let clock = Instant::now();
+                    for k in 0..steps {
+                        if env.step(&actions[(k + t * 7) % actions.len()])?.done() {
+                            env.reset(k as u64)?;
+                        }
+                    }
+                    Ok(clock.elapsed().as_secs_f64())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("bench thread panicked"))
+            .collect::<Result<Vec<f64>>>()
+    })?;
+    let slowest = elapsed.iter().cloned().fold(0.0, f64::max);
+    Ok((threads * steps) as f64 / slowest)
 }
 
 /// Env steps/s of `batches` calls to `step` with the benchmark's actions (one row per row

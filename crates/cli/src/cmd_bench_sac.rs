@@ -205,39 +205,42 @@ pub fn run(a: Args) -> Result<()> {
         r = a.repeats.max(1)
     );
     let mut py_error = script.as_ref().err().cloned();
-    let mut medians = Vec::new();
-    for &threads in &a.threads {
-        let rt = s2v_learn::runtime::init("cpu", threads).map_err(anyhow::Error::msg)?;
-        let mut tch_runs = Vec::new();
-        let mut py_runs = Vec::new();
-        for _ in 0..a.repeats.max(1) {
-            tch_runs.push(bench_tch(&a));
+    // runs[k] = (libtorch, PyTorch) rates at a.threads[k]; thread counts alternate too.
+    let mut runs: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![], vec![]); a.threads.len()];
+    let mut actual = vec![0; a.threads.len()];
+    for _ in 0..a.repeats.max(1) {
+        for (k, &threads) in a.threads.iter().enumerate() {
+            let rt = s2v_learn::runtime::init("cpu", threads).map_err(anyhow::Error::msg)?;
+            actual[k] = rt.threads;
+            runs[k].0.push(bench_tch(&a));
             if let (None, Ok(script)) = (&py_error, &script) {
                 match bench_pytorch(&a, script, rt.threads) {
-                    Ok(r) => py_runs.push(r),
+                    Ok(r) => runs[k].1.push(r),
                     Err(e) => py_error = Some(e),
                 }
             }
         }
-        let tch_rate = Spread::of(&tch_runs);
+    }
+    let mut medians = Vec::new();
+    for ((tch_runs, py_runs), threads) in runs.iter().zip(actual) {
+        let tch_rate = Spread::of(tch_runs);
         print!(
-            "  {} thread(s): libtorch (tch 0.26, libtorch 2.13.0) {tch_rate:.1} updates/s",
-            rt.threads
+            "  {threads} thread(s): libtorch (tch 0.26, libtorch 2.13.0) {tch_rate:.1} updates/s"
         );
         if py_runs.len() == tch_runs.len() {
-            let py_rate = Spread::of(&py_runs);
+            let py_rate = Spread::of(py_runs);
             let ratio = Spread::of(
                 &tch_runs
                     .iter()
-                    .zip(&py_runs)
+                    .zip(py_runs)
                     .map(|(t, p)| t / p)
                     .collect::<Vec<_>>(),
             );
             println!("; PyTorch {py_rate:.1}; libtorch / PyTorch (per pair) {ratio:.2}");
-            medians.push((rt.threads, tch_rate.median, Some(py_rate.median)));
+            medians.push((threads, tch_rate.median, Some(py_rate.median)));
         } else {
             println!();
-            medians.push((rt.threads, tch_rate.median, None));
+            medians.push((threads, tch_rate.median, None));
         }
     }
     if let [(t1, l1, p1), (t2, l2, p2), ..] = medians[..] {
@@ -250,8 +253,8 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(e) = py_error {
         println!(
             "PyTorch: skipped ({e}); create one with `python3 -m venv /tmp/venv-torch && \
-             /tmp/venv-torch/bin/pip install numpy && /tmp/venv-torch/bin/pip install --no-deps \
-             .deps/wheels/torch-2.13.0-*.whl` or pass --python"
+             /tmp/venv-torch/bin/pip install numpy .deps/wheels/torch-2.13.0-*.whl` (torch \
+             needs its nvidia-* wheels even on the CPU) or pass --python"
         );
     }
     Ok(())
