@@ -147,7 +147,7 @@ fn find_script(a: &Args) -> Result<PathBuf, String> {
 fn bench_pytorch(a: &Args, script: &std::path::Path, threads: usize) -> Result<f64, String> {
     let py = python(a);
     let out = std::process::Command::new(&py)
-        .arg(&script)
+        .arg(script)
         .args(["--obs", &a.obs.to_string(), "--act", &a.act.to_string()])
         .args([
             "--batch",
