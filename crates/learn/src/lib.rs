@@ -16,6 +16,7 @@ pub mod eval;
 pub mod fsutil;
 pub mod image_replay;
 pub mod nets;
+pub mod ppo;
 pub mod replay;
 pub mod run_dir;
 pub mod runtime;

@@ -1,0 +1,468 @@
+//! PPO's pieces against hand-computed cases (GAE with a truncation and a termination, the
+//! clipped surrogate, the value loss), exact save/restore of the normalisers and of the whole
+//! agent, and a short learning run on a toy reaching task.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use s2v_envs::{
+    CameraInfo, Env, EnvError, EnvFactory, ImageSpec, Observation, PhysicsState, Pixels, TaskSpec,
+    TimeStep, VecEnv,
+};
+use s2v_learn::nets::{Activation, MlpConfig};
+use s2v_learn::ppo::{
+    clipped_policy_loss, gae, value_loss, PpoAgent, PpoNetwork, PpoParams, PpoStats, Rollout,
+    RolloutBuilder, RunningMeanStd,
+};
+use s2v_learn::sac::AgentShape;
+use tch::{Device, Kind, Tensor};
+
+fn t2(rows: &[[f32; 2]]) -> Tensor {
+    let flat: Vec<f32> = rows.iter().flatten().copied().collect();
+    Tensor::from_slice(&flat).reshape([rows.len() as i64, 2])
+}
+
+fn values_of(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(t.flatten(0, -1)).unwrap()
+}
+
+fn assert_close(got: &[f32], want: &[f32], what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() < 1e-5, "{what}[{i}]: got {g}, want {w} (all: {got:?})");
+    }
+}
+
+/// T = 3 steps of N = 2 envs (columns), gamma 0.5, lambda 0.5 (so γλ = 0.25).
+///
+/// env 0: r = [1, 1, 1], V = [1, 2, 3]; step 1 is *truncated* with V(final obs) = 4; the
+///        last value (after step 2) is 2.
+///   next values = [V1 = 2, V(final) = 4, last = 2]
+///   δ0 = 1 + 0.5·2 − 1 = 1,  δ1 = 1 + 0.5·4 − 2 = 1,  δ2 = 1 + 0.5·2 − 3 = −1
+///   A2 = −1;  A1 = δ1 = 1 (cut at the episode end);  A0 = 1 + 0.25·1 = 1.25
+///   returns = A + V = [2.25, 3, 2]
+/// env 1: r = [0, 2, 1], V = [1, 1, 1]; step 1 is *terminated* (its final value 10 must be
+///        ignored); the last value is 4.
+///   δ0 = 0 + 0.5·1 − 1 = −0.5,  δ1 = 2 − 1 = 1 (no bootstrap),  δ2 = 1 + 0.5·4 − 1 = 2
+///   A2 = 2;  A1 = 1 (cut);  A0 = −0.5 + 0.25·1 = −0.25
+///   returns = [0.75, 2, 3]
+fn hand_rollout() -> Rollout {
+    Rollout {
+        obs: Tensor::zeros([3, 2, 1], (Kind::Float, Device::Cpu)),
+        actions: Tensor::zeros([3, 2, 1], (Kind::Float, Device::Cpu)),
+        log_probs: Tensor::zeros([3, 2], (Kind::Float, Device::Cpu)),
+        values: t2(&[[1.0, 1.0], [2.0, 1.0], [3.0, 1.0]]),
+        rewards: t2(&[[1.0, 0.0], [1.0, 2.0], [1.0, 1.0]]),
+        terminated: t2(&[[0.0, 0.0], [0.0, 1.0], [0.0, 0.0]]),
+        truncated: t2(&[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]),
+        final_values: t2(&[[0.0, 0.0], [4.0, 10.0], [0.0, 0.0]]),
+        last_values: Tensor::from_slice(&[2.0f32, 4.0]),
+    }
+}
+
+const WANT_ADV: [f32; 6] = [1.25, -0.25, 1.0, 1.0, -1.0, 2.0];
+const WANT_RET: [f32; 6] = [2.25, 0.75, 3.0, 2.0, 2.0, 3.0];
+
+#[test]
+fn gae_matches_a_hand_computed_case_with_truncation_and_termination() {
+    let r = hand_rollout();
+    // The pure function, with next values written out by hand.
+    let next_values = t2(&[[2.0, 1.0], [4.0, 10.0], [2.0, 4.0]]);
+    let dones = t2(&[[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]);
+    let (adv, ret) = gae(
+        &r.rewards,
+        &r.values,
+        &next_values,
+        &r.terminated,
+        &dones,
+        0.5,
+        0.5,
+    );
+    assert_eq!(adv.size(), vec![3, 2]);
+    assert_close(&values_of(&adv), &WANT_ADV, "advantages");
+    assert_close(&values_of(&ret), &WANT_RET, "returns");
+
+    // The rollout assembles the same next values from values / final values / last values.
+    assert_close(
+        &values_of(&r.next_values()),
+        &values_of(&next_values),
+        "next values",
+    );
+    let (adv2, ret2) = r.advantages(0.5, 0.5);
+    assert_close(&values_of(&adv2), &WANT_ADV, "rollout advantages");
+    assert_close(&values_of(&ret2), &WANT_RET, "rollout returns");
+}
+
+/// Six samples, clip 0.2, old log-probs 0 (so the ratio is exp(new_logp)):
+///
+/// | ratio | A  | −A·r | −A·clip(r) | max (taken) |
+/// |  1.1  | +1 | −1.1 |   −1.1     | −1.1 (inside the range)        |
+/// |  1.5  | +1 | −1.5 |   −1.2     | −1.2 (clipped: no gain past 1.2) |
+/// |  0.5  | +1 | −0.5 |   −0.8     | −0.5 (unclipped: pessimistic)  |
+/// |  1.5  | −2 | +3.0 |   +2.4     | +3.0 (unclipped: pessimistic)  |
+/// |  0.5  | −2 | +1.0 |   +1.6     | +1.6 (clipped)                 |
+/// |  0.9  | −2 | +1.8 |   +1.8     | +1.8 (inside)                  |
+/// mean = (−1.1 − 1.2 − 0.5 + 3.0 + 1.6 + 1.8) / 6 = 0.6.
+/// d loss / d new_logp_i = −A_i r_i / 6 where the unclipped term is taken, 0 where clipped.
+#[test]
+fn clipped_surrogate_on_a_constructed_batch() {
+    let ratios = [1.1f64, 1.5, 0.5, 1.5, 0.5, 0.9];
+    let adv = Tensor::from_slice(&[1.0f32, 1.0, 1.0, -2.0, -2.0, -2.0]);
+    let logp: Vec<f32> = ratios.iter().map(|r| r.ln() as f32).collect();
+    let new_logp = Tensor::from_slice(&logp).set_requires_grad(true);
+    let old_logp = Tensor::zeros([6], (Kind::Float, Device::Cpu));
+    let loss = clipped_policy_loss(&new_logp, &old_logp, &adv, 0.2);
+    assert!((loss.double_value(&[]) - 0.6).abs() < 1e-6, "loss {loss}");
+    loss.backward();
+    let grad = values_of(&new_logp.grad());
+    let want = [-1.1 / 6.0, 0.0, -0.5 / 6.0, 3.0 / 6.0, 0.0, 1.8 / 6.0];
+    assert_close(&grad, &want, "gradient");
+}
+
+/// new V = [1, 3], old V = [2, 2], returns 0, clip 0.5.
+/// Unclipped: 0.5 · mean(1, 9) = 2.5. Clipped values: 2 + clip(−1) = 1.5, 2 + clip(1) = 2.5,
+/// squared 2.25 and 6.25; elementwise max with (1, 9) = (2.25, 9); 0.5 · mean = 2.8125.
+#[test]
+fn value_loss_unclipped_and_clipped() {
+    let new_v = Tensor::from_slice(&[1.0f32, 3.0]);
+    let old_v = Tensor::from_slice(&[2.0f32, 2.0]);
+    let ret = Tensor::from_slice(&[0.0f32, 0.0]);
+    let plain = value_loss(&new_v, &old_v, &ret, 0.5, false).double_value(&[]);
+    let clipped = value_loss(&new_v, &old_v, &ret, 0.5, true).double_value(&[]);
+    assert!((plain - 2.5).abs() < 1e-6, "unclipped {plain}");
+    assert!((clipped - 2.8125).abs() < 1e-6, "clipped {clipped}");
+}
+
+#[test]
+fn running_mean_std_merges_batches_like_the_whole_data() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let data: Vec<f64> = (0..3 * 500)
+        .map(|i| rng.gen_range(-1.0..1.0) * (1 + i % 3) as f64 + (i % 3) as f64 * 5.0)
+        .collect();
+    let mut rms = RunningMeanStd::new(3);
+    for chunk in data.chunks(3 * 37) {
+        rms.update(chunk);
+    }
+    // Merging 14 batches equals one update with all the data (both include the prior:
+    // count 1e-4 at mean 0, var 1) ...
+    let mut once = RunningMeanStd::new(3);
+    once.update(&data);
+    for d in 0..3 {
+        assert!((rms.mean[d] - once.mean[d]).abs() < 1e-12, "mean[{d}]");
+        assert!((rms.var[d] - once.var[d]).abs() < 1e-12, "var[{d}]");
+    }
+    // ... and both are the plain mean and population variance (up to the prior's 2e-7 share).
+    for d in 0..3 {
+        let col: Vec<f64> = data.iter().skip(d).step_by(3).copied().collect();
+        let mean = col.iter().sum::<f64>() / col.len() as f64;
+        let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
+        assert!((rms.mean[d] - mean).abs() < 1e-5, "mean[{d}] {} vs {mean}", rms.mean[d]);
+        assert!((rms.var[d] / var - 1.0).abs() < 1e-4, "var[{d}] {} vs {var}", rms.var[d]);
+    }
+    assert!((rms.count - 500.0).abs() < 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------
+// A toy task: reach a goal on a line
+// ---------------------------------------------------------------------------------------
+
+const EPISODE: usize = 20;
+
+/// State (x, g): position and goal, both drawn from U(−1, 1) at reset. x ← clamp(x + 0.25 a,
+/// ±1.5); reward −|x − g|; terminated once |x − g| < 0.05 (so reaching early saves the
+/// penalties that would follow); truncated after 20 steps. Standing still returns about
+/// −20 · E|x − g| ≈ −13; moving straight to the goal about −1.5.
+struct Reach {
+    spec: TaskSpec,
+    x: f64,
+    g: f64,
+    t: usize,
+}
+
+fn reach_spec() -> TaskSpec {
+    TaskSpec {
+        id: "test/reach-1d".into(),
+        state_dim: 2,
+        action_dim: 1,
+        action_low: vec![-1.0],
+        action_high: vec![1.0],
+        episode_len: EPISODE,
+        control_timestep: 0.01,
+        substeps: 1,
+        cameras: vec![CameraInfo {
+            name: "none".into(),
+            index: 0,
+        }],
+        default_image: ImageSpec {
+            width: 1,
+            height: 1,
+            cameras: vec![],
+            depth: false,
+            frame_stack: 1,
+            action_repeat: 1,
+        },
+        reports_success: false,
+        description: "1-D reaching toy".into(),
+    }
+}
+
+impl Reach {
+    fn obs(&self) -> Observation {
+        Observation {
+            state: vec![self.x, self.g],
+            pixels: None,
+        }
+    }
+}
+
+impl Env for Reach {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+    fn reset(&mut self, seed: u64) -> Result<TimeStep, EnvError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.x = rng.gen_range(-1.0..1.0);
+        self.g = rng.gen_range(-1.0..1.0);
+        self.t = 0;
+        Ok(TimeStep {
+            obs: self.obs(),
+            ..Default::default()
+        })
+    }
+    fn step_state_only(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
+        self.x = (self.x + 0.25 * action[0].clamp(-1.0, 1.0)).clamp(-1.5, 1.5);
+        self.t += 1;
+        let dist = (self.x - self.g).abs();
+        let terminated = dist < 0.05;
+        Ok(TimeStep {
+            obs: self.obs(),
+            reward: -dist,
+            terminated,
+            truncated: !terminated && self.t >= EPISODE,
+            success: None,
+        })
+    }
+    fn render(&mut self) -> Result<Option<Pixels>, EnvError> {
+        Ok(None)
+    }
+    fn physics_state(&self) -> PhysicsState {
+        PhysicsState::default()
+    }
+    fn task_state(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+}
+
+fn reach_factory() -> EnvFactory {
+    Arc::new(|_| {
+        Ok(Box::new(Reach {
+            spec: reach_spec(),
+            x: 0.0,
+            g: 0.0,
+            t: 0,
+        }) as Box<dyn Env>)
+    })
+}
+
+fn toy_params() -> PpoParams {
+    let mlp = MlpConfig {
+        hidden: vec![32, 32],
+        activation: Activation::Tanh,
+        layer_norm: false,
+    };
+    PpoParams {
+        num_envs: 16,
+        rollout_steps: 32,
+        gamma: 0.9,
+        gae_lambda: 0.95,
+        clip_coef: 0.2,
+        clip_vloss: true,
+        ent_coef: 0.0,
+        vf_coef: 0.5,
+        max_grad_norm: 0.5,
+        update_epochs: 4,
+        num_minibatches: 4,
+        lr: 3e-3,
+        anneal_lr: true,
+        norm_adv: true,
+        norm_obs: true,
+        norm_reward: true,
+        target_kl: None,
+        network: PpoNetwork {
+            actor: mlp.clone(),
+            critic: mlp,
+            init_log_std: 0.0,
+            actor_out_scale: 0.01,
+        },
+    }
+}
+
+fn shape() -> AgentShape {
+    AgentShape {
+        obs_dim: 2,
+        action_low: vec![-1.0],
+        action_high: vec![1.0],
+    }
+}
+
+/// Mean return of the deterministic policy over 32 fixed episodes.
+fn evaluate(agent: &PpoAgent) -> f64 {
+    let make = reach_factory();
+    let mut total = 0.0;
+    for e in 0..32u64 {
+        let mut env = make(0).unwrap();
+        let mut ts = env.reset(10_000 + e).unwrap();
+        loop {
+            let s: Vec<f32> = ts.obs.state.iter().map(|&x| x as f32).collect();
+            let a = agent.deterministic(&Tensor::from_slice(&s).reshape([1, 2]));
+            let a = Vec::<f64>::try_from(a.to_kind(Kind::Double).flatten(0, -1)).unwrap();
+            ts = env.step(&a).unwrap();
+            total += ts.reward;
+            if ts.done() {
+                break;
+            }
+        }
+    }
+    total / 32.0
+}
+
+/// The collection loop (the shared run loop replaces it in the trainer): act, step, record;
+/// every `rollout_steps` steps close the rollout and update.
+fn train(agent: &mut PpoAgent, iterations: usize, seed: u64) -> Vec<PpoStats> {
+    let p = agent.cfg.clone();
+    let mut envs = VecEnv::new(reach_factory(), p.num_envs, 1, seed).unwrap();
+    let mut step = envs.reset().unwrap();
+    let states = |s: &[f32]| Tensor::from_slice(s).reshape([p.num_envs as i64, 2]);
+    let mut stats = Vec::new();
+    for it in 0..iterations {
+        agent.anneal_lr(it as f64 / iterations as f64);
+        let mut rollout = RolloutBuilder::default();
+        for _ in 0..p.rollout_steps {
+            let act = agent.act(&states(&step.states));
+            step = envs.step(&act.env_action).unwrap();
+            agent.record(&mut rollout, &act, &step);
+        }
+        let rollout = agent.finish(rollout, &states(&step.states));
+        stats.push(agent.update(&rollout));
+    }
+    stats
+}
+
+#[test]
+fn ppo_learns_to_reach_on_a_toy_task() {
+    tch::set_num_threads(1);
+    tch::manual_seed(0);
+    let mut agent = PpoAgent::new(&shape(), &toy_params(), 0, Device::Cpu);
+    let before = evaluate(&agent);
+    let stats = train(&mut agent, 40, 1);
+    let after = evaluate(&agent);
+    let last = stats.last().unwrap();
+    eprintln!("return {before:.2} -> {after:.2}; last update {last:?}");
+    assert!(
+        stats
+            .iter()
+            .all(|s| s.policy_loss.is_finite() && s.value_loss.is_finite()),
+        "non-finite losses"
+    );
+    // Standing still (the initial mean is ≈ 0) returns about −13, moving straight to the goal
+    // about −1.5. A broken update (wrong sign, no bootstrap cut, no learning) stays far below.
+    assert!(before < -8.0, "initial policy already good: {before}");
+    assert!(
+        after > before + 8.0 && after > -4.0,
+        "PPO did not learn: {before:.2} -> {after:.2}"
+    );
+}
+
+type Snapshot = HashMap<String, Tensor>;
+
+fn snapshot(agent: &PpoAgent) -> Snapshot {
+    agent
+        .state_tensors()
+        .into_iter()
+        .map(|(n, t)| (n, t.detach().copy()))
+        .collect()
+}
+
+fn restore(agent: &mut PpoAgent, snap: &Snapshot) {
+    agent
+        .load_state(&|name: &str, shape: &[i64]| {
+            let t = snap.get(name).ok_or(format!("missing {name}"))?;
+            if t.size() != shape {
+                return Err(format!("{name}: shape {:?} vs {shape:?}", t.size()));
+            }
+            Ok(t.shallow_clone())
+        })
+        .unwrap();
+}
+
+#[test]
+fn normaliser_statistics_restore_exactly_through_a_safetensors_file() {
+    tch::set_num_threads(1);
+    tch::manual_seed(1);
+    let mut agent = PpoAgent::new(&shape(), &toy_params(), 7, Device::Cpu);
+    train(&mut agent, 2, 3);
+    let rms = agent.obs_rms.clone().unwrap();
+    assert!(rms.count > 100.0, "statistics were not updated");
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("ppo.safetensors");
+    Tensor::write_safetensors(&agent.state_tensors(), &path).unwrap();
+    let loaded: Snapshot = Tensor::read_safetensors(&path)
+        .unwrap()
+        .into_iter()
+        .collect();
+    let mut fresh = PpoAgent::new(&shape(), &toy_params(), 99, Device::Cpu);
+    assert_ne!(fresh.obs_rms.as_ref().unwrap(), &rms);
+    restore(&mut fresh, &loaded);
+    assert_eq!(fresh.obs_rms.as_ref().unwrap(), &rms, "f64 stats not exact");
+    assert_eq!(fresh.reward_scaler, agent.reward_scaler, "reward stats not exact");
+
+    // Bit-identical normalised observations and teacher actions, including out-of-range
+    // states that hit the ±10 clip.
+    let probe = Tensor::from_slice(&[0.3f32, -0.7, 1e3, -1e3, -0.01, 0.99]).reshape([3, 2]);
+    let a = values_of(&agent.normalize_obs(&probe));
+    let b = values_of(&fresh.normalize_obs(&probe));
+    assert_eq!(
+        a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+    );
+    assert!(a.contains(&10.0) && a.contains(&-10.0), "clip not hit: {a:?}");
+    let da = values_of(&agent.deterministic(&probe));
+    let db = values_of(&fresh.deterministic(&probe));
+    assert_eq!(da, db);
+}
+
+#[test]
+fn a_restored_agent_updates_exactly_like_the_original() {
+    tch::set_num_threads(1);
+    tch::manual_seed(2);
+    let mut agent = PpoAgent::new(&shape(), &toy_params(), 5, Device::Cpu);
+    train(&mut agent, 3, 4);
+    // One more rollout, collected once, then updated by the original and by a copy restored
+    // from a snapshot taken before the update (a fresh agent built from another seed).
+    let mut envs = VecEnv::new(reach_factory(), 16, 1, 9).unwrap();
+    let step0 = envs.reset().unwrap();
+    let mut rb = RolloutBuilder::default();
+    let mut step = step0;
+    for _ in 0..32 {
+        let s = Tensor::from_slice(&step.states).reshape([16, 2]);
+        let act = agent.act(&s);
+        step = envs.step(&act.env_action).unwrap();
+        agent.record(&mut rb, &act, &step);
+    }
+    let rollout = agent.finish(rb, &Tensor::from_slice(&step.states).reshape([16, 2]));
+    let snap = snapshot(&agent);
+    let mut copy = PpoAgent::new(&shape(), &toy_params(), 77, Device::Cpu);
+    restore(&mut copy, &snap);
+    let a = agent.update(&rollout);
+    let b = copy.update(&rollout);
+    assert_eq!(a, b, "update statistics differ after a restore");
+    let after_a = snapshot(&agent);
+    let after_b = snapshot(&copy);
+    for (name, t) in &after_a {
+        let u = &after_b[name];
+        assert!(t.equal(u), "{name} differs after the update");
+    }
+}
