@@ -8,6 +8,7 @@ use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
+use s2v_learn::ppo::{PpoNetwork, PpoParams};
 
 /// The benchmark a task belongs to, from its id prefix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -211,6 +212,135 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
     Ok(cfg)
 }
 
+/// The stage-1 PPO preset for `task` (`s2v train ppo`). What the preset does not say about
+/// the env (action repeat, control mode) comes from the env config as for SAC.
+pub fn ppo_preset(task: &str) -> Result<PpoParams, String> {
+    let params = match Benchmark::of(task)? {
+        Benchmark::ManiSkill => ppo_maniskill(),
+        Benchmark::Adroit => ppo_adroit(),
+        Benchmark::Dmc => ppo_dmc(),
+    };
+    params.validate().map_err(|e| e.to_string())?;
+    Ok(params)
+}
+
+fn tanh_mlp(hidden: &[usize]) -> MlpConfig {
+    MlpConfig {
+        hidden: hidden.to_vec(),
+        activation: Activation::Tanh,
+        layer_norm: false,
+    }
+}
+
+/// ManiSkill3's state PPO baseline (`examples/baselines/ppo/ppo.py` defaults, haosulab/ManiSkill):
+/// gamma 0.8, gae_lambda 0.9, clip 0.2, no value clipping, ent_coef 0, vf_coef 0.5,
+/// max_grad_norm 0.5, update_epochs 4, 32 minibatches, lr 3e-4 without annealing, advantage
+/// normalisation, target_kl 0.1, no observation or reward normalisation, actor and critic
+/// 3x256 tanh, log-std starting at -0.5; 512 envs x 50 steps per rollout (the PickCube line
+/// of its `baselines.sh` uses 1024 envs and 8 epochs). Its trainer uses `pd_joint_delta_pos`.
+///
+/// **CPU choice**: 64 envs (not 512: the 2 cores step about 5k env steps/s) x 50 steps =
+/// 3200 transitions per rollout in 4 minibatches, so a minibatch is still 800 transitions
+/// (512 x 50 / 32) and each gradient step still sees 200 fresh transitions per epoch, as in
+/// the baseline; only the rollout is smaller (more, earlier updates per env step).
+fn ppo_maniskill() -> PpoParams {
+    PpoParams {
+        num_envs: 64,
+        rollout_steps: 50,
+        gamma: 0.8,
+        gae_lambda: 0.9,
+        clip_coef: 0.2,
+        clip_vloss: false,
+        ent_coef: 0.0,
+        vf_coef: 0.5,
+        max_grad_norm: 0.5,
+        update_epochs: 4,
+        num_minibatches: 4,
+        lr: 3e-4,
+        anneal_lr: false,
+        norm_adv: true,
+        norm_obs: false,
+        norm_reward: false,
+        target_kl: Some(0.1),
+        network: PpoNetwork {
+            actor: tanh_mlp(&[256, 256, 256]),
+            critic: tanh_mlp(&[256, 256, 256]),
+            init_log_std: -0.5,
+            actor_out_scale: 0.01,
+        },
+    }
+}
+
+/// DMC: CleanRL's `ppo_continuous_action.py` defaults, which it tunes for MuJoCo locomotion:
+/// gamma 0.99, gae_lambda 0.95, clip 0.2 with value clipping, ent_coef 0, vf_coef 0.5,
+/// max_grad_norm 0.5, 10 epochs of 32 minibatches over 2048-transition rollouts, lr 3e-4
+/// annealed to 0, observation and reward normalisation, 2x64 tanh, log-std starting at 0,
+/// no KL stop. **CPU choice**: the 2048 transitions come from 16 envs x 128 steps instead of
+/// 1 env x 2048 (same batch and minibatch size, more envs in flight). The teacher acts at
+/// DrQ's action repeat (env config), as the SAC preset, so its labels suit the students.
+fn ppo_dmc() -> PpoParams {
+    PpoParams {
+        num_envs: 16,
+        rollout_steps: 128,
+        gamma: 0.99,
+        gae_lambda: 0.95,
+        clip_coef: 0.2,
+        clip_vloss: true,
+        ent_coef: 0.0,
+        vf_coef: 0.5,
+        max_grad_norm: 0.5,
+        update_epochs: 10,
+        num_minibatches: 32,
+        lr: 3e-4,
+        anneal_lr: true,
+        norm_adv: true,
+        norm_obs: true,
+        norm_reward: true,
+        target_kl: None,
+        network: PpoNetwork {
+            actor: tanh_mlp(&[64, 64]),
+            critic: tanh_mlp(&[64, 64]),
+            init_log_std: 0.0,
+            actor_out_scale: 0.01,
+        },
+    }
+}
+
+/// Adroit (our choice; neither the paper nor its code trains Adroit with PPO): CleanRL's
+/// MuJoCo settings for the return (gamma 0.99, gae_lambda 0.95: 100–200-step episodes with
+/// a reward every step), clip 0.2, max_grad_norm 0.5, observation and reward normalisation
+/// (rewards reach tens per step and the hand's joint velocities are unscaled), combined with
+/// ManiSkill3's network (3x256 tanh, log-std -0.5: 24–30 action dims in [-1, 1] saturate
+/// often at std 1) and its KL stop 0.1. 64 envs x 64 steps = 4096 transitions, 5 epochs of
+/// 16 minibatches of 256; no annealing (the budget is often wall-clock).
+fn ppo_adroit() -> PpoParams {
+    PpoParams {
+        num_envs: 64,
+        rollout_steps: 64,
+        gamma: 0.99,
+        gae_lambda: 0.95,
+        clip_coef: 0.2,
+        clip_vloss: false,
+        ent_coef: 0.0,
+        vf_coef: 0.5,
+        max_grad_norm: 0.5,
+        update_epochs: 5,
+        num_minibatches: 16,
+        lr: 3e-4,
+        anneal_lr: false,
+        norm_adv: true,
+        norm_obs: true,
+        norm_reward: true,
+        target_kl: Some(0.1),
+        network: PpoNetwork {
+            actor: tanh_mlp(&[256, 256, 256]),
+            critic: tanh_mlp(&[256, 256, 256]),
+            init_log_std: -0.5,
+            actor_out_scale: 0.01,
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -275,5 +405,23 @@ mod tests {
             (a.sac.gamma, a.sac.buffer_size, a.actor.encoder),
             (0.8, 500_000, EncoderKind::AacManiskill)
         );
+    }
+}
+
+#[cfg(test)]
+mod ppo_tests {
+    use super::*;
+
+    #[test]
+    fn ppo_presets_follow_the_benchmark() {
+        let ms = ppo_preset("maniskill/pick-cube-v1").unwrap();
+        assert_eq!((ms.gamma, ms.gae_lambda, ms.target_kl), (0.8, 0.9, Some(0.1)));
+        assert_eq!(ms.minibatch_size(), 800, "the baseline's 512 x 50 / 32");
+        let dmc = ppo_preset("dmc/cartpole-balance").unwrap();
+        assert_eq!((dmc.batch_size(), dmc.minibatch_size()), (2048, 64));
+        assert!(dmc.norm_obs && dmc.norm_reward && dmc.anneal_lr);
+        let adroit = ppo_preset("adroit/door-v1").unwrap();
+        assert_eq!(adroit.gamma, 0.99);
+        assert!(ppo_preset("gym/whatever").unwrap_err().contains("prefix"));
     }
 }
