@@ -415,7 +415,10 @@ mod ppo_tests {
     #[test]
     fn ppo_presets_follow_the_benchmark() {
         let ms = ppo_preset("maniskill/pick-cube-v1").unwrap();
-        assert_eq!((ms.gamma, ms.gae_lambda, ms.target_kl), (0.8, 0.9, Some(0.1)));
+        assert_eq!(
+            (ms.gamma, ms.gae_lambda, ms.target_kl),
+            (0.8, 0.9, Some(0.1))
+        );
         assert_eq!(ms.minibatch_size(), 800, "the baseline's 512 x 50 / 32");
         let dmc = ppo_preset("dmc/cartpole-balance").unwrap();
         assert_eq!((dmc.batch_size(), dmc.minibatch_size()), (2048, 64));

@@ -137,7 +137,10 @@ impl PpoParams {
             ));
         }
         if !finite_pos(self.vf_coef) {
-            return bad(format!("ppo.vf_coef must be positive, got {}", self.vf_coef));
+            return bad(format!(
+                "ppo.vf_coef must be positive, got {}",
+                self.vf_coef
+            ));
         }
         if !finite_pos(self.max_grad_norm) {
             return bad(format!(
@@ -174,9 +177,7 @@ impl PpoParams {
         }
         if let Some(kl) = self.target_kl {
             if !finite_pos(kl) {
-                return bad(format!(
-                    "ppo.target_kl must be positive when set, got {kl}"
-                ));
+                return bad(format!("ppo.target_kl must be positive when set, got {kl}"));
             }
         }
         if !self.network.init_log_std.is_finite() {
@@ -410,8 +411,7 @@ impl RunningMeanStd {
         let mean = read("mean", d)?;
         let var = read("var", d)?;
         let count = read("count", 1)?[0];
-        if var.iter().any(|v| !v.is_finite() || *v < 0.0) || !(count.is_finite() && count > 0.0)
-        {
+        if var.iter().any(|v| !v.is_finite() || *v < 0.0) || !(count.is_finite() && count > 0.0) {
             return Err(format!("{prefix}: variance or count out of range"));
         }
         self.mean = mean;
@@ -538,7 +538,10 @@ impl Rollout {
     pub fn next_values(&self) -> Tensor {
         let t = self.steps();
         let shifted = Tensor::cat(
-            &[self.values.narrow(0, 1, t - 1), self.last_values.unsqueeze(0)],
+            &[
+                self.values.narrow(0, 1, t - 1),
+                self.last_values.unsqueeze(0),
+            ],
             0,
         );
         let done = self.dones().gt(0.5);
@@ -706,12 +709,8 @@ impl PpoAgent {
         );
         let log_std = params.push(
             "log_std".into(),
-            Tensor::full(
-                [action_dim as i64],
-                net.init_log_std,
-                (Kind::Float, device),
-            )
-            .set_requires_grad(true),
+            Tensor::full([action_dim as i64], net.init_log_std, (Kind::Float, device))
+                .set_requires_grad(true),
         );
         let mut opt = Adam::new(params.tensors(), cfg.lr);
         opt.eps = ADAM_EPS;
@@ -995,7 +994,10 @@ impl PpoAgent {
             out.extend(s.state("reward_rms"));
         }
         out.push(("updates".into(), Tensor::from_slice(&[self.updates as i64])));
-        out.push(("shuffle_seed".into(), Tensor::from_slice(&[self.seed as i64])));
+        out.push((
+            "shuffle_seed".into(),
+            Tensor::from_slice(&[self.seed as i64]),
+        ));
         out
     }
 

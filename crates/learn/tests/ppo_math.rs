@@ -31,7 +31,10 @@ fn values_of(t: &Tensor) -> Vec<f32> {
 fn assert_close(got: &[f32], want: &[f32], what: &str) {
     assert_eq!(got.len(), want.len(), "{what}: length");
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!((g - w).abs() < 1e-5, "{what}[{i}]: got {g}, want {w} (all: {got:?})");
+        assert!(
+            (g - w).abs() < 1e-5,
+            "{what}[{i}]: got {g}, want {w} (all: {got:?})"
+        );
     }
 }
 
@@ -158,8 +161,16 @@ fn running_mean_std_merges_batches_like_the_whole_data() {
         let col: Vec<f64> = data.iter().skip(d).step_by(3).copied().collect();
         let mean = col.iter().sum::<f64>() / col.len() as f64;
         let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
-        assert!((rms.mean[d] - mean).abs() < 1e-5, "mean[{d}] {} vs {mean}", rms.mean[d]);
-        assert!((rms.var[d] / var - 1.0).abs() < 1e-4, "var[{d}] {} vs {var}", rms.var[d]);
+        assert!(
+            (rms.mean[d] - mean).abs() < 1e-5,
+            "mean[{d}] {} vs {mean}",
+            rms.mean[d]
+        );
+        assert!(
+            (rms.var[d] / var - 1.0).abs() < 1e-4,
+            "var[{d}] {} vs {var}",
+            rms.var[d]
+        );
     }
     assert!((rms.count - 500.0).abs() < 1e-3);
 }
@@ -417,7 +428,10 @@ fn normaliser_statistics_restore_exactly_through_a_safetensors_file() {
     assert_ne!(fresh.obs_rms.as_ref().unwrap(), &rms);
     restore(&mut fresh, &loaded);
     assert_eq!(fresh.obs_rms.as_ref().unwrap(), &rms, "f64 stats not exact");
-    assert_eq!(fresh.reward_scaler, agent.reward_scaler, "reward stats not exact");
+    assert_eq!(
+        fresh.reward_scaler, agent.reward_scaler,
+        "reward stats not exact"
+    );
 
     // Bit-identical normalised observations and teacher actions, including out-of-range
     // states that hit the ±10 clip.
@@ -428,7 +442,10 @@ fn normaliser_statistics_restore_exactly_through_a_safetensors_file() {
         a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
         b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
     );
-    assert!(a.contains(&10.0) && a.contains(&-10.0), "clip not hit: {a:?}");
+    assert!(
+        a.contains(&10.0) && a.contains(&-10.0),
+        "clip not hit: {a:?}"
+    );
     let da = values_of(&agent.deterministic(&probe));
     let db = values_of(&fresh.deterministic(&probe));
     assert_eq!(da, db);
