@@ -364,9 +364,9 @@ pub fn policy_for(task_id: &str) -> Option<Box<dyn ScriptedPolicy>> {
         .strip_suffix("-v0")
         .or_else(|| name.strip_suffix("-v1"))?;
     match name {
-        "pick-cube" => Some(Box::new(PickCubeScript::default())),
-        "stack-cube" => Some(Box::new(StackCubeScript::default())),
-        "peg-insertion-side" => Some(Box::new(PegInsertionScript::default())),
+        "pick-cube" => Some(Box::new(PickCubeScript)),
+        "stack-cube" => Some(Box::new(StackCubeScript)),
+        "peg-insertion-side" => Some(Box::new(PegInsertionScript)),
         other => super::stand_ins::policy_for(other),
     }
 }
