@@ -341,6 +341,11 @@ impl RunningMeanStd {
         if d == 0 || rows.is_empty() {
             return;
         }
+        assert!(
+            rows.len().is_multiple_of(d),
+            "{} numbers are not rows of {d}",
+            rows.len()
+        );
         let n = rows.len() / d;
         let mut mean = vec![0.0; d];
         for row in rows.chunks_exact(d) {
@@ -443,6 +448,12 @@ impl RewardScaler {
 
     /// Updates the statistics with this step's rewards and returns them scaled.
     pub fn scale(&mut self, rewards: &[f64], dones: &[bool]) -> Vec<f64> {
+        assert_eq!(
+            (rewards.len(), dones.len()),
+            (self.returns.len(), self.returns.len()),
+            "reward scaling was built for {} envs",
+            self.returns.len()
+        );
         for (ret, r) in self.returns.iter_mut().zip(rewards) {
             *ret = *ret * self.gamma + r;
         }
