@@ -15,6 +15,7 @@ pub mod eval;
 pub mod fsutil;
 pub mod image_replay;
 pub mod nets;
+pub mod ppo;
 pub mod progress;
 pub mod record;
 pub mod replay;
