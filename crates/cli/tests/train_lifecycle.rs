@@ -155,7 +155,10 @@ fn sigterm_checkpoints_exits_143_and_the_resumed_run_finishes() {
     let after = rows(&out);
     assert_eq!(&after[..before.len()], &before[..]);
     assert!(after.last().unwrap().env_steps > steps);
-    assert!(after.last().unwrap().eval_return.is_some(), "final evaluation");
+    assert!(
+        after.last().unwrap().eval_return.is_some(),
+        "final evaluation"
+    );
     let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
     assert_eq!(meta.max_wall_s, wall, "the extension is recorded");
 
@@ -318,5 +321,8 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
         err.contains("is an AAC actor (visual policy), not a state SAC teacher"),
         "{err}"
     );
-    assert!(!student.exists(), "a refused run leaves no directory behind");
+    assert!(
+        !student.exists(),
+        "a refused run leaves no directory behind"
+    );
 }

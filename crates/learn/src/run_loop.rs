@@ -607,9 +607,21 @@ fn tensorboard_scalars(row: &MetricsRow) -> Vec<(String, f64)> {
         ("eval/return", row.eval_return),
         ("eval/success", row.eval_success),
     ];
-    out.extend(optional.iter().filter_map(|(k, v)| v.map(|v| (k.to_string(), v))));
-    out.extend(row.losses().into_iter().map(|(k, v)| (format!("loss/{k}"), v)));
-    out.extend(row.phases().into_iter().map(|(k, v)| (format!("time/{k}_s"), v)));
+    out.extend(
+        optional
+            .iter()
+            .filter_map(|(k, v)| v.map(|v| (k.to_string(), v))),
+    );
+    out.extend(
+        row.losses()
+            .into_iter()
+            .map(|(k, v)| (format!("loss/{k}"), v)),
+    );
+    out.extend(
+        row.phases()
+            .into_iter()
+            .map(|(k, v)| (format!("time/{k}_s"), v)),
+    );
     out
 }
 
