@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use s2v_envs::{EnvOptions, PixelConfig};
-use s2v_learn::checkpoint::PolicyCheckpoint;
+use s2v_learn::checkpoint::StatePolicy;
 use s2v_learn::eval::{evaluate, evaluate_with};
 use s2v_learn::train::registry_factory;
 use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
@@ -47,7 +47,7 @@ pub fn run(args: Args) -> Result<()> {
     if s2v_learn::visual::is_visual_checkpoint(&args.checkpoint) {
         return run_visual(&args, rt.torch_device);
     }
-    let policy = PolicyCheckpoint::load(&args.checkpoint, rt.torch_device)?;
+    let policy = StatePolicy::load(&args.checkpoint, rt.torch_device)?;
     let side = &policy.sidecar;
     let action_repeat = side.action_repeat;
     let factory = registry_factory(&side.task_id, action_repeat);
@@ -72,7 +72,7 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn episode_gif(policy: &PolicyCheckpoint, action_repeat: usize, args: &Args) -> Result<PathBuf> {
+fn episode_gif(policy: &StatePolicy, action_repeat: usize, args: &Args) -> Result<PathBuf> {
     let task = &policy.sidecar.task_id;
     let probe = s2v_envs::make(task)?;
     let pixels = PixelConfig::task_default(probe.spec(), args.preset);

@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use s2v_learn::aac::{train_aac, AacConfig};
+use s2v_learn::aac::train_aac;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::{train_dagger, DaggerConfig};
-use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary};
+use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary, TrainConfig};
 use s2v_learn::toml_config::TomlConfig;
 use s2v_learn::train::train;
 
@@ -27,6 +27,8 @@ enum Algo {
     Dagger(DaggerArgs),
     /// The visual-RL baseline: asymmetric actor-critic (SAC, pixel actor, state critics).
     Aac(SacArgs),
+    /// Stage 1 by PPO: a state teacher over many parallel envs.
+    Ppo(SacArgs),
 }
 
 #[derive(clap::Args)]
@@ -70,6 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         Algo::Sac(a) => sac(a),
         Algo::Dagger(a) => dagger(a),
         Algo::Aac(a) => aac(a),
+        Algo::Ppo(a) => ppo(a),
     }
 }
 
@@ -257,13 +260,16 @@ fn resume_config<C: TomlConfig>(a: &SacArgs, kind: &str, dir: &Path) -> Result<(
     Ok((cfg, dir.to_path_buf()))
 }
 
+/// The run a `train` subcommand asks for: on `--resume`, the run's own config (checked against
+/// the flags, with any budget extension); otherwise `preset(task)` with the file, seed and
+/// `--set`s over it. `None` after `--print-config`.
 fn options<C>(
     a: &SacArgs,
     kind: &str,
-    fresh: impl FnOnce() -> Result<(C, String, u64)>,
+    preset: impl FnOnce(&'static str) -> Result<C>,
 ) -> Result<Option<RunOptions<C>>>
 where
-    C: s2v_learn::run_loop::TrainConfig,
+    C: TrainConfig,
 {
     if let Some(dir) = &a.resume {
         let (cfg, dir) = resume_config::<C>(a, kind, dir)?;
@@ -275,15 +281,44 @@ where
         o.extend_budget = Some((cfg.run().total_env_steps, cfg.run().max_wall_s));
         return Ok(Some(o));
     }
-    let (cfg, task, seed) = fresh()?;
+    let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
+    let cfg = layer(
+        preset(task)?,
+        task,
+        a.config.as_ref(),
+        a.seed,
+        &a.set,
+        |c: &mut C, s| c.run_mut().seed = s,
+    )?;
     if a.print_config {
         print!("{}", cfg.to_toml());
         return Ok(None);
     }
     let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from(format!("runs/{kind}/{}/seed{seed}", task.replace('/', "_")))
+        PathBuf::from(format!(
+            "runs/{kind}/{}/seed{}",
+            cfg.task().replace('/', "_"),
+            cfg.run().seed
+        ))
     });
     Ok(Some(RunOptions::new(cfg, out)))
+}
+
+/// Resolves the run, announces it, trains it with `train` (which returns the summary and any
+/// extra text for the closing line) and prints that line.
+fn train_cmd<C: TrainConfig>(
+    a: &SacArgs,
+    kind: &str,
+    what: &str,
+    preset: impl FnOnce(&'static str) -> Result<C>,
+    train: impl FnOnce(RunOptions<C>) -> Result<(RunSummary, String)>,
+) -> Result<()> {
+    let Some(o) = options(a, kind, preset)? else {
+        return Ok(());
+    };
+    announce(what, &o);
+    let (s, extra) = train(o)?;
+    finish(&s, &extra)
 }
 
 /// The task's spec, for presets that depend on it (image size, cameras).
@@ -328,7 +363,7 @@ fn finish(s: &RunSummary, extra: &str) -> Result<()> {
     Ok(())
 }
 
-fn announce(what: &str, o: &RunOptions<impl s2v_learn::run_loop::TrainConfig>) {
+fn announce(what: &str, o: &RunOptions<impl TrainConfig>) {
     match &o.config {
         Some(c) => eprintln!(
             "training {what} on {} (seed {}, {} env steps) into {}",
@@ -374,75 +409,60 @@ fn dagger(a: DaggerArgs) -> Result<()> {
             );
         }
     }
-    let Some(o) = options(common, "dagger", || {
-        let task = s2v_envs::canonical_id(common.task.as_deref().expect("clap requires --task"))?;
-        let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
-        // The student repeats each action as long as the teacher did, so that every label is
-        // the teacher's action for exactly that control interval; `--set` still wins.
-        let repeat = s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
-        let mut preset =
-            s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-        preset.env.pixels.action_repeat = repeat;
-        preset.teacher = teacher.display().to_string();
-        let cfg = layer(
-            preset,
-            task,
-            common.config.as_ref(),
-            common.seed,
-            &common.set,
-            |c, s| c.run.seed = s,
-        )?;
-        let (t, s) = (cfg.task.clone(), cfg.run.seed);
-        Ok((cfg, t, s))
-    })?
-    else {
-        return Ok(());
-    };
-    announce("the DAgger student", &o);
-    let (s, stats) = train_dagger(o)?;
-    let extra = format!(
-        ", {} rounds ({:.1}% of the allowed updates used), final BC loss {:.4}",
-        stats.rounds,
-        100.0 * stats.mean_update_fraction(),
-        stats.last_bc_loss
-    );
-    finish(&s, &extra)
+    train_cmd(
+        common,
+        "dagger",
+        "the DAgger student",
+        |task| {
+            let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
+            // The student repeats each action as long as the teacher did, so that every label
+            // is the teacher's action for exactly that control interval; `--set` still wins.
+            let repeat = s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
+            let mut preset =
+                s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
+            preset.env.pixels.action_repeat = repeat;
+            preset.teacher = teacher.display().to_string();
+            Ok(preset)
+        },
+        |o| {
+            let (s, stats) = train_dagger(o)?;
+            let extra = format!(
+                ", {} rounds ({:.1}% of the allowed updates used), final BC loss {:.4}",
+                stats.rounds,
+                100.0 * stats.mean_update_fraction(),
+                stats.last_bc_loss
+            );
+            Ok((s, extra))
+        },
+    )
 }
 
 fn aac(a: SacArgs) -> Result<()> {
-    let Some(o) = options(&a, "aac", || {
-        let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
-        let preset = s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-        let cfg = layer(
-            preset,
-            task,
-            a.config.as_ref(),
-            a.seed,
-            &a.set,
-            |c: &mut AacConfig, s| c.run.seed = s,
-        )?;
-        let (t, s) = (cfg.task.clone(), cfg.run.seed);
-        Ok((cfg, t, s))
-    })?
-    else {
-        return Ok(());
-    };
-    announce("AAC", &o);
-    let (s, _) = train_aac(o)?;
-    finish(&s, "")
+    train_cmd(
+        &a,
+        "aac",
+        "AAC",
+        |task| s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg),
+        |o| Ok((train_aac(o)?.0, String::new())),
+    )
+}
+
+fn ppo(a: SacArgs) -> Result<()> {
+    train_cmd(
+        &a,
+        "ppo",
+        "PPO",
+        |task| s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg),
+        |o| Ok((s2v_learn::ppo_teacher::train_ppo(o)?, String::new())),
+    )
 }
 
 fn sac(a: SacArgs) -> Result<()> {
-    let Some(o) = options(&a, "sac", || {
-        let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
-        let cfg = resolve_config(task, a.config.as_ref(), a.seed, &a.set)?;
-        let (t, s) = (cfg.task.clone(), cfg.run.seed);
-        Ok((cfg, t, s))
-    })?
-    else {
-        return Ok(());
-    };
-    announce("SAC", &o);
-    let s = train(o)?;
-    finish(&s, "")
+    train_cmd(
+        &a,
+        "sac",
+        "SAC",
+        |task| s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg),
+        |o| Ok((train(o)?, String::new())),
+    )
 }

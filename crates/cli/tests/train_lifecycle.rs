@@ -326,3 +326,61 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
         "a refused run leaves no directory behind"
     );
 }
+
+#[test]
+fn a_ppo_run_is_a_teacher_dagger_accepts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let teacher = tmp.path().join("ppo");
+    let mut c = s2v();
+    c.args(["train", "ppo", "--task", TASK, "--out"])
+        .arg(&teacher);
+    with_sets(
+        &mut c,
+        &[
+            "run.checkpoint_every=0".into(),
+            "run.total_env_steps=1024".into(),
+            "run.threads=1".into(),
+            "run.progress=false".into(),
+            "ppo.num_envs=4".into(),
+            "ppo.rollout_steps=16".into(),
+            "ppo.num_minibatches=4".into(),
+            "ppo.network.actor.hidden=[16]".into(),
+            "ppo.network.critic.hidden=[16]".into(),
+            "eval.episodes=1".into(),
+        ],
+    );
+    run_ok(&mut c);
+    let side =
+        s2v_learn::checkpoint::read_sidecar(&teacher.join("checkpoints/latest.json")).unwrap();
+    assert_eq!(side.kind, s2v_learn::checkpoint::CheckpointKind::PpoTeacher);
+    let r = rows(&teacher);
+    assert!(r.last().unwrap().policy_loss.is_some_and(f64::is_finite));
+    // `s2v eval` and DAgger take it as a state teacher (normalisation applied when it acts).
+    let out = run_ok(
+        s2v()
+            .args(["eval", "--episodes", "1", "--checkpoint"])
+            .arg(&teacher),
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("mean_return"));
+    let student = tmp.path().join("student");
+    let mut sets = tiny_visual(256, 0);
+    sets.extend([
+        "student.encoder=\"tiny\"".to_string(),
+        "student.head.hidden=[8]".into(),
+        "dagger.n_collect=64".into(),
+        "dagger.batch_size=16".into(),
+        "dagger.learning_starts=64".into(),
+        "dagger.buffer_size=500".into(),
+    ]);
+    let mut c = s2v();
+    c.args(["train", "dagger", "--task", TASK, "--teacher"])
+        .arg(&teacher)
+        .arg("--out")
+        .arg(&student);
+    with_sets(&mut c, &sets);
+    run_ok(&mut c);
+    let meta = s2v_learn::record::RunMeta::read(&student).unwrap();
+    let t = meta.teacher.unwrap();
+    assert_eq!(t.method, Some(s2v_learn::record::Method::Ppo));
+    assert_eq!(t.env_steps, r.last().unwrap().env_steps);
+}

@@ -9,6 +9,7 @@ use s2v_learn::dagger::DaggerConfig;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
 use s2v_learn::ppo::{PpoNetwork, PpoParams};
+use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig};
 
 /// The benchmark a task belongs to, from its id prefix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -225,6 +226,26 @@ pub fn ppo_preset(task: &str) -> Result<PpoParams, String> {
     };
     params.validate().map_err(|e| e.to_string())?;
     Ok(params)
+}
+
+/// The whole `s2v train ppo` config for `task`: [`ppo_preset`]'s PPO, the run, action repeat and
+/// evaluation of the task's SAC preset, and a checkpoint schedule rounded up to whole rollouts.
+pub fn ppo_config(task: &str) -> Result<PpoConfig, String> {
+    let sac = sac_preset(task)?;
+    let mut cfg = PpoConfig {
+        task: sac.task.clone(),
+        run: sac.run,
+        env: PpoEnvConfig {
+            action_repeat: sac.env.action_repeat,
+        },
+        ppo: ppo_preset(&sac.task)?,
+        eval: sac.eval,
+    };
+    // The replay-free learner has nothing to save besides its networks.
+    cfg.run.save_buffer = false;
+    let rollout = cfg.rollout_env_steps();
+    cfg.run.checkpoint_every = cfg.run.checkpoint_every.div_ceil(rollout) * rollout;
+    Ok(cfg)
 }
 
 fn tanh_mlp(hidden: &[usize]) -> MlpConfig {

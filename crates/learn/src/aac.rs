@@ -122,18 +122,7 @@ impl TomlConfig for AacConfig {
 
 impl TrainConfig for AacConfig {
     const METHOD: Method = Method::Aac;
-    fn task(&self) -> &str {
-        &self.task
-    }
-    fn run(&self) -> &RunConfig {
-        &self.run
-    }
-    fn run_mut(&mut self) -> &mut RunConfig {
-        &mut self.run
-    }
-    fn eval(&self) -> &EvalConfig {
-        &self.eval
-    }
+    crate::config_accessors!();
     fn num_envs(&self) -> usize {
         self.env.num_envs
     }

@@ -560,3 +560,74 @@ impl PolicyCheckpoint {
         self.sidecar.check_task(spec, &self.path)
     }
 }
+
+/// Any stage-1 state policy (SAC or PPO), ready to act deterministically: what a DAgger
+/// teacher and `s2v eval` load. PPO's observation normalisation is applied when it acts.
+pub struct StatePolicy {
+    pub sidecar: Sidecar,
+    pub path: PathBuf,
+    policy: StateNet,
+}
+
+enum StateNet {
+    Sac(PolicyCheckpoint),
+    Ppo(Box<crate::ppo::PpoAgent>),
+}
+
+impl StatePolicy {
+    pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
+        let sidecar_path = resolve(path)?;
+        let kind = read_sidecar(&sidecar_path)?.kind;
+        match kind {
+            CheckpointKind::SacTeacher => {
+                let p = PolicyCheckpoint::load(&sidecar_path, device)?;
+                Ok(Self {
+                    sidecar: p.sidecar.clone(),
+                    path: p.path.clone(),
+                    policy: StateNet::Sac(p),
+                })
+            }
+            CheckpointKind::PpoTeacher => {
+                let loaded = Loaded::open(&sidecar_path)?;
+                let s = &loaded.sidecar;
+                let PolicySpec::StatePpo { params } = &s.policy else {
+                    return Err(loaded.corrupt("a PPO teacher without a state_ppo policy".into()));
+                };
+                let params: crate::ppo::PpoParams = serde_json::from_value(params.clone())
+                    .map_err(|e| loaded.corrupt(format!("policy.params: {e}")))?;
+                let shape = crate::sac::AgentShape {
+                    obs_dim: s.state_dim,
+                    action_low: s.action_low.clone(),
+                    action_high: s.action_high.clone(),
+                };
+                let mut agent = crate::ppo::PpoAgent::new(&shape, &params, 0, device);
+                agent
+                    .load_policy(&|n, shape| loaded.get(n, shape))
+                    .map_err(|r| loaded.corrupt(r))?;
+                Ok(Self {
+                    sidecar: loaded.sidecar.clone(),
+                    path: loaded.sidecar_path.clone(),
+                    policy: StateNet::Ppo(Box::new(agent)),
+                })
+            }
+            other => Err(CheckpointError::WrongKind {
+                path: sidecar_path.display().to_string(),
+                found: other.describe().to_string(),
+                wanted: "a state teacher (SAC or PPO)".into(),
+            }),
+        }
+    }
+
+    /// Deterministic actions for `[n, state_dim]` states: SAC's tanh of the mean, PPO's
+    /// clipped mean on the normalised state.
+    pub fn act(&self, states: &Tensor) -> Tensor {
+        match &self.policy {
+            StateNet::Sac(p) => p.act(states),
+            StateNet::Ppo(a) => a.deterministic(&states.to_kind(Kind::Float)),
+        }
+    }
+
+    pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
+        self.sidecar.check_task(spec, &self.path)
+    }
+}

@@ -33,7 +33,7 @@ use tch::{Kind, Tensor};
 use s2v_envs::{BatchStep, EnvFactory, TaskSpec};
 
 use crate::adam::Adam;
-use crate::checkpoint::{CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec};
+use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec, StatePolicy};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::image_replay::ImageReplay;
@@ -166,18 +166,7 @@ impl TomlConfig for DaggerConfig {
 
 impl TrainConfig for DaggerConfig {
     const METHOD: Method = Method::Dagger;
-    fn task(&self) -> &str {
-        &self.task
-    }
-    fn run(&self) -> &RunConfig {
-        &self.run
-    }
-    fn run_mut(&mut self) -> &mut RunConfig {
-        &mut self.run
-    }
-    fn eval(&self) -> &EvalConfig {
-        &self.eval
-    }
+    crate::config_accessors!();
     fn num_envs(&self) -> usize {
         self.env.num_envs
     }
@@ -192,9 +181,10 @@ impl TrainConfig for DaggerConfig {
     }
 }
 
-/// What labels the student's states: a stage-1 state policy's deterministic action.
+/// What labels the student's states: a stage-1 state policy's deterministic action (SAC or
+/// PPO; the checkpoint's kind decides).
 pub struct Teacher {
-    pub policy: PolicyCheckpoint,
+    pub policy: StatePolicy,
     /// The teacher run's own env steps and wall-clock (stage-1 cost).
     pub info: TeacherInfo,
 }
@@ -202,7 +192,7 @@ pub struct Teacher {
 impl Teacher {
     /// Loads the teacher checkpoint at `path` (file, sidecar or run directory) for `spec`.
     pub fn load(path: &Path, spec: &TaskSpec, device: tch::Device) -> Result<Self> {
-        let policy = PolicyCheckpoint::load(path, device)
+        let policy = StatePolicy::load(path, device)
             .with_context(|| format!("loading the teacher {}", path.display()))?;
         policy
             .check_task(spec)
@@ -227,7 +217,7 @@ impl Teacher {
 /// The teacher run's own totals (env steps, wall-clock), from the last row of its run
 /// directory's `metrics.jsonl`; a bare checkpoint (no run around it) costs its sidecar's env
 /// steps and, said on stderr, no wall-clock.
-pub fn teacher_totals(teacher: &PolicyCheckpoint) -> Result<(u64, f64)> {
+pub fn teacher_totals(teacher: &StatePolicy) -> Result<(u64, f64)> {
     let run = teacher.path.parent().and_then(Path::parent);
     match run.filter(|r| crate::record::metrics_path(r).is_file()) {
         Some(r) => {

@@ -16,6 +16,7 @@ pub mod fsutil;
 pub mod image_replay;
 pub mod nets;
 pub mod ppo;
+pub mod ppo_teacher;
 pub mod progress;
 pub mod record;
 pub mod replay;

@@ -54,6 +54,26 @@ use crate::toml_config::TomlConfig;
 const PHASE_ACT: u64 = 1;
 const PHASE_UPDATE: u64 = 2;
 
+/// The accessors every trainer config implements the same way, from its `task`, `run` and
+/// `eval` fields (use inside `impl TrainConfig for ...`).
+#[macro_export]
+macro_rules! config_accessors {
+    () => {
+        fn task(&self) -> &str {
+            &self.task
+        }
+        fn run(&self) -> &$crate::config::RunConfig {
+            &self.run
+        }
+        fn run_mut(&mut self) -> &mut $crate::config::RunConfig {
+            &mut self.run
+        }
+        fn eval(&self) -> &$crate::config::EvalConfig {
+            &self.eval
+        }
+    };
+}
+
 /// What every trainer's config tells the loop.
 pub trait TrainConfig: TomlConfig + Clone {
     const METHOD: Method;

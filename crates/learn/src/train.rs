@@ -18,7 +18,7 @@ use tch::Tensor;
 use s2v_envs::{BatchStep, EnvFactory, EnvOptions};
 
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
-use crate::config::{EvalConfig, RunConfig, SacConfig};
+use crate::config::SacConfig;
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::replay::ReplayBuffer;
 use crate::run_loop::{
@@ -43,18 +43,7 @@ pub fn registry_factory(task: &str, action_repeat: usize) -> EnvFactory {
 
 impl TrainConfig for SacConfig {
     const METHOD: Method = Method::Sac;
-    fn task(&self) -> &str {
-        &self.task
-    }
-    fn run(&self) -> &RunConfig {
-        &self.run
-    }
-    fn run_mut(&mut self) -> &mut RunConfig {
-        &mut self.run
-    }
-    fn eval(&self) -> &EvalConfig {
-        &self.eval
-    }
+    crate::config_accessors!();
     fn num_envs(&self) -> usize {
         self.env.num_envs
     }

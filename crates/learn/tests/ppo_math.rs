@@ -16,6 +16,8 @@ use s2v_learn::ppo::{
     clipped_policy_loss, gae, value_loss, PpoAgent, PpoNetwork, PpoParams, PpoStats, Rollout,
     RolloutBuilder, RunningMeanStd,
 };
+use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig, PpoTeacher};
+use s2v_learn::run_loop::{self, RunOptions, RunSummary};
 use s2v_learn::sac::AgentShape;
 use tch::{Device, Kind, Tensor};
 
@@ -339,9 +341,9 @@ fn evaluate(agent: &PpoAgent) -> f64 {
     total / 32.0
 }
 
-/// The collection loop (the shared run loop replaces it in the trainer): act, step, record;
-/// every `rollout_steps` steps close the rollout and update.
-fn train(agent: &mut PpoAgent, iterations: usize, seed: u64) -> Vec<PpoStats> {
+/// The agent API without the run loop (act, step, record; every `rollout_steps` steps close
+/// the rollout and update), for the save/restore checks below.
+fn train_directly(agent: &mut PpoAgent, iterations: usize, seed: u64) -> Vec<PpoStats> {
     let p = agent.cfg.clone();
     let mut envs = VecEnv::new(reach_factory(), p.num_envs, 1, seed).unwrap();
     let mut step = envs.reset().unwrap();
@@ -361,20 +363,56 @@ fn train(agent: &mut PpoAgent, iterations: usize, seed: u64) -> Vec<PpoStats> {
     stats
 }
 
+/// A PPO teacher config on the toy task, for the shared run loop.
+pub fn toy_config(total_env_steps: u64) -> PpoConfig {
+    let mut run = s2v_learn::config::SacConfig::defaults("test/reach-1d").run;
+    run.total_env_steps = total_env_steps;
+    run.threads = 1;
+    run.env_threads = 1;
+    run.progress = false;
+    run.save_buffer = false;
+    run.log_every = 512;
+    run.checkpoint_every = 0;
+    PpoConfig {
+        task: "test/reach-1d".into(),
+        run,
+        env: PpoEnvConfig { action_repeat: 1 },
+        ppo: toy_params(),
+        eval: s2v_learn::config::EvalConfig {
+            every: 0,
+            episodes: 4,
+            seed_offset: 1_000_000,
+        },
+    }
+}
+
+/// Trains through the shared run loop (`s2v train ppo`'s path) and returns the agent.
+fn train(cfg: PpoConfig, dir: &std::path::Path) -> (RunSummary, PpoAgent) {
+    let mut o = RunOptions::new(cfg, dir);
+    o.factory = Some(reach_factory());
+    let (summary, teacher) = run_loop::run::<PpoTeacher>(o).unwrap();
+    (summary, teacher.agent)
+}
+
 #[test]
 fn ppo_learns_to_reach_on_a_toy_task() {
     tch::set_num_threads(1);
     tch::manual_seed(0);
-    let mut agent = PpoAgent::new(&shape(), &toy_params(), 0, Device::Cpu);
-    let before = evaluate(&agent);
-    let stats = train(&mut agent, 40, 1);
+    let fresh = PpoAgent::new(&shape(), &toy_params(), 0, Device::Cpu);
+    let before = evaluate(&fresh);
+    // 40 rollouts of 16 envs x 32 steps.
+    let dir = tempfile::tempdir().unwrap();
+    let (summary, agent) = train(toy_config(40 * 16 * 32), dir.path());
     let after = evaluate(&agent);
-    let last = stats.last().unwrap();
-    eprintln!("return {before:.2} -> {after:.2}; last update {last:?}");
+    let (rows, _) = s2v_learn::record::read_metrics(dir.path()).unwrap();
+    eprintln!(
+        "return {before:.2} -> {after:.2}; {} updates",
+        summary.updates
+    );
     assert!(
-        stats
-            .iter()
-            .all(|s| s.policy_loss.is_finite() && s.value_loss.is_finite()),
+        rows.iter()
+            .all(|r| r.policy_loss.is_some_and(f64::is_finite)
+                && r.value_loss.is_some_and(f64::is_finite)),
         "non-finite losses"
     );
     // Standing still (the initial mean is ≈ 0) returns about −13, moving straight to the goal
@@ -413,7 +451,7 @@ fn normaliser_statistics_restore_exactly_through_a_safetensors_file() {
     tch::set_num_threads(1);
     tch::manual_seed(1);
     let mut agent = PpoAgent::new(&shape(), &toy_params(), 7, Device::Cpu);
-    train(&mut agent, 2, 3);
+    train_directly(&mut agent, 2, 3);
     let rms = agent.obs_rms.clone().unwrap();
     assert!(rms.count > 100.0, "statistics were not updated");
 
@@ -456,7 +494,7 @@ fn a_restored_agent_updates_exactly_like_the_original() {
     tch::set_num_threads(1);
     tch::manual_seed(2);
     let mut agent = PpoAgent::new(&shape(), &toy_params(), 5, Device::Cpu);
-    train(&mut agent, 3, 4);
+    train_directly(&mut agent, 3, 4);
     // One more rollout, collected once, then updated by the original and by a copy restored
     // from a snapshot taken before the update (a fresh agent built from another seed).
     let mut envs = VecEnv::new(reach_factory(), 16, 1, 9).unwrap();

@@ -1,0 +1,229 @@
+//! Stage 1 by PPO: the state teacher over many parallel envs, as an [`Algorithm`] of the shared
+//! run loop. The maths is [`crate::ppo`]; this file is the collection rule: act on every env,
+//! record the transitions into a rollout, and after `ppo.rollout_steps` vectorised steps run
+//! the minibatch epochs on it (learning rate annealed over the run's env-step budget when
+//! `ppo.anneal_lr`).
+//!
+//! A checkpoint must fall between rollouts (the rollout itself is not saved), so
+//! `run.checkpoint_every` must be a multiple of one rollout's env steps
+//! (`num_envs × rollout_steps × action_repeat`); the config says so when it is not. A run
+//! stopped by a signal mid-rollout resumes with a fresh rollout.
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use tch::Tensor;
+
+use s2v_envs::{BatchStep, EnvFactory};
+
+use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
+use crate::config::{ConfigError, EvalConfig, RunConfig};
+use crate::ppo::{PpoAct, PpoAgent, PpoParams, RolloutBuilder};
+use crate::record::{Method, MetricsRow};
+use crate::run_loop::{
+    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+};
+use crate::sac::AgentShape;
+use crate::toml_config::TomlConfig;
+
+/// The state envs PPO trains on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PpoEnvConfig {
+    /// Agent action repeat (1 = the suite's own control step).
+    pub action_repeat: usize,
+}
+
+/// Every hyperparameter of a PPO teacher run (the env count is `ppo.num_envs`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PpoConfig {
+    pub task: String,
+    pub run: RunConfig,
+    pub env: PpoEnvConfig,
+    pub ppo: PpoParams,
+    pub eval: EvalConfig,
+}
+
+impl PpoConfig {
+    /// Env steps in one rollout.
+    pub fn rollout_env_steps(&self) -> u64 {
+        (self.ppo.num_envs * self.ppo.rollout_steps * self.env.action_repeat) as u64
+    }
+}
+
+impl TomlConfig for PpoConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.run.validate()?;
+        self.eval.validate()?;
+        self.ppo.validate()?;
+        if self.env.action_repeat == 0 {
+            return Err(ConfigError::Invalid(
+                "env.action_repeat must be at least 1".into(),
+            ));
+        }
+        let rollout = self.rollout_env_steps();
+        if self.run.checkpoint_every % rollout != 0 {
+            return Err(ConfigError::Invalid(format!(
+                "run.checkpoint_every = {} is not a multiple of one rollout ({} env steps = \
+                 ppo.num_envs {} x ppo.rollout_steps {} x env.action_repeat {}); a checkpoint \
+                 must fall between rollouts",
+                self.run.checkpoint_every,
+                rollout,
+                self.ppo.num_envs,
+                self.ppo.rollout_steps,
+                self.env.action_repeat
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl TrainConfig for PpoConfig {
+    const METHOD: Method = Method::Ppo;
+    crate::config_accessors!();
+    fn num_envs(&self) -> usize {
+        self.ppo.num_envs
+    }
+    fn action_repeat(&self) -> usize {
+        self.env.action_repeat
+    }
+    fn factory(&self) -> EnvFactory {
+        crate::train::registry_factory(&self.task, self.env.action_repeat)
+    }
+}
+
+/// The losses of the last update, for metrics rows (and checkpoints).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Losses {
+    policy_loss: f64,
+    value_loss: f64,
+    entropy: f64,
+    approx_kl: f64,
+    clip_fraction: f64,
+}
+
+/// The PPO teacher: agent, the rollout being collected, the last losses.
+pub struct PpoTeacher {
+    pub agent: PpoAgent,
+    cfg: PpoConfig,
+    rollout: RolloutBuilder,
+    pending: Option<PpoAct>,
+    /// The states the next action is taken on (they close a finished rollout).
+    next_states: Vec<f32>,
+    last: Losses,
+}
+
+impl PpoTeacher {
+    fn states(&self, flat: &[f32]) -> Tensor {
+        let d = self.agent.obs_dim() as i64;
+        Tensor::from_slice(flat).reshape([flat.len() as i64 / d, d])
+    }
+}
+
+impl Algorithm for PpoTeacher {
+    type Config = PpoConfig;
+    const KIND: CheckpointKind = CheckpointKind::PpoTeacher;
+
+    fn build(cfg: &PpoConfig, ctx: &BuildCtx) -> Result<Self> {
+        let shape = AgentShape {
+            obs_dim: ctx.spec.state_dim,
+            action_low: ctx.spec.action_low.clone(),
+            action_high: ctx.spec.action_high.clone(),
+        };
+        Ok(Self {
+            agent: PpoAgent::new(&shape, &cfg.ppo, cfg.run.seed, ctx.device),
+            cfg: cfg.clone(),
+            rollout: RolloutBuilder::default(),
+            pending: None,
+            next_states: Vec::new(),
+            last: Losses::default(),
+        })
+    }
+
+    fn act(&mut self, obs: &BatchStep, _: &StepCtx) -> Result<Vec<f64>> {
+        let act = self.agent.act(&self.states(&obs.states));
+        let actions = act.env_action.clone();
+        self.pending = Some(act);
+        Ok(actions)
+    }
+
+    fn observe(
+        &mut self,
+        _obs: &BatchStep,
+        _a: &[f64],
+        next: &BatchStep,
+        _: &StepCtx,
+    ) -> Result<()> {
+        let act = self.pending.take().expect("act before observe");
+        self.agent.record(&mut self.rollout, &act, next);
+        self.next_states.clone_from(&next.states);
+        Ok(())
+    }
+
+    fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
+        if self.rollout.len() < self.cfg.ppo.rollout_steps {
+            return Ok(0);
+        }
+        let rollout = std::mem::take(&mut self.rollout);
+        let rollout = self.agent.finish(rollout, &self.states(&self.next_states));
+        let fraction = ctx.env_steps as f64 / self.cfg.run.total_env_steps.max(1) as f64;
+        self.agent.anneal_lr(fraction);
+        let s = self.agent.update(&rollout);
+        for (name, v) in [("policy loss", s.policy_loss), ("value loss", s.value_loss)] {
+            anyhow::ensure!(
+                v.is_finite(),
+                "PPO {name} is {v} at env step {}",
+                ctx.env_steps
+            );
+        }
+        self.last = Losses {
+            policy_loss: s.policy_loss,
+            value_loss: s.value_loss,
+            entropy: s.entropy,
+            approx_kl: s.approx_kl,
+            clip_fraction: s.clip_fraction,
+        };
+        Ok(s.minibatches as u64)
+    }
+
+    fn eval_action(&self, obs: &BatchStep) -> Tensor {
+        self.agent.deterministic(&self.states(&obs.states))
+    }
+
+    fn fill_row(&mut self, row: &mut MetricsRow) {
+        let l = &self.last;
+        row.policy_loss = Some(l.policy_loss);
+        row.value_loss = Some(l.value_loss);
+        row.entropy = Some(l.entropy);
+        row.approx_kl = Some(l.approx_kl);
+        row.clip_fraction = Some(l.clip_fraction);
+    }
+
+    fn policy_spec(&self) -> PolicySpec {
+        PolicySpec::StatePpo {
+            params: serde_json::to_value(&self.cfg.ppo).expect("serialisable"),
+        }
+    }
+
+    fn save(&self, _save_replay: bool) -> AlgoState {
+        AlgoState {
+            tensors: self.agent.state_tensors(),
+            replay: None,
+            state: serde_json::to_value(self.last).expect("serialisable"),
+        }
+    }
+
+    fn restore(&mut self, loaded: &Loaded, state: &serde_json::Value) -> Result<()> {
+        self.agent
+            .load_state(&|n, s| loaded.get(n, s))
+            .map_err(|r| loaded.corrupt(r))?;
+        self.last = serde_json::from_value(state.clone())?;
+        Ok(())
+    }
+}
+
+/// Trains a state PPO teacher: `run_loop::run::<PpoTeacher>`.
+pub fn train_ppo(opts: RunOptions<PpoConfig>) -> Result<RunSummary> {
+    Ok(crate::run_loop::run::<PpoTeacher>(opts)?.0)
+}
