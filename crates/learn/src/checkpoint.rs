@@ -570,7 +570,7 @@ pub struct StatePolicy {
 }
 
 enum StateNet {
-    Sac(PolicyCheckpoint),
+    Sac(Box<PolicyCheckpoint>),
     Ppo(Box<crate::ppo::PpoAgent>),
 }
 
@@ -584,7 +584,7 @@ impl StatePolicy {
                 Ok(Self {
                     sidecar: p.sidecar.clone(),
                     path: p.path.clone(),
-                    policy: StateNet::Sac(p),
+                    policy: StateNet::Sac(Box::new(p)),
                 })
             }
             CheckpointKind::PpoTeacher => {

@@ -62,7 +62,7 @@ impl TomlConfig for PpoConfig {
             ));
         }
         let rollout = self.rollout_env_steps();
-        if self.run.checkpoint_every % rollout != 0 {
+        if !self.run.checkpoint_every.is_multiple_of(rollout) {
             return Err(ConfigError::Invalid(format!(
                 "run.checkpoint_every = {} is not a multiple of one rollout ({} env steps = \
                  ppo.num_envs {} x ppo.rollout_steps {} x env.action_repeat {}); a checkpoint \

@@ -606,13 +606,13 @@ macro_rules! maniskill_tasks {
 maniskill_tasks! {
     "pick-cube" [v0, v1] mobile: false,
         build: |id, v, o| boxed(pick_cube::PickCube::new(), id, v, o),
-        script: Some(|| Box::new(scripted::PickCubeScript::default()));
+        script: Some(|| Box::new(scripted::PickCubeScript));
     "stack-cube" [v0, v1] mobile: false,
         build: |id, v, o| boxed(stack_cube::StackCube::new(), id, v, o),
-        script: Some(|| Box::new(scripted::StackCubeScript::default()));
+        script: Some(|| Box::new(scripted::StackCubeScript));
     "peg-insertion-side" [v0, v1] mobile: false,
         build: |id, v, o| boxed(peg_insertion_side::PegInsertionSide::new(), id, v, o),
-        script: Some(|| Box::new(scripted::PegInsertionScript::default()));
+        script: Some(|| Box::new(scripted::PegInsertionScript));
     "pick-single" [v0, v1] mobile: false,
         build: stand_ins::pick_single,
         script: Some(|| Box::new(pick_single::PickSingleScript::new(38)));
