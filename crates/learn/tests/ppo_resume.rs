@@ -70,7 +70,12 @@ fn strip_timing(mut v: MetricsRow) -> MetricsRow {
 }
 
 fn rows(dir: &std::path::Path) -> Vec<MetricsRow> {
-    read_metrics(dir).unwrap().0.into_iter().map(strip_timing).collect()
+    read_metrics(dir)
+        .unwrap()
+        .0
+        .into_iter()
+        .map(strip_timing)
+        .collect()
 }
 
 #[test]
@@ -86,7 +91,10 @@ fn a_resumed_ppo_run_reproduces_the_uninterrupted_one() {
     run_loop::run::<PpoTeacher>(RunOptions::resume(split.path())).unwrap();
     let (a, b) = (rows(full.path()), rows(split.path()));
     assert!(a.len() >= 10 && a.iter().any(|r| r.eval_return.is_some()));
-    assert_eq!(a, b, "resumed PPO metrics differ from the uninterrupted run");
+    assert_eq!(
+        a, b,
+        "resumed PPO metrics differ from the uninterrupted run"
+    );
 }
 
 #[test]
@@ -96,5 +104,8 @@ fn a_checkpoint_between_rollouts_is_required() {
     let err = s2v_learn::toml_config::TomlConfig::validate(&cfg)
         .unwrap_err()
         .to_string();
-    assert!(err.contains("run.checkpoint_every = 500") && err.contains("512"), "{err}");
+    assert!(
+        err.contains("run.checkpoint_every = 500") && err.contains("512"),
+        "{err}"
+    );
 }
