@@ -318,7 +318,7 @@ fn a_checkpoint_of_the_wrong_kind_says_what_it_is() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("is an AAC actor (visual policy), not a state SAC teacher"),
+        err.contains("is an AAC actor (visual policy), not a state teacher (SAC or PPO)"),
         "{err}"
     );
     assert!(

@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
-use s2v_envs::{BatchStep, EnvFactory, TaskSpec};
+use s2v_envs::{BatchStep, TaskSpec};
 
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig, SacParams};
@@ -123,18 +123,7 @@ impl TomlConfig for AacConfig {
 impl TrainConfig for AacConfig {
     const METHOD: Method = Method::Aac;
     crate::config_accessors!();
-    fn num_envs(&self) -> usize {
-        self.env.num_envs
-    }
-    fn action_repeat(&self) -> usize {
-        self.env.pixels.action_repeat
-    }
-    fn factory(&self) -> EnvFactory {
-        self.env.pixels.factory(&self.task)
-    }
-    fn visual_preset(&self) -> Option<String> {
-        Some(self.env.pixels.preset.as_str().to_string())
-    }
+    crate::visual_env_accessors!();
 }
 
 /// AAC's actor: a visual policy whose head outputs the tanh-Gaussian's mean and log-std.
@@ -369,13 +358,7 @@ impl Algorithm for Aac {
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
-        let s = &self.last;
-        row.critic_loss = Some(s.critic_loss);
-        row.actor_loss = Some(s.actor_loss);
-        row.alpha_loss = Some(s.alpha_loss);
-        row.alpha = Some(s.alpha);
-        row.entropy = Some(s.entropy);
-        row.q_mean = Some(s.q_mean);
+        self.last.fill_row(row);
     }
 
     fn policy_spec(&self) -> PolicySpec {

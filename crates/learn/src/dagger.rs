@@ -30,7 +30,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
-use s2v_envs::{BatchStep, EnvFactory, TaskSpec};
+use s2v_envs::{BatchStep, TaskSpec};
 
 use crate::adam::Adam;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec, StatePolicy};
@@ -167,18 +167,7 @@ impl TomlConfig for DaggerConfig {
 impl TrainConfig for DaggerConfig {
     const METHOD: Method = Method::Dagger;
     crate::config_accessors!();
-    fn num_envs(&self) -> usize {
-        self.env.num_envs
-    }
-    fn action_repeat(&self) -> usize {
-        self.env.pixels.action_repeat
-    }
-    fn factory(&self) -> EnvFactory {
-        self.env.pixels.factory(&self.task)
-    }
-    fn visual_preset(&self) -> Option<String> {
-        Some(self.env.pixels.preset.as_str().to_string())
-    }
+    crate::visual_env_accessors!();
 }
 
 /// What labels the student's states: a stage-1 state policy's deterministic action (SAC or

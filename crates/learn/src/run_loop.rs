@@ -74,6 +74,26 @@ macro_rules! config_accessors {
     };
 }
 
+/// The env accessors of a visual learner's config (an `env: VisualEnvConfig` field): DAgger's
+/// and AAC's (use inside `impl TrainConfig for ...`).
+#[macro_export]
+macro_rules! visual_env_accessors {
+    () => {
+        fn num_envs(&self) -> usize {
+            self.env.num_envs
+        }
+        fn action_repeat(&self) -> usize {
+            self.env.pixels.action_repeat
+        }
+        fn factory(&self) -> s2v_envs::EnvFactory {
+            self.env.pixels.factory(&self.task)
+        }
+        fn visual_preset(&self) -> Option<String> {
+            Some(self.env.pixels.preset.as_str().to_string())
+        }
+    };
+}
+
 /// What every trainer's config tells the loop.
 pub trait TrainConfig: TomlConfig + Clone {
     const METHOD: Method;

@@ -101,6 +101,18 @@ pub struct UpdateStats {
     pub q_mean: f64,
 }
 
+impl UpdateStats {
+    /// SAC's losses into a metrics row (the teacher's and AAC's rows alike).
+    pub fn fill_row(&self, row: &mut crate::record::MetricsRow) {
+        row.critic_loss = Some(self.critic_loss);
+        row.actor_loss = Some(self.actor_loss);
+        row.alpha_loss = Some(self.alpha_loss);
+        row.alpha = Some(self.alpha);
+        row.entropy = Some(self.entropy);
+        row.q_mean = Some(self.q_mean);
+    }
+}
+
 impl SacAgent<GaussianActor> {
     /// A state SAC agent (stage-1 teacher) for `shape` with `cfg`'s networks.
     pub fn new(shape: &AgentShape, cfg: &SacConfig, device: Device) -> Self {

@@ -183,13 +183,7 @@ impl Algorithm for SacTeacher {
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
-        let s = &self.last;
-        row.critic_loss = Some(s.critic_loss);
-        row.actor_loss = Some(s.actor_loss);
-        row.alpha_loss = Some(s.alpha_loss);
-        row.alpha = Some(s.alpha);
-        row.entropy = Some(s.entropy);
-        row.q_mean = Some(s.q_mean);
+        self.last.fill_row(row);
     }
 
     fn policy_spec(&self) -> PolicySpec {
