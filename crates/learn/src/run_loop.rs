@@ -510,6 +510,7 @@ where
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
     let mut interrupted = None;
     let mut finished = r.budget_spent(p.env_steps, wall_now());
+    let (mut last_train_return, mut last_losses) = (None, Vec::new());
 
     while !finished {
         // Act, step every env, observe.
@@ -580,17 +581,22 @@ where
             run.log(&row)?;
             tb.add_scalars(steps, unix_now(), &tensorboard_scalars(&row))
                 .with_context(|| format!("writing {}", tb.path().display()))?;
-            progress.update(&ProgressLine {
-                env_steps: steps,
-                updates: p.updates,
-                wall_s: p.timers.wall,
-                train_return: row.train_return,
-                eval_return: p.last_eval.as_ref().map(|e| e.mean_return),
-                eval_success: p.last_eval.as_ref().map(|e| e.success_rate),
-                losses: row.losses(),
-            });
+            if row.train_return.is_some() {
+                last_train_return = row.train_return;
+            }
+            last_losses = row.losses();
             advance(&mut p.next_log_at, steps, r.log_every);
         }
+        // Every iteration: the bar moves; plain lines keep their own `log_every` cadence.
+        progress.update(&ProgressLine {
+            env_steps: steps,
+            updates: p.updates,
+            wall_s: wall_now(),
+            train_return: last_train_return,
+            eval_return: p.last_eval.as_ref().map(|e| e.mean_return),
+            eval_success: p.last_eval.as_ref().map(|e| e.success_rate),
+            losses: last_losses.clone(),
+        });
         if steps >= p.next_ckpt_at || finished || stopping {
             let t = Instant::now();
             advance(&mut p.next_ckpt_at, steps, r.checkpoint_every);
