@@ -106,7 +106,23 @@ pub fn load_run(dir: &Path) -> Result<RunRecord> {
 }
 
 /// Every run directory (a folder with `meta.json` and `metrics.jsonl`) under `root`.
+///
+/// A run without a single evaluation point (killed before its first evaluation, or whose only
+/// rows were cut short) is incomplete: it is left out, and a warning on stderr names it, so a
+/// report never averages in a run it cannot place (no "NaN [n=0]" rows).
 pub fn find_runs(root: &Path) -> Result<Vec<RunRecord>> {
+    let (complete, incomplete) = scan_runs(root)?;
+    for r in &incomplete {
+        eprintln!(
+            "warning: {} has no evaluation rows yet; left out as incomplete",
+            s2v_learn::record::metrics_path(&r.path).display()
+        );
+    }
+    Ok(complete)
+}
+
+/// Every run under `root`, split into those with evaluation points and the incomplete rest.
+pub fn scan_runs(root: &Path) -> Result<(Vec<RunRecord>, Vec<RunRecord>)> {
     let mut out = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
@@ -127,5 +143,5 @@ pub fn find_runs(root: &Path) -> Result<Vec<RunRecord>> {
         }
     }
     out.sort_by(|a, b| (&a.task, a.method, a.seed).cmp(&(&b.task, b.method, b.seed)));
-    Ok(out)
+    Ok(out.into_iter().partition(|r| !r.curve.is_empty()))
 }

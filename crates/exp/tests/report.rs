@@ -303,3 +303,54 @@ fn empty_folder_is_a_clear_error() {
     .unwrap_err();
     assert!(err.to_string().contains("no run directories"), "{err}");
 }
+
+#[test]
+fn a_cut_or_empty_run_is_left_out_as_incomplete() {
+    let root = tempfile::tempdir().unwrap();
+    let r = root.path();
+    for seed in 0..2 {
+        write_run(
+            &r.join(format!("sac/seed{seed}")),
+            "sac",
+            "dmc/cartpole-swingup",
+            false,
+            seed,
+            10_000,
+            800.0,
+            None,
+        );
+    }
+    // Seed 1's last line is cut mid-write: its earlier rows still count.
+    let m = r.join("sac/seed1/metrics.jsonl");
+    let text = std::fs::read_to_string(&m).unwrap();
+    let keep = text.trim_end().len() - 20;
+    std::fs::write(&m, &text[..keep]).unwrap();
+    // Seed 2 has only a cut line: no row to place, so it is incomplete.
+    write_run(
+        &r.join("sac/seed2"),
+        "sac",
+        "dmc/cartpole-swingup",
+        false,
+        2,
+        10_000,
+        800.0,
+        None,
+    );
+    let m2 = r.join("sac/seed2/metrics.jsonl");
+    let first = std::fs::read_to_string(&m2).unwrap();
+    std::fs::write(&m2, &first[..40]).unwrap();
+    let (complete, incomplete) = s2v_exp::runs::scan_runs(r).unwrap();
+    assert_eq!(
+        complete.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        vec![0, 1]
+    );
+    assert_eq!(
+        complete[1].curve.len(),
+        20,
+        "the cut line is the only one left out"
+    );
+    assert_eq!(incomplete.len(), 1);
+    assert_eq!(incomplete[0].seed, 2);
+    let summary = write_report(r, &r.join("report"), &ReportOptions::default()).unwrap();
+    assert_eq!(summary.runs, 2);
+}

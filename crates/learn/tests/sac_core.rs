@@ -335,3 +335,53 @@ fn a_wall_clock_budget_ends_the_run_like_its_step_budget() {
         .to_string()
         .contains("max_wall_s"));
 }
+
+#[test]
+fn nan_weights_and_paths_outside_the_checkpoint_folder_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (agent, cfg) = saved_agent(dir.path(), "test/two-state");
+    // A sidecar that points its weights outside its own folder.
+    let side = dir.path().join("latest.json");
+    let text = std::fs::read_to_string(&side).unwrap();
+    let weights = PolicyCheckpoint::load(dir.path(), Device::Cpu)
+        .unwrap()
+        .sidecar
+        .weights;
+    std::fs::write(&side, text.replace(&weights, &format!("../{weights}"))).unwrap();
+    let err = PolicyCheckpoint::load(dir.path(), Device::Cpu)
+        .err()
+        .expect("must fail")
+        .to_string();
+    assert!(err.contains("not a plain file name"), "{err}");
+
+    // NaN weights: refused with the file and the tensor.
+    let nan = tempfile::tempdir().unwrap();
+    let mut tensors = agent.state_tensors();
+    let (name, t) = tensors
+        .iter_mut()
+        .find(|(n, _)| n.starts_with("actor."))
+        .unwrap();
+    let bad = t.detach().copy();
+    let _ = bad.get(0).fill_(f64::NAN);
+    *t = bad;
+    let name = name.clone();
+    let spec = two_state_spec("test/two-state");
+    let mut sidecar = Sidecar::new(
+        CheckpointKind::SacTeacher,
+        &spec,
+        1,
+        PolicySpec::StateSac {
+            network: cfg.network.clone(),
+        },
+    );
+    sidecar.env_steps = 1;
+    checkpoint::write(nan.path(), sidecar, &tensors, None).unwrap();
+    let err = PolicyCheckpoint::load(nan.path(), Device::Cpu)
+        .err()
+        .expect("must fail")
+        .to_string();
+    assert!(
+        err.contains(&name) && err.contains("NaN") && err.contains("ckpt-1.safetensors"),
+        "{err}"
+    );
+}

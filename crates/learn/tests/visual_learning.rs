@@ -287,3 +287,21 @@ fn aac_critic_sees_states_actor_sees_pixels_and_training_runs() {
     assert_eq!(a.size(), vec![1, 1]);
     let _ = SacConfig::defaults(TASK);
 }
+
+#[test]
+fn the_last_round_is_cut_to_the_budget() {
+    let tmp = tempfile::tempdir().unwrap();
+    let task = spec();
+    let teacher = write_teacher(&tmp.path().join("teacher"), &task);
+    // Rounds of 2,000 env steps and a budget of 256: one shortened round, 256 env steps.
+    let mut cfg = tiny_dagger(&task, 256);
+    cfg.dagger.n_collect = 2000;
+    let out = tmp.path().join("short");
+    let (s, stats) =
+        train_dagger(RunOptions::new(with_teacher(cfg, &teacher), out.clone())).unwrap();
+    assert_eq!(s.env_steps, 256);
+    assert_eq!(stats.rounds, 1);
+    let r = rounds(&out);
+    assert_eq!(r.len(), 1);
+    assert_eq!(r[0]["env_steps"], 256);
+}
