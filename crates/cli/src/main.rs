@@ -57,7 +57,9 @@ fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("S2V_LOG")
-                .unwrap_or_else(|_| "info".into()),
+                // usvg (the PDF export's SVG parser) warns about the zero-width bars of empty
+                // phases, which it drops as intended.
+                .unwrap_or_else(|_| "info,usvg=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();
