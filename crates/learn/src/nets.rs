@@ -213,6 +213,14 @@ pub fn init_rng(seed: u64, tag: &str) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed ^ tag_hash)
 }
 
+/// Half-width and centre of each action dimension: `y ∈ [-1, 1]` maps to `y · scale + offset`.
+pub fn bounds_scale_offset(low: &[f64], high: &[f64]) -> (Vec<f32>, Vec<f32>) {
+    low.iter()
+        .zip(high)
+        .map(|(l, h)| (((h - l) / 2.0) as f32, ((h + l) / 2.0) as f32))
+        .unzip()
+}
+
 /// The tanh-squashed Gaussian on a network's `[mean, raw log-std]` output, scaled to the
 /// action bounds. The log-std is squashed into `[log_std_min, log_std_max]` by a tanh, as in
 /// the paper's code. Shared by the state actor and AAC's pixel actor (one SAC).
@@ -227,16 +235,7 @@ pub struct SquashedGaussian {
 
 impl SquashedGaussian {
     pub fn new(low: &[f64], high: &[f64], log_std_bounds: (f64, f64), device: Device) -> Self {
-        let scale: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h - l) / 2.0) as f32)
-            .collect();
-        let offset: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h + l) / 2.0) as f32)
-            .collect();
+        let (scale, offset) = bounds_scale_offset(low, high);
         Self {
             action_dim: low.len() as i64,
             log_scale_sum: scale.iter().map(|s| (*s as f64).ln()).sum(),

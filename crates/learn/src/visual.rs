@@ -206,16 +206,7 @@ impl VisualPolicy {
             &mut rng,
             device,
         );
-        let scale: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h - l) / 2.0) as f32)
-            .collect();
-        let offset: Vec<f32> = low
-            .iter()
-            .zip(high)
-            .map(|(l, h)| ((h + l) / 2.0) as f32)
-            .collect();
+        let (scale, offset) = crate::nets::bounds_scale_offset(low, high);
         Ok(Self {
             encoder,
             head,
