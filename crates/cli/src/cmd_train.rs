@@ -53,9 +53,11 @@ pub struct SacArgs {
     /// --resume only `run.total_env_steps=N` (extends the run's budget; recorded).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Run directory (default: runs/<sac|dagger|aac>/<task>/seed<N>).
+    /// Run directory (default: runs/<sac|ppo|dagger|aac>/<task>/seed<N>).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Run seed (training envs, networks, sampling; see the seeding rule in run_loop.rs);
+    /// default: the preset's, 0.
     #[arg(long)]
     seed: Option<u64>,
     /// Continue the run in this directory from its latest checkpoint (its own config is used).
