@@ -31,7 +31,7 @@ pub struct Args {
     preset: VisualPreset,
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
-    /// `cpu`, `cuda` or `cuda:N`.
+    /// `cpu`, `cuda`, `cuda:N` or `auto`.
     #[arg(long, default_value = "cpu")]
     device: String,
     #[arg(long, default_value_t = 0)]

@@ -384,3 +384,43 @@ fn a_ppo_run_is_a_teacher_dagger_accepts() {
     assert_eq!(t.method, Some(s2v_learn::record::Method::Ppo));
     assert_eq!(t.env_steps, r.last().unwrap().env_steps);
 }
+
+#[test]
+fn cuda_that_is_not_usable_is_an_error_not_a_cpu_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cuda");
+    let mut c = s2v();
+    c.args(["train", "sac", "--task", TASK, "--out"]).arg(&out);
+    let mut sets = tiny_sac(160);
+    sets.push("run.device=cuda".into());
+    with_sets(&mut c, &sets);
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    // This test machine has no usable CUDA (no GPU, no CUDA libraries); where one is usable
+    // the run must say so in its meta.json instead.
+    if o.status.success() {
+        let meta = s2v_learn::record::RunMeta::read(&out).unwrap();
+        assert!(
+            meta.runtime["device"].as_str().unwrap().starts_with("cuda"),
+            "{err}"
+        );
+        return;
+    }
+    assert!(err.contains("CUDA is not usable here"), "{err}");
+    assert!(err.contains("run.device=cpu"), "names the way out: {err}");
+    assert!(
+        !out.exists(),
+        "no run directory for a run that cannot start"
+    );
+    // `auto` is the documented choice that may take the CPU: it runs and records it.
+    let auto = tmp.path().join("auto");
+    let mut c = s2v();
+    c.args(["train", "sac", "--task", TASK, "--out"]).arg(&auto);
+    let mut sets = tiny_sac(160);
+    sets.push("run.device=auto".into());
+    with_sets(&mut c, &sets);
+    run_ok(&mut c);
+    let meta = s2v_learn::record::RunMeta::read(&auto).unwrap();
+    assert_eq!(meta.runtime["device"], "cpu");
+    assert_eq!(meta.runtime["requested"], "auto");
+}

@@ -49,7 +49,8 @@ pub struct RunConfig {
     /// complete but, unlike a step budget, not reproducible in length.
     #[serde(default)]
     pub max_wall_s: f64,
-    /// `cpu`, `cuda` or `cuda:N`; CUDA falls back to the CPU with a message when absent.
+    /// `cpu`, `cuda`, `cuda:N` (an error when CUDA is not usable) or `auto` (CUDA when usable,
+    /// else the CPU, said in the log and `meta.json`).
     pub device: String,
     /// libtorch intra-op threads; 0 = all cores.
     pub threads: usize,

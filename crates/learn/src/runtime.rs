@@ -1,4 +1,5 @@
-//! Where and how tensors run: device selection with a clear CPU fallback, the intra-op thread
+//! Where and how tensors run: device selection (an explicit CUDA request that cannot be met is an
+//! error, never a silent CPU run; only `auto` may choose the CPU, and says so), the intra-op thread
 //! count, and the library versions recorded in every run and checkpoint.
 //!
 //! Thread rule (chosen by measurement, see [`DEFAULT_TORCH_THREADS`] and
@@ -58,10 +59,13 @@ pub fn parse_device(name: &str) -> Result<DeviceRequest, String> {
     let name = name.trim();
     match name {
         "cpu" => Ok(DeviceRequest::Cpu),
+        "auto" => Ok(DeviceRequest::Auto),
         "cuda" => Ok(DeviceRequest::Cuda(0)),
         _ => match name.strip_prefix("cuda:").map(str::parse::<usize>) {
             Some(Ok(n)) => Ok(DeviceRequest::Cuda(n)),
-            _ => Err(format!("unknown device '{name}'; use cpu, cuda or cuda:N")),
+            _ => Err(format!(
+                "unknown device '{name}'; use cpu, cuda, cuda:N or auto"
+            )),
         },
     }
 }
@@ -70,6 +74,8 @@ pub fn parse_device(name: &str) -> Result<DeviceRequest, String> {
 pub enum DeviceRequest {
     Cpu,
     Cuda(usize),
+    /// CUDA device 0 when usable, else the CPU (said on stderr and in `meta.json`).
+    Auto,
 }
 
 /// Default torch intra-op threads (`run.threads = 0`): 1. Measured on the 2-core machine
@@ -114,42 +120,30 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
     tch::set_num_threads(threads as i32);
     let (torch_device, fallback) = match parse_device(device)? {
         DeviceRequest::Cpu => (Device::Cpu, None),
-        DeviceRequest::Cuda(n) => {
-            let loaded = load_torch_cuda();
-            let count = if loaded.is_ok() {
-                tch::Cuda::device_count()
-            } else {
-                0
-            };
-            if tch::Cuda::is_available() && (n as i64) < count {
-                (Device::Cuda(n), None)
-            } else if let Err(why) = loaded {
-                (
-                    Device::Cpu,
-                    Some(format!(
-                        "device {device} requested but libtorch's CUDA part does not load \
-                         ({why}); install torch's nvidia-* libraries to use a GPU; running on \
-                         the CPU"
-                    )),
-                )
-            } else if count == 0 {
-                (
-                    Device::Cpu,
-                    Some(format!(
-                        "device {device} requested but libtorch sees no CUDA GPU; running on \
-                         the CPU"
-                    )),
-                )
-            } else {
-                (
-                    Device::Cpu,
-                    Some(format!(
-                        "device {device} requested but only {count} CUDA device(s) exist; \
-                         running on the CPU"
-                    )),
-                )
+        // An explicit CUDA request never falls back: a CPU run on a GPU node would be
+        // silently wrong (and slow).
+        DeviceRequest::Cuda(n) => match cuda_usable(n) {
+            Ok(()) => (Device::Cuda(n), None),
+            Err(why) => {
+                return Err(format!(
+                    "run.device={device}: CUDA is not usable here: {why}. A GPU run needs an \
+                     NVIDIA GPU and the CUDA libraries libtorch links against (the nvidia-* \
+                     wheels the torch==2.13.0 wheel declares: cuBLAS, cuDNN, cuSPARSE, NCCL, \
+                     ...) next to .deps/torch/lib; use run.device=cpu, or run.device=auto to \
+                     take a GPU only where one is usable"
+                ))
             }
-        }
+        },
+        // `auto` is the one documented choice that may land on the CPU; it says so.
+        DeviceRequest::Auto => match cuda_usable(0) {
+            Ok(()) => (Device::Cuda(0), None),
+            Err(why) => (
+                Device::Cpu,
+                Some(format!(
+                    "run.device=auto: no usable CUDA ({why}); using the CPU"
+                )),
+            ),
+        },
     };
     let name = match torch_device {
         Device::Cuda(n) => format!("cuda:{n}"),
@@ -162,6 +156,21 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
         fallback,
         torch_device,
     })
+}
+
+/// Whether CUDA device `n` can run tensors, or why not.
+fn cuda_usable(n: usize) -> Result<(), String> {
+    load_torch_cuda().map_err(|why| format!("libtorch's CUDA part does not load ({why})"))?;
+    let count = tch::Cuda::device_count();
+    if !tch::Cuda::is_available() || count == 0 {
+        return Err("libtorch sees no CUDA GPU".into());
+    }
+    if n as i64 >= count {
+        return Err(format!(
+            "only {count} CUDA device(s) exist, cuda:{n} was asked"
+        ));
+    }
+    Ok(())
 }
 
 /// The binaries link only `libtorch_cpu` (the linker drops the unused `libtorch_cuda`), so the
