@@ -25,7 +25,7 @@ use crate::image_replay::{ImageBatch, ImageReplay};
 use crate::nets::{ActionSample, Activation, MlpConfig, Params, SquashedGaussian, TwinCritic};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::run_loop::{
-    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+    AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
 use crate::toml_config::TomlConfig;
@@ -237,7 +237,8 @@ pub struct Aac {
 #[serde(deny_unknown_fields)]
 struct AacState {
     next_burst_at: u64,
-    rng_word_pos: String,
+    /// The sampling RNG's position.
+    rng: RngPosition,
     last: UpdateStats,
 }
 
@@ -375,7 +376,7 @@ impl Algorithm for Aac {
             replay: None,
             state: serde_json::to_value(AacState {
                 next_burst_at: self.next_burst_at,
-                rng_word_pos: self.rng.get_word_pos().to_string(),
+                rng: RngPosition::of(&self.rng),
                 last: self.last,
             })
             .expect("serialisable"),
@@ -388,11 +389,7 @@ impl Algorithm for Aac {
             .map_err(|r| loaded.corrupt(r))?;
         let s: AacState = serde_json::from_value(state.clone())?;
         self.next_burst_at = s.next_burst_at;
-        self.rng.set_word_pos(
-            s.rng_word_pos
-                .parse()
-                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
-        );
+        s.rng.restore(&mut self.rng)?;
         self.last = s.last;
         Ok(())
     }

@@ -40,7 +40,7 @@ use crate::image_replay::ImageReplay;
 use crate::nets::{Activation, MlpConfig};
 use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
 use crate::run_loop::{
-    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+    AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::toml_config::TomlConfig;
 use crate::visual::{
@@ -254,8 +254,8 @@ pub struct DaggerStats {
     pub last_bc_loss: f64,
     fraction_sum: f64,
     trained_rounds: u64,
-    /// ChaCha8 word position of the sampling RNG (decimal: it is a u128).
-    rng_word_pos: String,
+    /// The sampling RNG's position.
+    rng: RngPosition,
     /// The teacher's env steps when the run started (a resumed run checks it is the same).
     teacher_env_steps: u64,
 }
@@ -487,7 +487,7 @@ impl Algorithm for Dagger {
             .collect();
         tensors.extend(self.opt.state("opt"));
         let mut stats = self.stats.clone();
-        stats.rng_word_pos = self.rng.get_word_pos().to_string();
+        stats.rng = RngPosition::of(&self.rng);
         AlgoState {
             tensors,
             replay: None,
@@ -519,13 +519,7 @@ impl Algorithm for Dagger {
         self.opt
             .load_state("opt", &|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;
-        self.rng.set_word_pos(
-            saved
-                .stats
-                .rng_word_pos
-                .parse()
-                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
-        );
+        saved.stats.rng.restore(&mut self.rng)?;
         self.stats = saved.stats;
         self.collected = saved.collected;
         // Rounds after the checkpoint are trained (and logged) again.

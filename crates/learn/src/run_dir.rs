@@ -22,6 +22,8 @@ pub const LOCK_FILE: &str = ".s2v-lock";
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunDirError {
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
     #[error("{path}: {what}: {source}")]
     Io {
         path: PathBuf,
@@ -314,25 +316,11 @@ impl RunDir {
         if !marked {
             write_marker(path)?;
         }
-        let metrics_path = path.join("metrics.jsonl");
-        let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
-        let kept: String = text
-            .lines()
-            .filter(|l| {
-                serde_json::from_str::<Value>(l)
-                    .ok()
-                    .and_then(|v| v["env_steps"].as_u64())
-                    .is_some_and(|s| s <= keep_until_env_steps)
-            })
-            .map(|l| format!("{l}\n"))
-            .collect();
-        crate::fsutil::atomic_write(&metrics_path, kept.as_bytes()).map_err(|source| {
-            RunDirError::Io {
-                path: metrics_path.clone(),
-                what: "rewriting",
-                source,
-            }
-        })?;
+        // Rows after the checkpoint are logged again from it.
+        crate::record::retain_jsonl_until(
+            &crate::record::metrics_path(path),
+            keep_until_env_steps,
+        )?;
         Ok(Self {
             path: path.to_path_buf(),
             metrics: open_metrics(path)?,
@@ -355,15 +343,6 @@ impl RunDir {
     pub fn checkpoints(&self) -> PathBuf {
         self.path.join("checkpoints")
     }
-}
-
-/// Reads a run's metrics lines.
-pub fn read_metrics(run: &Path) -> std::io::Result<Vec<Value>> {
-    let text = std::fs::read_to_string(run.join("metrics.jsonl"))?;
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect())
 }
 
 /// What the machine and source were, for `meta.json`.

@@ -290,6 +290,28 @@ struct TrainingState<C> {
     algorithm: serde_json::Value,
 }
 
+/// A ChaCha8 generator's position in a checkpoint (a decimal string: the word position is a
+/// u128, which JSON numbers cannot hold).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct RngPosition(String);
+
+impl RngPosition {
+    pub fn of(rng: &rand_chacha::ChaCha8Rng) -> Self {
+        Self(rng.get_word_pos().to_string())
+    }
+
+    /// Moves `rng` to the saved position.
+    pub fn restore(&self, rng: &mut rand_chacha::ChaCha8Rng) -> Result<()> {
+        let pos = self
+            .0
+            .parse()
+            .with_context(|| format!("RNG position '{}' in the checkpoint", self.0))?;
+        rng.set_word_pos(pos);
+        Ok(())
+    }
+}
+
 /// Moves a schedule point past `steps` in strides of `every` (at least 1).
 fn advance(next_at: &mut u64, steps: u64, every: u64) {
     while *next_at <= steps {

@@ -22,7 +22,7 @@ use crate::config::SacConfig;
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::replay::ReplayBuffer;
 use crate::run_loop::{
-    AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
+    AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::sac::{AgentShape, SacAgent, UpdateStats};
 
@@ -75,8 +75,8 @@ pub struct SacTeacher {
 struct SacState {
     next_burst_at: u64,
     bursts: u64,
-    /// ChaCha8 word position of the sampling RNG (decimal: it is a u128).
-    rng_word_pos: String,
+    /// The sampling RNG's position.
+    rng: RngPosition,
     last: UpdateStats,
 }
 
@@ -199,7 +199,7 @@ impl Algorithm for SacTeacher {
             state: serde_json::to_value(SacState {
                 next_burst_at: self.next_burst_at,
                 bursts: self.bursts,
-                rng_word_pos: self.rng.get_word_pos().to_string(),
+                rng: RngPosition::of(&self.rng),
                 last: self.last,
             })
             .expect("serialisable"),
@@ -218,11 +218,7 @@ impl Algorithm for SacTeacher {
         let s: SacState = serde_json::from_value(state.clone())?;
         self.next_burst_at = s.next_burst_at;
         self.bursts = s.bursts;
-        self.rng.set_word_pos(
-            s.rng_word_pos
-                .parse()
-                .map_err(|e| anyhow::anyhow!("rng position: {e}"))?,
-        );
+        s.rng.restore(&mut self.rng)?;
         self.last = s.last;
         Ok(())
     }
