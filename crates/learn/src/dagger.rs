@@ -238,6 +238,7 @@ pub struct Dagger {
     rng: ChaCha8Rng,
     rounds_path: PathBuf,
     spec: TaskSpec,
+    device: tch::Device,
     labels: Vec<f32>,
     /// Env steps collected in the current round.
     collected: u64,
@@ -297,7 +298,7 @@ impl Dagger {
                     self.replay.sample_round(d.batch_size, round, &mut self.rng)
                 }
             };
-            let device = self.student.params.tensors()[0].device();
+            let device = self.device;
             let x = pixels_to_input(
                 &b.obs_rgb,
                 &b.obs_depth_m,
@@ -380,6 +381,7 @@ impl Algorithm for Dagger {
             rng: ChaCha8Rng::seed_from_u64(cfg.run.seed),
             rounds_path: ctx.run_dir.join("rounds.jsonl"),
             spec: ctx.spec.clone(),
+            device: ctx.device,
             labels: Vec::new(),
             collected: 0,
             since_log: (0.0, 0, 0),
@@ -448,7 +450,7 @@ impl Algorithm for Dagger {
     }
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
-        let device = self.student.params.tensors()[0].device();
+        let device = self.device;
         let pixels = obs.pixels.as_ref().expect("DAgger evaluates on pixels");
         tch::no_grad(|| self.student.act(&observations_to_input(pixels, device)))
     }
