@@ -81,3 +81,71 @@ pub fn write_strip(path: &Path, frames: &[RgbImage], count: usize) -> Result<()>
     }
     write_png(path, &strip)
 }
+
+/// The `ffmpeg` executable on PATH, if any: MP4 needs an H.264 encoder, and the registries'
+/// pure-Rust crates have none, so s2v pipes raw frames into the system's ffmpeg.
+pub fn ffmpeg() -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|dir| dir.join("ffmpeg"))
+        .find(|p| p.is_file())
+}
+
+/// An H.264 MP4 at `fps` frames per second (odd sizes padded to even, as yuv420p needs),
+/// written to a temporary name and renamed, so a failed encode leaves no partial file.
+pub fn write_mp4(path: &Path, frames: &[RgbImage], fps: f64) -> Result<()> {
+    use std::io::Write as _;
+    use std::process::{Command, Stdio};
+    anyhow::ensure!(!frames.is_empty(), "no frames to write");
+    let ffmpeg = ffmpeg().context("MP4 needs ffmpeg on PATH (apt install ffmpeg)")?;
+    let (w, h) = frames[0].dimensions();
+    let tmp = path.with_extension("mp4.part");
+    let mut child = Command::new(&ffmpeg)
+        .args([
+            "-loglevel",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+        ])
+        .args([
+            "-s",
+            &format!("{w}x{h}"),
+            "-r",
+            &format!("{fps}"),
+            "-i",
+            "-",
+        ])
+        .args([
+            "-vf",
+            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+            "-pix_fmt",
+            "yuv420p",
+        ])
+        .args(["-c:v", "libx264", "-f", "mp4"])
+        .arg(&tmp)
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("starting {}", ffmpeg.display()))?;
+    {
+        let mut stdin = child.stdin.take().context("ffmpeg's stdin")?;
+        for f in frames {
+            stdin
+                .write_all(f.as_raw())
+                .context("piping frames to ffmpeg")?;
+        }
+    }
+    let out = child.wait_with_output().context("waiting for ffmpeg")?;
+    if !out.status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::bail!(
+            "ffmpeg failed to encode {}: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+}
