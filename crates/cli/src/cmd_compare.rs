@@ -561,14 +561,22 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         scale_note: note,
         ..Default::default()
     };
+    let started = std::time::Instant::now();
     let summary = compare_and_report(&args)?;
-    let table = std::fs::read_to_string(a.out.join("report/report.md")).unwrap_or_default();
-    let rows: Vec<&str> = table
-        .lines()
-        .filter(|l| l.starts_with('|'))
-        .take(3)
-        .collect();
-    println!("{}\n{summary}", rows.join("\n"));
+    let elapsed = started.elapsed().as_secs_f64();
+    let runs = s2v_exp::runs::find_runs(&a.out)?;
+    let (tasks, _) = s2v_exp::report::analyse(&runs);
+    for t in &tasks {
+        println!("\n{} ({}), {} seed(s):\n", t.task, t.unit, a.seeds);
+        print!("{}", s2v_exp::report::seed_table(t));
+        println!("\nRecommendation: {}", t.verdict.text);
+    }
+    println!(
+        "\nThe demo took {:.0} min {:.0} s on {} cores.\n{summary}",
+        (elapsed / 60.0).floor(),
+        elapsed % 60.0,
+        s2v_learn::runtime::available_cores()
+    );
     Ok(())
 }
 

@@ -122,6 +122,36 @@ pub struct Verdict {
     pub text: String,
 }
 
+/// Both methods at the same wall-clock: S2V when it finished (stage 1 + 2) against AAC at that
+/// moment of its own run, the comparison a user with a fixed compute budget cares about.
+#[derive(Clone, Debug, Serialize)]
+pub struct EqualWallClock {
+    /// S2V's mean total wall-clock (stage 1 + 2), seconds.
+    pub wall_s: f64,
+    /// S2V's final performance as a fraction of the baseline.
+    pub s2v: Interval,
+    /// AAC's performance at the S2V run's wall-clock, seed by seed (its evaluation curve
+    /// interpolated in wall-clock; its final value where it ran shorter), as a fraction of the
+    /// baseline.
+    pub aac: Interval,
+    /// AAC seeds that finished before their S2V seed did (their final value is used).
+    pub aac_shorter: usize,
+    pub per_seed: Vec<EqualWallSeed>,
+}
+
+/// One AAC seed at the wall-clock of the S2V run with the same seed.
+#[derive(Clone, Debug, Serialize)]
+pub struct EqualWallSeed {
+    pub seed: u64,
+    /// The S2V run's total wall-clock (stage 1 + 2), or S2V's mean without a run of this seed.
+    pub wall_s: f64,
+    /// That S2V run's final performance as a fraction of the baseline.
+    pub s2v: Option<f64>,
+    /// AAC's performance at `wall_s`, as a fraction of the baseline.
+    pub aac: f64,
+    pub aac_shorter: bool,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct TaskResult {
     pub task: String,
@@ -134,6 +164,8 @@ pub struct TaskResult {
     /// 90% of the baseline, in the task's unit.
     pub threshold: f64,
     pub methods: Vec<MethodResult>,
+    /// `None` unless the task has both S2V and AAC runs.
+    pub equal_wall_clock: Option<EqualWallClock>,
     pub verdict: Verdict,
 }
 
@@ -472,7 +504,13 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         "return"
     }
     .to_string();
-    let teachers: Vec<&RunRecord> = by_method.get(&Method::Sac).cloned().unwrap_or_default();
+    // Stage-1 teachers of either kind set the baseline.
+    let teachers: Vec<&RunRecord> = [Method::Sac, Method::Ppo]
+        .iter()
+        .filter_map(|m| by_method.get(m))
+        .flatten()
+        .copied()
+        .collect();
     let teacher_final: Vec<f64> = teachers
         .iter()
         .filter_map(|t| asymptotic(&t.curve, t.total_env_steps, ASYMPTOTIC_WINDOW))
@@ -515,6 +553,10 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         .unwrap_or(Difficulty::Undetermined);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
     let verdict = recommend(&baseline, find(Method::Dagger), find(Method::Aac));
+    let equal_wall_clock = match (find(Method::Dagger), by_method.get(&Method::Aac)) {
+        (Some(s), Some(aac)) if s.seeds > 0 => equal_wall_clock(s, aac, &baseline),
+        _ => None,
+    };
     TaskResult {
         task: task.to_string(),
         benchmark: benchmark_of(task),
@@ -524,8 +566,45 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         baseline,
         threshold: REACH_FRACTION * baseline.value,
         methods,
+        equal_wall_clock,
         verdict,
     }
+}
+
+/// AAC's runs read at S2V's total wall-clock (see [`EqualWallClock`]): AAC seed k at the
+/// wall-clock of S2V seed k (paired, as both share the seed), at S2V's mean where seed k has
+/// no S2V run.
+fn equal_wall_clock(
+    s2v: &MethodResult,
+    aac: &[&RunRecord],
+    baseline: &Baseline,
+) -> Option<EqualWallClock> {
+    let per_seed: Vec<EqualWallSeed> = aac
+        .iter()
+        .filter_map(|r| {
+            let own = s2v.per_seed.iter().find(|s| s.seed == r.seed);
+            let wall_s = own.map_or(s2v.wall_s, |s| s.wall_s);
+            let at = interpolate(&r.curve, wall_s, |p| p.wall_s)?;
+            Some(EqualWallSeed {
+                seed: r.seed,
+                wall_s,
+                s2v: own.map(|s| s.of_baseline),
+                aac: at / baseline.value,
+                aac_shorter: r.wall_s < wall_s,
+            })
+        })
+        .collect();
+    if per_seed.is_empty() {
+        return None;
+    }
+    let aac_values: Vec<f64> = per_seed.iter().map(|s| s.aac).collect();
+    Some(EqualWallClock {
+        wall_s: s2v.wall_s,
+        s2v: s2v.of_baseline,
+        aac: mean_ci95(&aac_values),
+        aac_shorter: per_seed.iter().filter(|s| s.aac_shorter).count(),
+        per_seed,
+    })
 }
 
 /// rliable's aggregates over the tasks with both S2V and AAC results.
@@ -1064,6 +1143,77 @@ fn aggregates_figure(out: &Path, agg: &Aggregates) -> Result<()> {
     )
 }
 
+/// One task seed by seed, in Markdown: each student against its own teacher (the compare
+/// pairs them by seed) and each AAC seed at the wall-clock its S2V seed took, then the mean
+/// [95% Student-t CI] over seeds. This is the table `s2v demo` prints.
+pub fn seed_table(t: &TaskResult) -> String {
+    let teacher = t.method(Method::Sac).or(t.method(Method::Ppo));
+    let student = t.method(Method::Dagger);
+    let aac = t.method(Method::Aac);
+    let mut seeds: Vec<u64> = t
+        .methods
+        .iter()
+        .flat_map(|m| m.per_seed.iter().map(|s| s.seed))
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    fn of(m: Option<&MethodResult>, seed: u64) -> Option<&SeedResult> {
+        m.and_then(|m| m.per_seed.iter().find(|s| s.seed == seed))
+    }
+    let num = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.1}"));
+    let share = |x: Option<f64>| x.map_or("—".into(), |x| format!("{:.0}%", 100.0 * x));
+    let mut md = String::new();
+    let _ = writeln!(md, "| Seed | Teacher | S2V student | Student of its teacher | S2V wall-clock (stage 1 + 2) | AAC at that wall-clock (of teacher) | AAC final | AAC wall-clock |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let mut ratios = Vec::new();
+    for &seed in &seeds {
+        let (te, st, ac) = (of(teacher, seed), of(student, seed), of(aac, seed));
+        let ratio = match (te, st) {
+            (Some(te), Some(st)) if te.asymptotic > 0.0 => Some(st.asymptotic / te.asymptotic),
+            _ => None,
+        };
+        ratios.extend(ratio);
+        let at_wall = t
+            .equal_wall_clock
+            .as_ref()
+            .and_then(|e| e.per_seed.iter().find(|s| s.seed == seed));
+        let _ = writeln!(
+            md,
+            "| {seed} | {} | {} | {} | {} | {} | {} | {} |",
+            num(te.map(|s| s.asymptotic)),
+            num(st.map(|s| s.asymptotic)),
+            share(ratio),
+            st.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+            at_wall.map_or("—".into(), |a| format!(
+                "{:.1} ({:.0}%)",
+                a.aac * t.baseline.value,
+                100.0 * a.aac
+            )),
+            num(ac.map(|s| s.asymptotic)),
+            ac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+        );
+    }
+    let interval = |m: Option<&MethodResult>| m.map_or("—".into(), |m| m.asymptotic.format(1));
+    let _ = writeln!(
+        md,
+        "| mean [95% CI] | {} | {} | {} | {} | {} | {} | {} |",
+        interval(teacher),
+        interval(student),
+        if ratios.is_empty() {
+            "—".into()
+        } else {
+            pct(&mean_ci95(&ratios))
+        },
+        student.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+        t.equal_wall_clock
+            .as_ref()
+            .map_or("—".into(), |e| pct(&e.aac)),
+        interval(aac),
+        aac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+    );
+    md
+}
+
 fn cell(r: Option<&MethodResult>) -> String {
     r.map(|r| r.asymptotic.format(2) + if r.window_fallback { "†" } else { "" })
         .unwrap_or_else(|| "—".into())
@@ -1176,6 +1326,29 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         );
     }
 
+    if s.tasks.iter().any(|t| t.equal_wall_clock.is_some()) {
+        let _ = writeln!(md, "\n## At equal wall-clock\n");
+        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against AAC's at the same wall-clock of its own run (its evaluation curve interpolated; its final value where it ran shorter, marked ‡). Fractions of the teacher's final performance [95% CI].\n");
+        let _ = writeln!(md, "| Task | Wall-clock | S2V | AAC at that wall-clock |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        for t in &s.tasks {
+            if let Some(e) = &t.equal_wall_clock {
+                let mark = if e.aac_shorter > 0 {
+                    format!(" ‡ ({} seed(s) shorter)", e.aac_shorter)
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(
+                    md,
+                    "| {} | {:.0} s | {} | {}{mark} |",
+                    t.task,
+                    e.wall_s,
+                    pct(&e.s2v),
+                    pct(&e.aac)
+                );
+            }
+        }
+    }
     let _ = writeln!(md, "\n## Recommendation per task\n");
     let _ = writeln!(md, "A method is named only where the 95% CIs separate.\n");
     for t in &s.tasks {

@@ -276,3 +276,48 @@ fn runs_without_evaluations_are_not_a_tie() {
         t.verdict.text
     );
 }
+
+#[test]
+fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
+    // S2V finishes at 200 + 100 = 300 s. AAC runs 2000 s rising to 750/800/850: at 300 s it
+    // is at 3/20 of its final by linear interpolation (0.15 × 750 = 112.5, 120, 127.5).
+    let (_, t) = task(
+        &[760.0, 800.0, 840.0],
+        100.0,
+        &[750.0, 800.0, 850.0],
+        2000.0,
+    );
+    let e = t.equal_wall_clock.as_ref().expect("both methods ran");
+    assert!((e.wall_s - 300.0).abs() < 1e-9, "{}", e.wall_s);
+    let got: Vec<f64> = e.per_seed.iter().map(|s| s.aac * 800.0).collect();
+    for (g, want) in got.iter().zip([112.5, 120.0, 127.5]) {
+        assert!((g - want).abs() < 1e-9, "{got:?}");
+    }
+    assert!((e.aac.mean - 120.0 / 800.0).abs() < 1e-12);
+    assert!(
+        (e.s2v.mean - 1.0).abs() < 1e-12,
+        "S2V at 800/800 of its teacher"
+    );
+    assert_eq!(e.aac_shorter, 0);
+    // The per-seed table pairs each student with its own teacher (760/790, 800/800, 840/810)
+    // and prints AAC at that wall-clock in the task's unit and as a share of the teacher.
+    let table = s2v_exp::report::seed_table(&t);
+    assert!(
+        table.contains("| 0 | 790.0 | 760.0 | 96% | 300 s | 112.5 (14%) | 750.0 | 2000 s |"),
+        "{table}"
+    );
+    assert!(table.contains("| 2 | 810.0 | 840.0 | 104% |"), "{table}");
+    assert!(
+        table
+            .lines()
+            .last()
+            .unwrap()
+            .starts_with("| mean [95% CI] | 800.0 ["),
+        "{table}"
+    );
+    // An AAC shorter than S2V is read at its final value and counted.
+    let (_, short) = task(&[800.0, 800.0], 100.0, &[400.0, 500.0], 50.0);
+    let e = short.equal_wall_clock.unwrap();
+    assert_eq!(e.aac_shorter, 2);
+    assert!((e.aac.mean - 450.0 / 800.0).abs() < 1e-12);
+}
