@@ -6,7 +6,8 @@
 #   - MuJoCo 3.17.0's shared library and headers, from the PyPI `mujoco` wheel;
 #   - the MJCF model files shipped in the `dm-control` and `gymnasium-robotics` wheels and the
 #     robot descriptions (URDF + meshes) of `mani-skill2` (unpacked, never pip-installed);
-#   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel;
+#   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel, and with
+#     S2V_CUDA=1 (or a GPU that `nvidia-smi -L` lists) the CUDA libraries it declares;
 #   - a Python venv in .deps/pyvenv with `tensorboard`, which the tests use to read back the
 #     event files s2v writes (tools/tb_readback.py).
 # Everything lands in the git-ignored `.deps/` folder next to this repository's root.
@@ -142,8 +143,8 @@ install_torch() {
 }
 
 # libtorch_cpu.so itself needs libcudart and libcupti at load time (the wheel is a CUDA build);
-# the two small nvidia wheels that ship them are enough for the CPU path. The CUDA path also
-# needs the rest of torch's nvidia-* dependencies (cuBLAS, cuDNN, ...), which are not installed.
+# the two small nvidia wheels that ship them are enough for the CPU path. The CUDA path needs
+# the rest of torch's nvidia-* dependencies (cuBLAS, cuDNN, ...): install_torch_cuda below.
 CUDA_RUNTIME_VERSION=13.0.96
 CUDA_CUPTI_VERSION=13.0.85
 install_torch_cuda_runtime() {
@@ -160,6 +161,109 @@ install_torch_cuda_runtime() {
   unpack "$cupti" "nvidia/cu13/lib/libcupti.so.13" "nvidia/cu13/" "$DEPS/torch"
   stamp_set torch_cuda_runtime "$stamp"
   log "CUDA runtime $CUDA_RUNTIME_VERSION and CUPTI $CUDA_CUPTI_VERSION in .deps/torch/lib"
+}
+
+# The CUDA path: every library libtorch_cuda.so needs, from the nvidia-* wheels the torch wheel
+# declares (its Requires-Dist pins cudnn, cusparselt, nccl and nvshmem exactly, and
+# cuda-toolkit[cublas,cudart,cufft,cufile,cupti,curand,cusolver,cusparse,nvjitlink,nvrtc,nvtx]
+# ==13.0.3, whose extras name the rest as `==X.*`; the versions below are the ones those
+# resolve to, nvjitlink at its floor, the 13.0 toolkit's own). Their `nvidia/<pkg>/lib`
+# folders are unpacked into .deps/nvidia, which is where libtorch_cuda.so's own RPATH
+# ($ORIGIN/../../nvidia/...) looks. About 3 GB; installed only with S2V_CUDA=1 or when
+# `nvidia-smi -L` finds a GPU (S2V_CUDA=0 turns it off either way).
+TORCH_CUDA_TOOLKIT_VERSION=13.0.3
+TORCH_CUDA_WHEELS=(
+  nvidia-cublas==13.1.1.3
+  nvidia-cuda-nvrtc==13.0.88
+  nvidia-cuda-runtime==13.0.96
+  nvidia-cuda-cupti==13.0.85
+  nvidia-cufft==12.0.0.61
+  nvidia-cufile==1.15.1.6
+  nvidia-curand==10.4.0.35
+  nvidia-cusolver==12.0.4.66
+  nvidia-cusparse==12.6.3.3
+  nvidia-nvjitlink==13.0.88
+  nvidia-nvtx==13.0.85
+  nvidia-cudnn-cu13==9.20.0.48
+  nvidia-cusparselt-cu13==0.8.1
+  nvidia-nccl-cu13==2.29.7
+  nvidia-nvshmem-cu13==3.4.5
+)
+NVIDIA_PLATFORMS=(--platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64
+  --platform manylinux_2_25_x86_64 --platform manylinux_2_18_x86_64
+  --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64
+  --platform manylinux_2_12_x86_64 --platform manylinux2010_x86_64
+  --python-version 3.11 --implementation cp --abi cp311)
+
+want_cuda() {
+  case "${S2V_CUDA:-}" in
+    1) return 0 ;;
+    0) return 1 ;;
+    "") command -v nvidia-smi >/dev/null 2>&1 && nvidia-smi -L >/dev/null 2>&1 ;;
+    *) log "S2V_CUDA=$S2V_CUDA: use 1 (install the CUDA libraries) or 0 (never)"; exit 1 ;;
+  esac
+}
+
+# The pins above must be the torch wheel's own: a torch bump without them is an error here.
+check_torch_cuda_pins() {
+  local wheel
+  wheel=$(fetch_wheel "torch==$TORCH_VERSION" "${MANYLINUX[@]}")
+  "$PYTHON" - "$wheel" "$TORCH_CUDA_TOOLKIT_VERSION" "${TORCH_CUDA_WHEELS[@]}" <<'PY'
+import re, sys, zipfile
+wheel, toolkit, pins = sys.argv[1], sys.argv[2], dict(p.split("==") for p in sys.argv[3:])
+with zipfile.ZipFile(wheel) as z:
+    meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+    lines = [l[len("Requires-Dist: "):] for l in z.read(meta).decode().splitlines()
+             if l.startswith("Requires-Dist: ")]
+bad = []
+for req in lines:
+    m = re.match(r"([A-Za-z0-9_.-]+)(\[[^\]]*\])?==([^;\s]+)", req)
+    if not m:
+        continue
+    name, version = m.group(1).lower(), m.group(3)
+    if name == "cuda-toolkit" and version != toolkit:
+        bad.append(f"cuda-toolkit=={version} (setup.sh has {toolkit})")
+    elif name.startswith("nvidia-") and pins.get(name) != version:
+        bad.append(f"{name}=={version} (setup.sh has {pins.get(name)})")
+if bad:
+    sys.exit(f"[setup] {wheel} declares other CUDA pins than tools/setup.sh: " + ", ".join(bad))
+PY
+}
+
+install_torch_cuda() {
+  local stamp="${TORCH_CUDA_WHEELS[*]}"
+  stamp_ok torch_cuda "$stamp" && [[ -d "$DEPS/nvidia" ]] && return
+  check_torch_cuda_pins
+  log "installing libtorch's CUDA libraries (${#TORCH_CUDA_WHEELS[@]} nvidia-* wheels, about 3 GB) into .deps/nvidia"
+  local spec wheel
+  for spec in "${TORCH_CUDA_WHEELS[@]}"; do
+    wheel=$(fetch_wheel "$spec" "${NVIDIA_PLATFORMS[@]}")
+    # Shared libraries only (nvidia/<pkg>/lib/...), at the wheel's own relative paths.
+    "$PYTHON" - "$wheel" "$DEPS" <<'PY'
+import os, shutil, sys, zipfile
+wheel, dest = sys.argv[1:]
+with zipfile.ZipFile(wheel) as z:
+    for info in z.infolist():
+        parts = info.filename.split("/")
+        if len(parts) < 4 or parts[0] != "nvidia" or parts[2] != "lib" or info.filename.endswith("/"):
+            continue
+        out = os.path.join(dest, info.filename)
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        with z.open(info) as src, open(out + ".part", "wb") as dst:
+            shutil.copyfileobj(src, dst)
+        os.replace(out + ".part", out)
+        os.chmod(out, ((info.external_attr >> 16) & 0o777) or 0o755)
+PY
+  done
+  local missing
+  missing=$(ldd "$DEPS/torch/lib/libtorch_cuda.so" | grep "not found" || true)
+  if [[ -n "$missing" ]]; then
+    log "libtorch_cuda.so still misses libraries after the CUDA install:"
+    printf '%s\n' "$missing" >&2
+    exit 1
+  fi
+  stamp_set torch_cuda "$stamp"
+  log "CUDA libraries in .deps/nvidia; ldd .deps/torch/lib/libtorch_cuda.so finds every library"
 }
 
 # The test tooling venv. Its stamp holds the pinned version, so a bump recreates it.
@@ -185,7 +289,11 @@ main() {
   install_mujoco
   install_models
   install_pyvenv
-  if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; install_torch_cuda_runtime; fi
+  if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then
+    install_torch
+    install_torch_cuda_runtime
+    if want_cuda; then install_torch_cuda; fi
+  fi
 }
 
 main "$@"
