@@ -35,12 +35,22 @@ pub fn mujoco_lib_dir() -> PathBuf {
     dir.canonicalize().unwrap_or(dir)
 }
 
+/// Where an installed executable's libraries sit, relative to its own folder (`bin/`):
+/// `make install PREFIX=...` (tools/install.sh) copies `.deps`' MuJoCo, libtorch (with its
+/// CUDA libraries, when installed) and model files to `PREFIX/lib/s2v/`.
+pub const INSTALL_LIB_DIR: &str = "../lib/s2v";
+
 /// Emits the rpath entries so that executables find MuJoCo (and libtorch, when `with_torch`)
-/// without `LD_LIBRARY_PATH`.
+/// without `LD_LIBRARY_PATH`: first `$ORIGIN`-relative, for an installed copy that may be
+/// moved anywhere; then the checkout's `.deps`, for the binaries cargo builds in `target/`.
 pub fn link_runtime_libraries(with_torch: bool) {
     println!("cargo:rerun-if-env-changed=S2V_DEPS_DIR_BUILD");
     let mujoco = mujoco_lib_dir();
     println!("cargo:rustc-link-search=native={}", mujoco.display());
+    println!("cargo:rustc-link-arg=-Wl,-rpath,$ORIGIN/{INSTALL_LIB_DIR}/mujoco/lib");
+    if with_torch {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,$ORIGIN/{INSTALL_LIB_DIR}/torch/lib");
+    }
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", mujoco.display());
     if with_torch {
         let torch = deps_dir().join("torch/lib");

@@ -25,8 +25,12 @@ pub struct Args {
     /// A named set of tasks: `dmc-paper` (the paper's 5 DMC tasks) or `paper` (all 16).
     #[arg(long)]
     suite: Option<String>,
-    /// Seeds 0..N.
-    #[arg(long, default_value_t = 3)]
+    /// Seeds: N (seeds 0..N), a list `0,2,5`, or a range `3..6` (the end is excluded, as in
+    /// Rust: 3, 4, 5). Default: 3 (seeds 0, 1, 2).
+    #[arg(long = "seeds", value_name = "N|LIST|A..B")]
+    seed_spec: Option<s2v_exp::launch::SeedSpec>,
+    /// Seeds 0..N when `--seeds` is not given.
+    #[arg(skip = 3u64)]
     seeds: u64,
     /// Training processes at once.
     #[arg(long, default_value_t = 1)]
@@ -57,6 +61,8 @@ pub struct Args {
     /// One line on the scale of these runs, written at the top of the report.
     #[arg(long, default_value = "")]
     scale_note: String,
+    #[command(flatten)]
+    launch: crate::cmd_launch::LaunchArgs,
 }
 
 fn budget(sets: &mut Vec<String>, steps: Option<u64>) {
@@ -66,6 +72,10 @@ fn budget(sets: &mut Vec<String>, steps: Option<u64>) {
 }
 
 pub fn run(args: Args) -> Result<()> {
+    if let Some(dir) = &args.launch.status {
+        print!("{}", s2v_exp::launch::status(dir)?);
+        return Ok(());
+    }
     let summary = compare_and_report(&args)?;
     println!("{summary}");
     Ok(())
@@ -115,6 +125,21 @@ fn requested(task: &str, sets: &MethodSets) -> Result<Requested> {
     let aac = crate::cmd_train::layer(aac, task, None, None, &sets.aac, |c, s| c.run.seed = s)
         .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
     Ok(Requested { sac, dagger, aac })
+}
+
+/// The device a job's method runs on, as resolved for its task.
+fn device(r: &Requested, m: Method) -> &str {
+    match m {
+        Method::Sac | Method::Ppo => &r.sac.run.device,
+        Method::Dagger => &r.dagger.run.device,
+        Method::Aac => &r.aac.run.device,
+    }
+}
+
+fn job_index(jobs: &[Job], job: &Job) -> usize {
+    jobs.iter()
+        .position(|j| j.dir == job.dir)
+        .expect("a job of the plan")
 }
 
 /// Keys that may differ between a recorded run and this call: how many threads a run got
@@ -204,12 +229,24 @@ impl Stop {
 
 /// Runs the plan and writes the report; returns a summary line.
 pub fn compare_and_report(args: &Args) -> Result<String> {
+    let seeds: Vec<u64> = match &args.seed_spec {
+        Some(s) => s.0.clone(),
+        None => (0..args.seeds).collect(),
+    };
     anyhow::ensure!(
-        args.seeds >= 1,
+        !seeds.is_empty(),
         "--seeds {}: need at least 1 (seeds 0..N are run)",
         args.seeds
     );
     anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
+    args.launch.check(args.jobs)?;
+    let slurm = args.launch.launcher == crate::cmd_launch::Launcher::Slurm;
+    // Slurm jobs start elsewhere (another cwd, another node): their paths are absolute.
+    let out = if slurm {
+        std::path::absolute(&args.out).context("--out")?
+    } else {
+        args.out.clone()
+    };
     let mut tasks = args.tasks.clone();
     if let Some(s) = &args.suite {
         tasks.extend(compare::suite(s)?);
@@ -236,12 +273,19 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             list.insert(k, s);
         }
     }
-    let seeds: Vec<u64> = (0..args.seeds).collect();
-    let jobs = plan(&args.out, &tasks, &seeds, &sets);
+    let jobs = plan(&out, &tasks, &seeds, &sets);
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
     for task in &tasks {
         asked.insert(task.clone(), requested(task, &sets)?);
+    }
+    // Which runs use a GPU (their run.device is not cpu): GPU spreading and Slurm's --gres.
+    let on_gpu: Vec<bool> = jobs
+        .iter()
+        .map(|j| device(&asked[&j.task], j.method) != "cpu")
+        .collect();
+    if args.launch.dry_run {
+        return crate::cmd_launch::dry_run(&args.launch, &out, &jobs, args.jobs, &on_gpu);
     }
     if std::fs::metadata(&args.out).is_ok_and(|m| !m.is_dir()) {
         bail!(
@@ -281,6 +325,10 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             mismatched.join("\n  ")
         );
     }
+    if slurm {
+        return crate::cmd_launch::submit(&args.launch, &out, &jobs, &on_gpu);
+    }
+    let mut gpus = crate::cmd_launch::GpuPool::detect();
     let stop = Stop::install()?;
     let exe = std::env::current_exe().context("locating the s2v executable")?;
     let total = jobs.len();
@@ -304,6 +352,12 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
                 job.dir.display()
             );
             let mut cmd = Command::new(&exe);
+            let gpu = on_gpu[job_index(&jobs, job)]
+                .then(|| gpus.assign())
+                .flatten();
+            if let Some((_, id)) = &gpu {
+                cmd.env("CUDA_VISIBLE_DEVICES", id);
+            }
             cmd.args(&argv)
                 .stdin(Stdio::null())
                 .stdout(file.try_clone()?)
@@ -322,6 +376,9 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             let child = cmd
                 .spawn()
                 .with_context(|| format!("starting {}", exe.display()))?;
+            if let Some((k, _)) = gpu {
+                gpus.hold(k, child.id());
+            }
             Ok((child, log))
         },
         |running: &mut Vec<(usize, (Child, PathBuf))>| wait_any(running, &stop),

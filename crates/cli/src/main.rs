@@ -8,6 +8,7 @@ mod cmd_bench_sac;
 mod cmd_compare;
 mod cmd_envs;
 mod cmd_eval;
+mod cmd_launch;
 mod cmd_rollout;
 mod cmd_scripted;
 mod cmd_train;
@@ -46,6 +47,9 @@ enum Command {
     Scripted(cmd_scripted::Args),
     /// The README's main job: a small built-in S2V-vs-AAC comparison and its report.
     Demo(cmd_compare::DemoArgs),
+    /// One run of a `compare --launcher slurm` job array (what each array task executes).
+    #[command(hide = true)]
+    SlurmJob(cmd_launch::JobArgs),
 }
 
 /// Prints a failure as `error: <message: cause: ...>` and exits 1: a user error (unknown task,
@@ -98,5 +102,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_compare::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),
+        Command::SlurmJob(a) => cmd_launch::slurm_job(a),
     }
 }

@@ -266,6 +266,15 @@ pub fn invocation(job: &Job, state: &JobState) -> Vec<String> {
     }
 }
 
+/// Writes a job's `done.json` marker once its trainer exited successfully (here for local
+/// runs, in `s2v slurm-job` for Slurm's): from then on every launcher skips it.
+pub fn mark_done(job: &Job) -> Result<()> {
+    let marker =
+        serde_json::json!({"task": job.task, "seed": job.seed, "method": method_name(job.method)});
+    std::fs::write(job.dir.join(DONE_MARKER), marker.to_string())?;
+    Ok(())
+}
+
 /// Outcome of one job in a `compare` call.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Outcome {
@@ -335,8 +344,7 @@ pub fn execute<H>(
         let (i, result) = wait(&mut running);
         outcomes[i] = Some(match result {
             Ok(()) => {
-                let marker = serde_json::json!({"task": jobs[i].task, "seed": jobs[i].seed, "method": method_name(jobs[i].method)});
-                std::fs::write(jobs[i].dir.join(DONE_MARKER), marker.to_string())?;
+                mark_done(&jobs[i])?;
                 Outcome::Ran
             }
             Err(e) => Outcome::Failed(e.to_string()),

@@ -127,10 +127,12 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
             Err(why) => {
                 return Err(format!(
                     "run.device={device}: CUDA is not usable here: {why}. A GPU run needs an \
-                     NVIDIA GPU and the CUDA libraries libtorch links against (the nvidia-* \
-                     wheels the torch==2.13.0 wheel declares: cuBLAS, cuDNN, cuSPARSE, NCCL, \
-                     ...) next to .deps/torch/lib; use run.device=cpu, or run.device=auto to \
-                     take a GPU only where one is usable"
+                     NVIDIA GPU with its driver (`nvidia-smi -L` lists it) and the CUDA \
+                     libraries libtorch links against (cuBLAS, cuDNN, cuSPARSE, NCCL, ...: the \
+                     nvidia-* wheels torch==2.13.0 declares), which `S2V_CUDA=1 make setup` \
+                     installs into .deps/nvidia (a GPU node gets them from plain `make setup`); \
+                     use run.device=cpu, or run.device=auto to take a GPU only where one is \
+                     usable"
                 ))
             }
         },

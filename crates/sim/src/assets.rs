@@ -34,11 +34,21 @@ impl AssetSource {
     }
 }
 
-/// The project-local dependency folder; `S2V_DEPS_DIR` overrides the one baked in at build time.
+/// The dependency folder: `S2V_DEPS_DIR` if set; else, for an installed copy
+/// (`make install PREFIX=...`), `<folder of the executable>/../lib/s2v` when it holds the model
+/// files, so the install works from wherever it is copied; else the checkout's `.deps`, baked
+/// in at build time.
 pub fn deps_dir() -> PathBuf {
-    std::env::var_os("S2V_DEPS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("S2V_DEFAULT_DEPS_DIR")))
+    if let Some(dir) = std::env::var_os("S2V_DEPS_DIR") {
+        return PathBuf::from(dir);
+    }
+    installed_deps_dir().unwrap_or_else(|| PathBuf::from(env!("S2V_DEFAULT_DEPS_DIR")))
+}
+
+fn installed_deps_dir() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?.canonicalize().ok()?;
+    let dir = exe.parent()?.join("../lib/s2v");
+    dir.join("assets").is_dir().then_some(dir)
 }
 
 /// Root of the unpacked model files; `S2V_ASSETS_DIR` overrides `<deps>/assets`.

@@ -109,9 +109,29 @@ struct Gl {
 impl Gl {
     fn new() -> Result<Self, SimError> {
         let gl_err = |e: glutin::error::Error| SimError::Gl(e.to_string());
-        let devices = Device::query_devices().map_err(gl_err)?;
+        let devices: Vec<Device> = Device::query_devices().map_err(gl_err)?.collect();
+        let candidates = match egl_device_choice()? {
+            Some((var, index)) => {
+                if index >= devices.len() {
+                    return Err(SimError::Gl(format!(
+                        "{var}={index}: must be an integer between 0 and {} (inclusive): this \
+                         machine has {} EGL device(s)",
+                        devices.len().saturating_sub(1),
+                        devices.len()
+                    )));
+                }
+                let device = devices.into_iter().nth(index).expect("checked above");
+                // An explicit choice is used or refused, never replaced by another device.
+                return Self::on_device(&device).map_err(|e| {
+                    SimError::Gl(format!(
+                        "{var}={index}: EGL device {index} is not usable: {e}"
+                    ))
+                });
+            }
+            None => devices,
+        };
         let mut last = String::from("no EGL device found");
-        for device in devices {
+        for device in candidates {
             match Self::on_device(&device) {
                 Ok(gl) => return Ok(gl),
                 Err(e) => last = e.to_string(),
@@ -156,6 +176,38 @@ impl Gl {
         self.context
             .make_current(&self.surface)
             .map_err(|e| SimError::Gl(e.to_string()))
+    }
+}
+
+/// The EGL device asked for by `S2V_EGL_DEVICE` (or, as dm_control and MuJoCo's Python
+/// bindings read it, `MUJOCO_EGL_DEVICE_ID`): an index into EGL's device list, so a GPU node
+/// can render on the GPU its job was given. Unset: the first usable device. Not an integer,
+/// or both set to different values: an error naming the variable.
+fn egl_device_choice() -> Result<Option<(&'static str, usize)>, SimError> {
+    let read = |var: &'static str| -> Result<Option<(&'static str, usize)>, SimError> {
+        match std::env::var(var) {
+            Err(std::env::VarError::NotPresent) => Ok(None),
+            Ok(v) if v.trim().is_empty() => Ok(None),
+            Ok(v) => v
+                .trim()
+                .parse::<usize>()
+                .map(|i| Some((var, i)))
+                .map_err(|_| {
+                    SimError::Gl(format!(
+                        "{var}='{v}': must be a non-negative integer, the index of an EGL device"
+                    ))
+                }),
+            Err(e) => Err(SimError::Gl(format!("{var}: {e}"))),
+        }
+    };
+    let ours = read("S2V_EGL_DEVICE")?;
+    let mujoco = read("MUJOCO_EGL_DEVICE_ID")?;
+    match (ours, mujoco) {
+        (Some((_, a)), Some((_, b))) if a != b => Err(SimError::Gl(format!(
+            "S2V_EGL_DEVICE={a} and MUJOCO_EGL_DEVICE_ID={b} disagree; set one of them"
+        ))),
+        (Some(c), _) | (None, Some(c)) => Ok(Some(c)),
+        (None, None) => Ok(None),
     }
 }
 
