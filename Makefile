@@ -3,7 +3,7 @@
 
 CARGO ?= cargo
 
-.PHONY: setup demo test build bench lint fixtures
+.PHONY: setup demo test build bench lint fixtures install
 
 setup:
 	@tools/setup.sh
@@ -23,3 +23,8 @@ bench: build
 lint: setup
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+# A relocatable copy (bin/ + lib/s2v/) for a shared file system: make install PREFIX=/shared/s2v
+install: build
+	@test -n "$(PREFIX)" || { echo "usage: make install PREFIX=DIR" >&2; exit 2; }
+	tools/install.sh "$(PREFIX)"

@@ -409,6 +409,10 @@ fn cuda_that_is_not_usable_is_an_error_not_a_cpu_run() {
     assert!(err.contains("CUDA is not usable here"), "{err}");
     assert!(err.contains("run.device=cpu"), "names the way out: {err}");
     assert!(
+        err.contains("S2V_CUDA=1 make setup"),
+        "says how to install CUDA: {err}"
+    );
+    assert!(
         !out.exists(),
         "no run directory for a run that cannot start"
     );

@@ -24,6 +24,9 @@ pub enum SimError {
     },
     #[error("headless rendering is unavailable: {0}. Install the EGL packages with `make setup`")]
     Gl(String),
+    /// A bad `S2V_EGL_DEVICE` / `MUJOCO_EGL_DEVICE_ID`: the user's setting, not a missing package.
+    #[error("EGL device selection: {0}")]
+    EglDevice(String),
     #[error("invalid image size {width}x{height}")]
     BadImageSize { width: usize, height: usize },
     #[error("asset folder {path} is missing; run `make setup` or set S2V_ASSETS_DIR")]

@@ -113,7 +113,7 @@ impl Gl {
         let candidates = match egl_device_choice()? {
             Some((var, index)) => {
                 if index >= devices.len() {
-                    return Err(SimError::Gl(format!(
+                    return Err(SimError::EglDevice(format!(
                         "{var}={index}: must be an integer between 0 and {} (inclusive): this \
                          machine has {} EGL device(s)",
                         devices.len().saturating_sub(1),
@@ -193,17 +193,17 @@ fn egl_device_choice() -> Result<Option<(&'static str, usize)>, SimError> {
                 .parse::<usize>()
                 .map(|i| Some((var, i)))
                 .map_err(|_| {
-                    SimError::Gl(format!(
+                    SimError::EglDevice(format!(
                         "{var}='{v}': must be a non-negative integer, the index of an EGL device"
                     ))
                 }),
-            Err(e) => Err(SimError::Gl(format!("{var}: {e}"))),
+            Err(e) => Err(SimError::EglDevice(format!("{var}: {e}"))),
         }
     };
     let ours = read("S2V_EGL_DEVICE")?;
     let mujoco = read("MUJOCO_EGL_DEVICE_ID")?;
     match (ours, mujoco) {
-        (Some((_, a)), Some((_, b))) if a != b => Err(SimError::Gl(format!(
+        (Some((_, a)), Some((_, b))) if a != b => Err(SimError::EglDevice(format!(
             "S2V_EGL_DEVICE={a} and MUJOCO_EGL_DEVICE_ID={b} disagree; set one of them"
         ))),
         (Some(c), _) | (None, Some(c)) => Ok(Some(c)),

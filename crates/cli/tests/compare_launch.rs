@@ -1,0 +1,159 @@
+//! `compare --dry-run`, `--status` and `--seeds` lists and ranges with the local launcher (the
+//! Slurm side, with a real Slurm, is in slurm_harness.rs).
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+fn s2v() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
+    c.env("RUST_BACKTRACE", "0")
+        .env("S2V_LOG", "warn")
+        .env("OMP_WAIT_POLICY", "PASSIVE")
+        .stdin(Stdio::null());
+    c
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn tiny(out: &Path, seeds: &str) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "compare",
+        "--task",
+        "dmc/cartpole-balance",
+        "--seeds",
+        seeds,
+        "--threads",
+        "1",
+        "--budget-sac",
+        "160",
+        "--budget-dagger",
+        "64",
+        "--budget-aac",
+        "64",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    a.extend(["--out".into(), out.display().to_string()]);
+    for s in [
+        "run.progress=false",
+        "run.checkpoint_every=0",
+        "eval.every=0",
+        "eval.episodes=1",
+        "env.num_envs=2",
+        "network.actor.hidden=[16]",
+        "network.critic.hidden=[16]",
+        "sac.batch_size=16",
+        "sac.learning_starts=80",
+    ] {
+        a.extend(["--set-sac".into(), s.into()]);
+    }
+    for m in ["--set-dagger", "--set-aac"] {
+        for s in [
+            "run.progress=false",
+            "run.checkpoint_every=0",
+            "eval.every=0",
+            "eval.episodes=1",
+            "env.num_envs=2",
+            "env.pixels.width=16",
+            "env.pixels.height=16",
+            "env.pixels.frame_stack=1",
+        ] {
+            a.extend([m.into(), s.into()]);
+        }
+    }
+    for (m, s) in [
+        ("--set-dagger", "student.encoder=tiny"),
+        ("--set-dagger", "dagger.batch_size=16"),
+        ("--set-dagger", "dagger.learning_starts=32"),
+        ("--set-dagger", "dagger.buffer_size=1000"),
+        ("--set-dagger", "dagger.n_collect=32"),
+        ("--set-aac", "actor.encoder=tiny"),
+        ("--set-aac", "sac.batch_size=16"),
+        ("--set-aac", "sac.learning_starts=32"),
+        ("--set-aac", "sac.buffer_size=1000"),
+    ] {
+        a.extend([m.into(), s.into()]);
+    }
+    a
+}
+
+#[test]
+fn dry_run_lists_every_run_and_status_follows_the_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    let o = s2v()
+        .args(tiny(&out, "3..5"))
+        .arg("--dry-run")
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("plan: 6 runs"), "{t}");
+    for seed in [3, 4] {
+        assert!(t.contains(&format!("dagger seed {seed}")), "{t}");
+        assert!(
+            t.contains(&format!(
+                "waits for: [{}] dmc/cartpole-balance sac seed {seed} (its teacher)",
+                if seed == 3 { 1 } else { 4 }
+            )),
+            "{t}"
+        );
+    }
+    assert_eq!(t.matches("    command: ").count(), 6, "{t}");
+    assert!(!out.exists(), "a dry run created {}", out.display());
+
+    // Bad seeds and flags of the other launcher are refused.
+    for (args, msg) in [
+        (vec!["--seeds", "5..3"], "empty"),
+        (vec!["--seeds", "1,1"], "twice"),
+        (vec!["--partition", "gpu"], "--launcher slurm"),
+        (vec!["--launcher", "slurm", "--jobs", "2"], "--jobs 2"),
+    ] {
+        let mut a = tiny(&out, "1");
+        if args[0] == "--seeds" {
+            let i = a.iter().position(|x| x == "--seeds").unwrap();
+            a.drain(i..i + 2);
+        }
+        let o = s2v().args(a).args(&args).output().unwrap();
+        assert!(!o.status.success(), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(msg), "{args:?}: {}", text(&o));
+    }
+
+    // One seed of a list, run locally: --status says what is done, the dry run skips it.
+    let o = s2v().args(tiny(&out, "4,")).output();
+    let o = o.unwrap();
+    assert!(!o.status.success(), "'4,' is not a seed list: {}", text(&o));
+    let o = s2v().args(tiny(&out, "4..5")).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let st = s2v()
+        .arg("compare")
+        .arg("--status")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let st = text(&st);
+    assert!(
+        st.contains("3 runs: 3 done, 0 running, 0 queued, 0 failed"),
+        "{st}"
+    );
+    assert!(st.contains("dmc_cartpole-balance/sac/seed4"), "{st}");
+    assert!(st.contains("all done: `s2v report"), "{st}");
+    let o = s2v()
+        .args(tiny(&out, "4..5"))
+        .arg("--dry-run")
+        .output()
+        .unwrap();
+    assert_eq!(
+        text(&o).matches("finished: skipped").count(),
+        3,
+        "{}",
+        text(&o)
+    );
+}
