@@ -341,6 +341,9 @@ pub struct VisualArgs {
     /// Agent steps per pixel-throughput measurement.
     #[arg(long, default_value_t = 100)]
     steps: usize,
+    /// Where the updates run: cpu, cuda or cuda:N (tools/gpu_check.sh compares the two).
+    #[arg(long, default_value = "cpu")]
+    device: String,
 }
 
 /// Each paper encoder on its benchmark's image at the paper's DAgger batch size: env steps/s
@@ -350,8 +353,14 @@ fn bench_visual(a: VisualArgs) -> Result<()> {
     use s2v_learn::visual::{
         observations_to_input, PixelEnvConfig, VisualPolicy, VisualPolicyConfig,
     };
-    let rt = s2v_learn::runtime::init("cpu", 0).map_err(anyhow::Error::msg)?;
+    let rt = s2v_learn::runtime::init(&a.device, 0).map_err(anyhow::Error::msg)?;
     let device = rt.torch_device;
+    // CUDA runs asynchronously: a timing ends only when the device has finished.
+    let sync = || {
+        if let tch::Device::Cuda(n) = device {
+            tch::Cuda::synchronize(n as i64);
+        }
+    };
     println!(
         "s2v bench visual on {}: BC updates/s at torch threads {:?}",
         rt.device, a.threads
@@ -418,12 +427,14 @@ fn bench_visual(a: VisualArgs) -> Result<()> {
         };
         let mut rates = Vec::new();
         for &threads in &a.threads {
-            s2v_learn::runtime::init("cpu", threads).map_err(anyhow::Error::msg)?;
+            s2v_learn::runtime::init(&a.device, threads).map_err(anyhow::Error::msg)?;
             step();
+            sync();
             let t = Instant::now();
             for _ in 0..a.updates {
                 step();
             }
+            sync();
             rates.push(format!(
                 "{:.2} ({} thr)",
                 a.updates as f64 / t.elapsed().as_secs_f64(),

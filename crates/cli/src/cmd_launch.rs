@@ -128,13 +128,11 @@ pub fn dry_run(
     }
 }
 
-/// What Slurm already has of this compare: (records, queue), or why the queue is unknown.
-fn slurm_view(
-    out: &Path,
-) -> Result<(
-    Vec<ArrayRecord>,
-    Result<BTreeMap<launch::TaskId, launch::QueueEntry>, String>,
-)> {
+/// The tasks `squeue` knows, or why it could not be asked.
+type QueueView = Result<BTreeMap<launch::TaskId, launch::QueueEntry>, String>;
+
+/// What Slurm already has of this compare: (records, queue).
+fn slurm_view(out: &Path) -> Result<(Vec<ArrayRecord>, QueueView)> {
     let records = launch::read_submissions(out)?;
     let queue = if records.is_empty() {
         Ok(BTreeMap::new())

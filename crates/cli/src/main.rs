@@ -38,7 +38,7 @@ enum Command {
     /// Evaluate a checkpoint's deterministic policy (optionally writing a GIF).
     Eval(cmd_eval::Args),
     /// Multi-seed S2V (stage 1 + 2) vs AAC runs, resumable, then the report.
-    Compare(cmd_compare::Args),
+    Compare(Box<cmd_compare::Args>),
     /// Writes the report (Markdown, figures, HTML) for a folder of run directories.
     Report(cmd_compare::ReportArgs),
     /// Throughput benchmarks.
@@ -97,7 +97,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rollout(a) => cmd_rollout::run(a),
         Command::Train(a) => cmd_train::run(a),
         Command::Eval(a) => cmd_eval::run(a),
-        Command::Compare(a) => cmd_compare::run(a),
+        Command::Compare(a) => cmd_compare::run(*a),
         Command::Report(a) => cmd_compare::report(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_compare::demo(a),

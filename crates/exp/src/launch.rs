@@ -667,6 +667,12 @@ pub fn slurm_plan(
         };
         add(j.method, dep, pair[&(j.task.clone(), j.seed)], i);
     }
+    // Teachers first (the students' dependency names their array), then AAC, then students.
+    arrays.sort_by_key(|a| match a.method {
+        Method::Sac | Method::Ppo => 0,
+        Method::Aac => 1,
+        Method::Dagger => 2,
+    });
     (actions, arrays)
 }
 
