@@ -6,6 +6,13 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// A SKIPPED line on the real stderr (not the test harness's captured output), so it shows in
+/// `cargo test`'s output even though the test passes.
+fn skipped(msg: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {msg}");
+}
+
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
@@ -130,9 +137,9 @@ fn a_moved_install_runs_from_its_new_place_without_the_checkout_deps() {
     assert!(o.status.success(), "installed s2v rollout: {}", text(&o));
     assert!(out.join("trace.jsonl").is_file());
     if !hidden {
-        println!(
-            "SKIPPED (in part) a_moved_install_runs: the checkout's .deps could not be hidden \
-             (needs root and `unshare --mount`); checked through ldd and a clean environment only"
+        skipped(
+            "(in part) a_moved_install_runs: the checkout's .deps could not be hidden \
+             (needs root and `unshare --mount`); checked through ldd and a clean environment only",
         );
     }
 }
@@ -141,11 +148,11 @@ fn a_moved_install_runs_from_its_new_place_without_the_checkout_deps() {
 fn cuda_libraries_all_resolve_after_s2v_cuda_setup_or_skipped() {
     let stamp = deps().join("stamps/torch_cuda");
     if !stamp.is_file() {
-        println!(
-            "SKIPPED cuda_libraries_all_resolve: the CUDA libraries are not installed (no {}); \
+        skipped(&format!(
+            "cuda_libraries_all_resolve: the CUDA libraries are not installed (no {}); \
              `S2V_CUDA=1 make setup` installs them",
             stamp.display()
-        );
+        ));
         return;
     }
     let lib = deps().join("torch/lib/libtorch_cuda.so");

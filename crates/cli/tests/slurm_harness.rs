@@ -11,6 +11,13 @@ use std::time::{Duration, Instant};
 
 const TASK: &str = "dmc/cartpole-balance";
 
+/// A SKIPPED line on the real stderr (not the test harness's captured output), so it shows in
+/// `cargo test`'s output even though the test passes.
+fn skipped(msg: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {msg}");
+}
+
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
@@ -212,8 +219,7 @@ fn slurm_compare_end_to_end_or_skipped_without_root_or_packages() {
     let harness = match start_harness() {
         Ok(h) => h,
         Err(why) => {
-            println!("SKIPPED slurm_compare_end_to_end: {why}");
-            eprintln!("SKIPPED slurm_compare_end_to_end: {why}");
+            skipped(&format!("slurm_compare_end_to_end: {why}"));
             return;
         }
     };
