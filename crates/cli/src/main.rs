@@ -8,6 +8,7 @@ mod cmd_bench_sac;
 mod cmd_compare;
 mod cmd_envs;
 mod cmd_eval;
+mod cmd_launch;
 mod cmd_rollout;
 mod cmd_scripted;
 mod cmd_train;
@@ -37,7 +38,7 @@ enum Command {
     /// Evaluate a checkpoint's deterministic policy (optionally writing a GIF).
     Eval(cmd_eval::Args),
     /// Multi-seed S2V (stage 1 + 2) vs AAC runs, resumable, then the report.
-    Compare(cmd_compare::Args),
+    Compare(Box<cmd_compare::Args>),
     /// Writes the report (Markdown, figures, HTML) for a folder of run directories.
     Report(cmd_compare::ReportArgs),
     /// Throughput benchmarks.
@@ -46,6 +47,9 @@ enum Command {
     Scripted(cmd_scripted::Args),
     /// The README's main job: a small built-in S2V-vs-AAC comparison and its report.
     Demo(cmd_compare::DemoArgs),
+    /// One run of a `compare --launcher slurm` job array (what each array task executes).
+    #[command(hide = true)]
+    SlurmJob(cmd_launch::JobArgs),
 }
 
 /// Prints a failure as `error: <message: cause: ...>` and exits 1: a user error (unknown task,
@@ -93,10 +97,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Rollout(a) => cmd_rollout::run(a),
         Command::Train(a) => cmd_train::run(a),
         Command::Eval(a) => cmd_eval::run(a),
-        Command::Compare(a) => cmd_compare::run(a),
+        Command::Compare(a) => cmd_compare::run(*a),
         Command::Report(a) => cmd_compare::report(a),
         Command::Bench(a) => cmd_bench::run(a),
         Command::Demo(a) => cmd_compare::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),
+        Command::SlurmJob(a) => cmd_launch::slurm_job(a),
     }
 }
