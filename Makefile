@@ -14,8 +14,11 @@ build: setup
 demo: build
 	./target/release/s2v demo
 
+# Rust tests, then the `s2v` Python package: its wheel built and its pytest suite run
+# (tools/test_python.sh).
 test: setup
 	$(CARGO) test --workspace --release
+	CARGO="$(CARGO)" tools/test_python.sh
 
 bench: build
 	./target/release/s2v bench env

@@ -9,6 +9,8 @@
 #   - libtorch 2.13.0 (the version `tch 0.26` requires) from the PyPI `torch` wheel;
 #   - a Python venv in .deps/pyvenv with `tensorboard`, which the tests use to read back the
 #     event files s2v writes (tools/tb_readback.py).
+#   - a second venv, .deps/pyvenv-py, with maturin, gymnasium, torch, stable-baselines3, pandas
+#     and pytest (crates/py/requirements-test.txt), which builds and tests the `s2v` wheel;
 # Everything lands in the git-ignored `.deps/` folder next to this repository's root.
 # A second run finds every stamp in place and returns in well under a second.
 set -euo pipefail
@@ -180,11 +182,36 @@ install_pyvenv() {
   log "$spec in .deps/pyvenv"
 }
 
+# --- Python package tests (issue 20): the venv that builds the `s2v` wheel and runs its tests.
+# Its own name, so the tensorboard venv above stays as it is. The stamp is the hash of the
+# pinned requirements file, so changing a pin recreates it. torch comes from PyPI with its
+# nvidia-* dependency wheels (measured: ~2.6 GB in ~40 s here, ~2 min installed); the torch
+# wheel itself is taken from .deps/wheels when it is there.
+install_pyvenv_py() {
+  local venv="$DEPS/pyvenv-py" reqs="$ROOT/crates/py/requirements-test.txt" hash
+  hash=$(sha256sum "$reqs" | cut -c1-16)
+  stamp_ok pyvenv_py "$hash" && [[ -x "$venv/bin/python" ]] && return
+  log "creating .deps/pyvenv-py from crates/py/requirements-test.txt (a few minutes: torch)"
+  rm -rf "$venv"
+  if ! "$PYTHON" -c "import ensurepip" 2>/dev/null; then
+    APT_PACKAGES=(python3-venv)
+    install_apt
+  fi
+  "$PYTHON" -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: \
+    --find-links "$WHEELS" -r "$reqs" >&2
+  "$venv/bin/python" -c "import torch, gymnasium, stable_baselines3, pandas, pytest"
+  stamp_set pyvenv_py "$hash"
+  log "Python test venv in .deps/pyvenv-py"
+}
+# --- end Python package tests
+
 main() {
   install_apt
   install_mujoco
   install_models
   install_pyvenv
+  if [[ "${S2V_SKIP_PYTHON_TESTS:-0}" != 1 ]]; then install_pyvenv_py; fi
   if [[ "${S2V_SKIP_TORCH:-0}" != 1 ]]; then install_torch; install_torch_cuda_runtime; fi
 }
 

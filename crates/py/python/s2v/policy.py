@@ -1,0 +1,308 @@
+"""`load_policy(run_dir)`: an s2v checkpoint as a `torch.nn.Module`, in plain PyTorch.
+
+Why rebuilt here instead of loaded through libtorch: the `s2v` wheel stays free of libtorch;
+the checkpoint (safetensors + JSON sidecar, crates/learn/src/checkpoint.rs) says everything
+needed to rebuild the nets, which mirror crates/learn/src/nets.rs (MLP, tanh-Gaussian head),
+encoders.rs (the pixel encoders and their input scaling) and visual.rs (encoder + head).
+The module's `forward` is the deterministic action `s2v eval` takes:
+  state SAC teacher   float32 state [N, D] -> tanh(mean) scaled to the action bounds
+  DAgger student /    uint8 rgb [N, C, H, W] (+ depth float32 [N, Cd, H, W] metres, as the
+  AAC actor           "rgbd" obs modes give it) -> tanh(head) scaled to the bounds
+A PPO teacher is refused with what it is (its normalised-state policy is not rebuilt here).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEPTH_CLIP_M = 4.0
+
+_SAFETENSORS_DTYPES = {"F32": np.float32, "F64": np.float64, "I64": np.int64, "I32": np.int32}
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError as e:  # the package works without torch, except for policies
+        raise ImportError(
+            "s2v.load_policy needs PyTorch: `pip install torch` (the envs, make/make_vec and "
+            "load_runs work without it)"
+        ) from e
+    return torch
+
+
+def _sidecar_path(path: Path) -> Path:
+    """The sidecar of a run directory, a checkpoints folder, a .json or a .safetensors file."""
+    if path.is_dir():
+        candidates = [path / "latest.json", path / "checkpoints" / "latest.json"]
+    elif path.suffix == ".safetensors":
+        candidates = [path.with_suffix(".json")]
+    else:
+        candidates = [path]
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise FileNotFoundError(
+        f"no checkpoint at {path} (expected a .json sidecar, a .safetensors file with one "
+        "beside it, or a run directory)"
+    )
+
+
+def read_safetensors(path: Path) -> dict[str, np.ndarray]:
+    """The tensors of a safetensors file as numpy arrays (the format is an 8-byte header
+    length, a JSON header, then raw little-endian data)."""
+    data = path.read_bytes()
+    if len(data) < 8:
+        raise ValueError(f"checkpoint {path} is corrupt: shorter than a safetensors header")
+    (n,) = struct.unpack("<Q", data[:8])
+    try:
+        header = json.loads(data[8 : 8 + n])
+    except ValueError as e:
+        raise ValueError(f"checkpoint {path} is corrupt: header: {e}") from e
+    base = 8 + n
+    out = {}
+    for name, info in header.items():
+        if name == "__metadata__":
+            continue
+        dtype = _SAFETENSORS_DTYPES.get(info["dtype"])
+        if dtype is None:
+            raise ValueError(f"checkpoint {path}: tensor {name!r} has dtype {info['dtype']}")
+        start, end = info["data_offsets"]
+        arr = np.frombuffer(data[base + start : base + end], dtype=dtype).reshape(info["shape"])
+        out[name] = arr
+    return out
+
+
+def _make_modules(torch):
+    nn = torch.nn
+
+    class Mlp(nn.Module):
+        """crates/learn/src/nets.rs `Mlp`: Linear (+ LayerNorm) + activation, last layer plain."""
+
+        def __init__(self, input_dim: int, output_dim: int, cfg: dict):
+            super().__init__()
+            acts = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "gelu": nn.GELU}
+            if cfg["activation"] not in acts:
+                raise ValueError(f"unknown activation {cfg['activation']!r}")
+            layers: list[nn.Module] = []
+            width = input_dim
+            for h in cfg["hidden"]:
+                layers.append(nn.Linear(width, h))
+                if cfg.get("layer_norm", False):
+                    layers.append(nn.LayerNorm(h, eps=1e-5))
+                layers.append(acts[cfg["activation"]]())
+                width = h
+            layers.append(nn.Linear(width, output_dim))
+            self.layers = nn.Sequential(*layers)
+            self.cfg = cfg
+
+        def forward(self, x):
+            return self.layers(x)
+
+        def load(self, prefix: str, tensors: dict, take) -> None:
+            i, linear = 0, 0
+            mods = list(self.layers)
+            while i < len(mods):
+                m = mods[i]
+                if isinstance(m, nn.Linear):
+                    take(m.weight, f"{prefix}.{linear}.weight")
+                    take(m.bias, f"{prefix}.{linear}.bias")
+                    if i + 1 < len(mods) and isinstance(mods[i + 1], nn.LayerNorm):
+                        take(mods[i + 1].weight, f"{prefix}.{linear}.norm.weight")
+                        take(mods[i + 1].bias, f"{prefix}.{linear}.norm.bias")
+                    linear += 1
+                i += 1
+
+    class Encoder(nn.Module):
+        """crates/learn/src/encoders.rs `Encoder`: conv (+ReLU) stages, a linear head, then
+        LayerNorm (dmc84) or ReLU."""
+
+        def __init__(self, kind: str, c: int, h: int, w: int):
+            super().__init__()
+            self.kind = kind
+            stages: list[nn.Module] = []
+            convs: list[nn.Conv2d] = []
+
+            def conv(a, b, k, s, p):
+                m = nn.Conv2d(a, b, k, stride=s, padding=p)
+                convs.append(m)
+                stages.extend([m, nn.ReLU()])
+
+            def expect(eh, ew):
+                if (h, w) != (eh, ew):
+                    raise ValueError(f"encoder {kind} expects {eh}x{ew} (HxW) images, got {h}x{w}")
+
+            if kind in ("maniskill_rgbd64", "adroit128", "maniskill_panoramic"):
+                if kind == "maniskill_rgbd64":
+                    expect(64, 64)
+                    pools = 5
+                elif kind == "adroit128":
+                    expect(128, 128)
+                    pools = 5
+                else:
+                    expect(50, 125)
+                    pools = 4
+                prev = c
+                for i, wd in enumerate([16, 16, 32, 64, 128]):
+                    conv(prev, wd, 3, 1, 1)
+                    if i < pools:
+                        stages.append(nn.MaxPool2d(2, 2))
+                    prev = wd
+                conv(128, 128, 1, 1, 0)
+                fh, fw = h, w
+                for _ in range(pools):
+                    fh, fw = fh // 2, fw // 2
+                flat = 128 * fh * fw
+            elif kind == "dmc84":
+                expect(84, 84)
+                conv(c, 32, 3, 2, 0)
+                for _ in range(3):
+                    conv(32, 32, 3, 1, 0)
+                flat = 32 * 35 * 35
+            elif kind == "aac_maniskill":
+                prev = c
+                for wd in [16, 16, 32, 64, 128]:
+                    conv(prev, wd, 3, 2, 1)
+                    prev = wd
+                stages.append(nn.AdaptiveMaxPool2d(1))
+                flat = 128
+            elif kind == "tiny":
+                conv(c, 16, 3, 2, 1)
+                conv(16, 32, 3, 2, 1)
+                flat = 32 * math.ceil(math.ceil(h / 2) / 2) * math.ceil(math.ceil(w / 2) / 2)
+            else:
+                raise ValueError(f"unknown encoder kind {kind!r}")
+            self.out_dim = 64 if kind == "tiny" else 256
+            self.stages = nn.Sequential(*stages)
+            self.convs = convs
+            self.linear = nn.Linear(flat, self.out_dim)
+            self.norm = nn.LayerNorm(256, eps=1e-5) if kind == "dmc84" else None
+
+        def forward(self, x):
+            h = self.linear(self.stages(x).flatten(1))
+            return self.norm(h) if self.norm is not None else torch.relu(h)
+
+        def load(self, tensors: dict, take) -> None:
+            for i, m in enumerate(self.convs):
+                take(m.weight, f"encoder.conv{i}.weight")
+                take(m.bias, f"encoder.conv{i}.bias")
+            take(self.linear.weight, "encoder.linear.weight")
+            take(self.linear.bias, "encoder.linear.bias")
+            if self.norm is not None:
+                take(self.norm.weight, "encoder.norm.weight")
+                take(self.norm.bias, "encoder.norm.bias")
+
+    class StateSacPolicy(nn.Module):
+        """A state SAC teacher: `forward(state [N, D]) -> action [N, A]` (tanh of the mean)."""
+
+        def __init__(self, sidecar: dict):
+            super().__init__()
+            net = sidecar["policy"]["network"]
+            self.action_dim = sidecar["action_dim"]
+            self.actor = Mlp(sidecar["state_dim"], 2 * self.action_dim, net["actor"])
+            low, high = np.asarray(sidecar["action_low"]), np.asarray(sidecar["action_high"])
+            self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
+            self.register_buffer("offset", torch.tensor((high + low) / 2.0, dtype=torch.float32))
+
+        def forward(self, state):
+            out = self.actor(torch.as_tensor(state, dtype=torch.float32))
+            mean = out[..., : self.action_dim]
+            return torch.tanh(mean) * self.scale + self.offset
+
+    class VisualPolicyModule(nn.Module):
+        """A DAgger student or AAC actor: `forward(rgb, depth=None) -> action`; rgb uint8
+        [N, C, H, W], depth float32 metres [N, Cd, H, W] (scaled as encoders.rs does)."""
+
+        def __init__(self, sidecar: dict):
+            super().__init__()
+            spec = sidecar["policy"]
+            pixels, policy = spec["pixels"], spec["policy"]
+            cams = max(len(pixels.get("cameras") or []), 1)
+            per_frame = 3 * cams + (cams if pixels["depth"] else 0)
+            c = per_frame * pixels["frame_stack"]
+            self.uses_depth = bool(pixels["depth"])
+            self.pixels = pixels
+            self.encoder = Encoder(policy["encoder"], c, pixels["height"], pixels["width"])
+            self.action_dim = sidecar["action_dim"]
+            self.gaussian = bool(spec["gaussian"])
+            outputs = 2 * self.action_dim if self.gaussian else self.action_dim
+            self.head = Mlp(self.encoder.out_dim, outputs, policy["head"])
+            low, high = np.asarray(sidecar["action_low"]), np.asarray(sidecar["action_high"])
+            self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
+            self.register_buffer("offset", torch.tensor((high + low) / 2.0, dtype=torch.float32))
+
+        def forward(self, rgb, depth=None):
+            if isinstance(rgb, dict):  # an s2v observation dict
+                rgb, depth = rgb["rgb"], rgb.get("depth")
+            x = torch.as_tensor(rgb).to(torch.float32) / 255.0
+            if self.uses_depth:
+                if depth is None:
+                    raise ValueError("this policy was trained on RGBD: pass depth (obs_mode 'rgbd')")
+                d = torch.as_tensor(depth, dtype=torch.float32).clamp(0.0, DEPTH_CLIP_M) / DEPTH_CLIP_M
+                x = torch.cat([x, d], dim=1)
+            out = self.head(self.encoder(x))
+            pre = out[..., : self.action_dim] if self.gaussian else out
+            return torch.tanh(pre) * self.scale + self.offset
+
+    return StateSacPolicy, VisualPolicyModule
+
+
+def load_policy(run_dir: str | Path, device: str = "cpu"):
+    """The trained policy of a run directory (or checkpoint path) as a `torch.nn.Module` in
+    eval mode, with `.sidecar` (the checkpoint's JSON) and `.task` (the s2v task id)."""
+    torch = _torch()
+    path = _sidecar_path(Path(run_dir))
+    sidecar = json.loads(path.read_text())
+    if sidecar.get("format") != "s2v-checkpoint" or sidecar.get("format_version") != 2:
+        raise ValueError(
+            f"checkpoint {path}: format {sidecar.get('format')!r} v{sidecar.get('format_version')}, "
+            "expected 's2v-checkpoint' v2"
+        )
+    kind = sidecar["kind"]
+    weights_name = sidecar["weights"]
+    if "/" in weights_name or "\\" in weights_name or weights_name in ("", ".", ".."):
+        raise ValueError(f"checkpoint {path} names the file {weights_name!r}, not a plain file name")
+    tensors = read_safetensors(path.parent / weights_name)
+    for name, arr in tensors.items():
+        if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+            raise ValueError(f"checkpoint {path.parent / weights_name}: tensor {name!r} holds NaN or infinite values")
+    StateSacPolicy, VisualPolicyModule = _make_modules(torch)
+    if kind == "sac_teacher":
+        module = StateSacPolicy(sidecar)
+    elif kind in ("dagger_student", "aac_actor"):
+        module = VisualPolicyModule(sidecar)
+    elif kind == "ppo_teacher":
+        raise ValueError(f"checkpoint {path} is a state PPO teacher; load_policy rebuilds SAC teachers and visual policies")
+    else:
+        raise ValueError(f"checkpoint {path}: unknown kind {kind!r}")
+
+    used: set[str] = set()
+
+    def take(param, name: str) -> None:
+        if name not in tensors:
+            raise ValueError(f"checkpoint {path.parent / weights_name}: tensor {name!r} is missing")
+        src = tensors[name]
+        if tuple(src.shape) != tuple(param.shape):
+            raise ValueError(
+                f"checkpoint {path.parent / weights_name}: tensor {name!r} has shape "
+                f"{tuple(src.shape)}, expected {tuple(param.shape)}"
+            )
+        with torch.no_grad():
+            param.copy_(torch.from_numpy(src.copy()))
+        used.add(name)
+
+    if kind == "sac_teacher":
+        module.actor.load("actor", tensors, take)
+    else:
+        module.encoder.load(tensors, take)
+        module.head.load("head", tensors, take)
+    module.sidecar: dict[str, Any] = sidecar
+    module.task = sidecar["task_id"]
+    module.action_repeat = sidecar["action_repeat"]
+    return module.to(device).eval()
