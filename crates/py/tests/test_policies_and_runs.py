@@ -1,0 +1,92 @@
+"""Trained s2v checkpoints as torch modules give `s2v eval`'s actions (same returns on the
+same evaluation episodes), and `load_runs` reads every run's metrics rows."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+import s2v
+from conftest import TASK, eval_json, run_cli
+
+
+def _python_eval(policy, episodes: int, seed: int, **env_kwargs) -> list[float]:
+    """`s2v eval`'s protocol (crates/learn/src/eval.rs) from Python: env i of a vector env
+    seeded `seed` runs one episode with the deterministic policy."""
+    envs = s2v.make_vec(policy.task, episodes, seed=seed, threads=1, action_repeat=policy.action_repeat, **env_kwargs)
+    obs, _ = envs.reset(seed=seed)
+    returns = [None] * episodes
+    with torch.no_grad():
+        while any(r is None for r in returns):
+            if isinstance(obs, dict):
+                actions = policy(torch.from_numpy(obs["rgb"]), None if "depth" not in obs else torch.from_numpy(obs["depth"]))
+            else:
+                actions = policy(torch.from_numpy(obs))
+            obs, _, _, _, info = envs.step(actions.double().numpy())
+            if "_episode" in info:
+                for i in np.flatnonzero(info["_episode"]):
+                    if returns[i] is None:
+                        returns[i] = float(info["episode"]["r"][i])
+    return returns
+
+
+def test_sac_teacher_matches_s2v_eval(s2v_bin, sac_run):
+    policy = s2v.load_policy(sac_run)
+    assert isinstance(policy, torch.nn.Module) and policy.task == TASK
+    cli = eval_json(run_cli(s2v_bin, "eval", "--checkpoint", str(sac_run), "--episodes", "3", "--seed", "11"))
+    ours = _python_eval(policy, 3, 11)
+    np.testing.assert_allclose(ours, cli["eval"]["returns"], rtol=1e-5, atol=1e-6)
+    # The trained actor is not a constant: different states, different actions.
+    a = policy(torch.randn(8, policy.sidecar["state_dim"]))
+    assert a.shape == (8, 1) and a.std() > 1e-4 and a.abs().max() <= 1.0
+
+
+def test_dagger_student_matches_s2v_eval(s2v_bin, dagger_run):
+    policy = s2v.load_policy(dagger_run)
+    assert policy.sidecar["kind"] == "dagger_student"
+    pixels = policy.pixels
+    cli = eval_json(run_cli(s2v_bin, "eval", "--checkpoint", str(dagger_run), "--episodes", "2", "--seed", "4"))
+    ours = _python_eval(
+        policy,
+        2,
+        4,
+        obs_mode="rgbd" if pixels["depth"] else "rgb",
+        size=(pixels["height"], pixels["width"]),
+        cameras=pixels["cameras"] or None,
+        frame_stack=pixels["frame_stack"],
+        preset=pixels["preset"],
+    )
+    np.testing.assert_allclose(ours, cli["eval"]["returns"], rtol=1e-5, atol=1e-6)
+
+
+def test_load_policy_refuses_what_it_cannot_load(tmp_path, sac_run):
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        s2v.load_policy(tmp_path)
+    ckpt = sac_run / "checkpoints"
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    latest = (ckpt / "latest.json").read_text()
+    (bad / "latest.json").write_text(latest)
+    with pytest.raises(FileNotFoundError):  # its weights file is not beside it
+        s2v.load_policy(bad)
+
+
+def test_load_policy_without_torch_says_so(monkeypatch, sac_run):
+    monkeypatch.setitem(sys.modules, "torch", None)
+    with pytest.raises(ImportError, match="needs PyTorch"):
+        s2v.load_policy(sac_run)
+
+
+def test_load_runs_frames_every_run(runs_root, sac_run, dagger_run):
+    frame = s2v.load_runs(runs_root)
+    assert {"task", "method", "seed", "env_steps", "run_dir"} <= set(frame.columns)
+    assert set(frame["method"]) == {"sac", "dagger"}
+    assert set(frame["task"]) == {TASK}
+    sac = frame[frame["method"] == "sac"]
+    assert set(sac["seed"]) == {1} and sac["env_steps"].max() == 1200
+    assert sac["eval_return"].notna().any()
+    with pytest.raises(FileNotFoundError, match="no runs"):
+        s2v.load_runs(runs_root / "sac" / "checkpoints")
