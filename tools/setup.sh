@@ -189,7 +189,7 @@ install_pyvenv() {
 # wheel itself is taken from .deps/wheels when it is there.
 install_pyvenv_py() {
   local venv="$DEPS/pyvenv-py" reqs="$ROOT/crates/py/requirements-test.txt" hash
-  hash=$(sha256sum "$reqs" | cut -c1-16)
+  hash="$(sha256sum "$reqs" | cut -c1-16)-no-triton"
   stamp_ok pyvenv_py "$hash" && [[ -x "$venv/bin/python" ]] && return
   log "creating .deps/pyvenv-py from crates/py/requirements-test.txt (a few minutes: torch)"
   rm -rf "$venv"
@@ -200,6 +200,10 @@ install_pyvenv_py() {
   "$PYTHON" -m venv "$venv"
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: \
     --find-links "$WHEELS" -r "$reqs" >&2
+  # triton (torch's GPU kernel compiler, unused on the CPU) bundles its own LLVM, which crashes
+  # the process when it is loaded after Mesa llvmpipe's LLVM (an s2v pixel env renders through
+  # it); torch runs without triton.
+  "$venv/bin/python" -m pip uninstall --quiet --disable-pip-version-check -y triton >&2
   "$venv/bin/python" -c "import torch, gymnasium, stable_baselines3, pandas, pytest"
   stamp_set pyvenv_py "$hash"
   log "Python test venv in .deps/pyvenv-py"

@@ -439,6 +439,49 @@ fn episode_seed(base: u64, env_index: usize, episode: u64) -> u64 {
     s2v_envs::episode_seed(base, env_index, episode)
 }
 
+/// Seconds the Rust `VecEnv` alone takes for `steps` batched steps of `actions` (`[K, N, A]`,
+/// used in turn), with no Python in the loop: the baseline that `tools/bench_python.py`
+/// compares `make_vec` against to measure what the Python layer costs.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn bench_rust_vec_env(
+    py: Python<'_>,
+    task: &str,
+    options_json: &str,
+    num_envs: usize,
+    threads: usize,
+    seed: u64,
+    steps: usize,
+    actions: PyReadonlyArray2<'_, f64>,
+) -> PyResult<f64> {
+    let options = parse_options(options_json)?;
+    let actions = actions
+        .as_slice()
+        .map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
+    let task = task.to_string();
+    let factory: EnvFactory = Arc::new(move |_| s2v_envs::make_with(&task, &options));
+    let mut venv = VecEnv::new(factory, num_envs, threads.max(1), seed).map_err(py_err)?;
+    let row = num_envs * venv.spec().action_dim;
+    if row == 0 || actions.len() % row != 0 {
+        return Err(PyValueError::new_err(format!(
+            "actions hold {} numbers, not a multiple of num_envs x action_dim = {row}",
+            actions.len()
+        )));
+    }
+    let batches: Vec<&[f64]> = actions.chunks_exact(row).collect();
+    let venv_ref = OnThisThread(&mut venv);
+    let seconds = py.detach(move || {
+        let venv = venv_ref;
+        venv.0.reset()?;
+        let start = std::time::Instant::now();
+        for t in 0..steps {
+            venv.0.step(batches[t % batches.len()])?;
+        }
+        Ok::<_, EnvError>(start.elapsed().as_secs_f64())
+    });
+    seconds.map_err(py_err)
+}
+
 #[pyfunction]
 fn mujoco_version() -> String {
     s2v_sim::mujoco_version().to_string()
@@ -453,6 +496,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(canonical_id, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_rust_vec_env, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

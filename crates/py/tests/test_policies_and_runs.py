@@ -13,10 +13,10 @@ import s2v
 from conftest import TASK, eval_json, run_cli
 
 
-def _python_eval(policy, episodes: int, seed: int, **env_kwargs) -> list[float]:
+def _python_eval(policy, episodes: int, seed: int) -> list[float]:
     """`s2v eval`'s protocol (crates/learn/src/eval.rs) from Python: env i of a vector env
     seeded `seed` runs one episode with the deterministic policy."""
-    envs = s2v.make_vec(policy.task, episodes, seed=seed, threads=1, action_repeat=policy.action_repeat, **env_kwargs)
+    envs = s2v.make_vec(policy.task, episodes, seed=seed, threads=1, **policy.env_kwargs)
     obs, _ = envs.reset(seed=seed)
     returns = [None] * episodes
     with torch.no_grad():
@@ -25,7 +25,7 @@ def _python_eval(policy, episodes: int, seed: int, **env_kwargs) -> list[float]:
                 actions = policy(torch.from_numpy(obs["rgb"]), None if "depth" not in obs else torch.from_numpy(obs["depth"]))
             else:
                 actions = policy(torch.from_numpy(obs))
-            obs, _, _, _, info = envs.step(actions.double().numpy())
+            obs, _, _, _, info = envs.step(actions.numpy())
             if "_episode" in info:
                 for i in np.flatnonzero(info["_episode"]):
                     if returns[i] is None:
@@ -47,18 +47,9 @@ def test_sac_teacher_matches_s2v_eval(s2v_bin, sac_run):
 def test_dagger_student_matches_s2v_eval(s2v_bin, dagger_run):
     policy = s2v.load_policy(dagger_run)
     assert policy.sidecar["kind"] == "dagger_student"
-    pixels = policy.pixels
+    assert policy.env_kwargs["frame_stack"] == 2 and policy.env_kwargs["size"] == (16, 16)
     cli = eval_json(run_cli(s2v_bin, "eval", "--checkpoint", str(dagger_run), "--episodes", "2", "--seed", "4"))
-    ours = _python_eval(
-        policy,
-        2,
-        4,
-        obs_mode="rgbd" if pixels["depth"] else "rgb",
-        size=(pixels["height"], pixels["width"]),
-        cameras=pixels["cameras"] or None,
-        frame_stack=pixels["frame_stack"],
-        preset=pixels["preset"],
-    )
+    ours = _python_eval(policy, 2, 4)
     np.testing.assert_allclose(ours, cli["eval"]["returns"], rtol=1e-5, atol=1e-6)
 
 

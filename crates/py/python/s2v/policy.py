@@ -4,7 +4,8 @@ Why rebuilt here instead of loaded through libtorch: the `s2v` wheel stays free 
 the checkpoint (safetensors + JSON sidecar, crates/learn/src/checkpoint.rs) says everything
 needed to rebuild the nets, which mirror crates/learn/src/nets.rs (MLP, tanh-Gaussian head),
 encoders.rs (the pixel encoders and their input scaling) and visual.rs (encoder + head).
-The module's `forward` is the deterministic action `s2v eval` takes:
+The module's `forward` is the deterministic action `s2v eval` takes (no gradients), and
+`policy.env_kwargs` are the `s2v.make_vec` keywords of the observations it was trained on:
   state SAC teacher   float32 state [N, D] -> tanh(mean) scaled to the action bounds
   DAgger student /    uint8 rgb [N, C, H, W] (+ depth float32 [N, Cd, H, W] metres, as the
   AAC actor           "rgbd" obs modes give it) -> tanh(head) scaled to the bounds
@@ -305,4 +306,22 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     module.sidecar: dict[str, Any] = sidecar
     module.task = sidecar["task_id"]
     module.action_repeat = sidecar["action_repeat"]
+    module.env_kwargs = _env_kwargs(sidecar)
+    # A policy to act with: no gradients, so `policy(obs).numpy()` works as it is.
+    module.requires_grad_(False)
     return module.to(device).eval()
+
+
+def _env_kwargs(sidecar: dict) -> dict[str, Any]:
+    """The `make`/`make_vec` keywords whose observations this policy was trained on."""
+    if sidecar["kind"] == "sac_teacher":
+        return {"obs_mode": "state", "action_repeat": sidecar["action_repeat"]}
+    pixels = sidecar["policy"]["pixels"]
+    return {
+        "obs_mode": "rgbd" if pixels["depth"] else "rgb",
+        "size": (pixels["height"], pixels["width"]),
+        "cameras": list(pixels["cameras"]) or None,
+        "frame_stack": pixels["frame_stack"],
+        "action_repeat": pixels["action_repeat"],
+        "preset": pixels["preset"],
+    }
