@@ -3,6 +3,8 @@ same evaluation episodes), and `load_runs` reads every run's metrics rows."""
 
 from __future__ import annotations
 
+import json
+import struct
 import sys
 
 import numpy as np
@@ -61,7 +63,17 @@ def test_load_policy_refuses_what_it_cannot_load(tmp_path, sac_run):
     bad.mkdir()
     latest = (ckpt / "latest.json").read_text()
     (bad / "latest.json").write_text(latest)
-    with pytest.raises(FileNotFoundError):  # its weights file is not beside it
+    with pytest.raises(FileNotFoundError, match="weights file"):  # not beside it
+        s2v.load_policy(bad)
+    # A NaN in a weight is refused, naming the tensor.
+    sidecar = json.loads(latest)
+    data = bytearray((ckpt / sidecar["weights"]).read_bytes())
+    (n,) = struct.unpack("<Q", data[:8])
+    header = json.loads(data[8 : 8 + n])
+    start = 8 + n + header["actor.0.weight"]["data_offsets"][0]
+    data[start : start + 4] = struct.pack("<f", float("nan"))
+    (bad / sidecar["weights"]).write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="'actor.0.weight' holds NaN"):
         s2v.load_policy(bad)
 
 

@@ -55,9 +55,10 @@ def _sidecar_path(path: Path) -> Path:
     )
 
 
-def read_safetensors(path: Path) -> dict[str, np.ndarray]:
+def read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """The tensors of a safetensors file as numpy arrays (the format is an 8-byte header
-    length, a JSON header, then raw little-endian data)."""
+    length, a JSON header, then raw little-endian data), and the names of those of a dtype
+    this reader does not convert, with their dtype."""
     data = path.read_bytes()
     if len(data) < 8:
         raise ValueError(f"checkpoint {path} is corrupt: shorter than a safetensors header")
@@ -67,17 +68,19 @@ def read_safetensors(path: Path) -> dict[str, np.ndarray]:
     except ValueError as e:
         raise ValueError(f"checkpoint {path} is corrupt: header: {e}") from e
     base = 8 + n
-    out = {}
+    out: dict[str, np.ndarray] = {}
+    unreadable: dict[str, str] = {}
     for name, info in header.items():
         if name == "__metadata__":
             continue
         dtype = _SAFETENSORS_DTYPES.get(info["dtype"])
-        if dtype is None:
-            raise ValueError(f"checkpoint {path}: tensor {name!r} has dtype {info['dtype']}")
+        if dtype is None:  # not a tensor a policy reads; an error only if one is asked for
+            unreadable[name] = info["dtype"]
+            continue
         start, end = info["data_offsets"]
         arr = np.frombuffer(data[base + start : base + end], dtype=dtype).reshape(info["shape"])
         out[name] = arr
-    return out
+    return out, unreadable
 
 
 def _make_modules(torch):
@@ -269,10 +272,19 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     weights_name = sidecar["weights"]
     if "/" in weights_name or "\\" in weights_name or weights_name in ("", ".", ".."):
         raise ValueError(f"checkpoint {path} names the file {weights_name!r}, not a plain file name")
-    tensors = read_safetensors(path.parent / weights_name)
+    weights = path.parent / weights_name
+    if not weights.is_file():
+        raise FileNotFoundError(f"checkpoint {path}: its weights file {weights} is missing")
+    tensors, unreadable = read_safetensors(weights)
+    steps = tensors.get("meta.env_steps")
+    if steps is not None and int(steps.reshape(-1)[0]) != sidecar["env_steps"]:
+        raise ValueError(
+            f"checkpoint {weights}: weights are from env step {int(steps.reshape(-1)[0])}, "
+            f"the sidecar says {sidecar['env_steps']}"
+        )
     for name, arr in tensors.items():
         if arr.dtype.kind == "f" and not np.isfinite(arr).all():
-            raise ValueError(f"checkpoint {path.parent / weights_name}: tensor {name!r} holds NaN or infinite values")
+            raise ValueError(f"checkpoint {weights}: tensor {name!r} holds NaN or infinite values")
     StateSacPolicy, VisualPolicyModule = _make_modules(torch)
     if kind == "sac_teacher":
         module = StateSacPolicy(sidecar)
@@ -286,12 +298,14 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     used: set[str] = set()
 
     def take(param, name: str) -> None:
+        if name in unreadable:
+            raise ValueError(f"checkpoint {weights}: tensor {name!r} has dtype {unreadable[name]}")
         if name not in tensors:
-            raise ValueError(f"checkpoint {path.parent / weights_name}: tensor {name!r} is missing")
+            raise ValueError(f"checkpoint {weights}: tensor {name!r} is missing")
         src = tensors[name]
         if tuple(src.shape) != tuple(param.shape):
             raise ValueError(
-                f"checkpoint {path.parent / weights_name}: tensor {name!r} has shape "
+                f"checkpoint {weights}: tensor {name!r} has shape "
                 f"{tuple(src.shape)}, expected {tuple(param.shape)}"
             )
         with torch.no_grad():
