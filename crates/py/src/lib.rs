@@ -177,6 +177,8 @@ struct BatchShape {
 struct NativeVecEnv {
     venv: VecEnv,
     shape: BatchShape,
+    /// The canonical id, for messages.
+    task: String,
 }
 
 type BatchObs<'py> = (
@@ -213,7 +215,7 @@ struct Gathered {
     depth: Option<Vec<f32>>,
 }
 
-fn gather(batch: &mut BatchStep, shape: BatchShape) -> Result<Gathered, EnvError> {
+fn gather(batch: &mut BatchStep, shape: BatchShape, task: &str) -> Result<Gathered, EnvError> {
     let states = std::mem::take(&mut batch.states);
     let Some((rgb_c, depth_c, h, w)) = shape.images else {
         return Ok(Gathered {
@@ -223,7 +225,7 @@ fn gather(batch: &mut BatchStep, shape: BatchShape) -> Result<Gathered, EnvError
         });
     };
     let pixels = batch.pixels.take().ok_or_else(|| EnvError::BadOption {
-        task: String::new(),
+        task: task.to_string(),
         reason: "a pixel env returned a batch without pixels".into(),
     })?;
     let plane = h * w;
@@ -272,7 +274,7 @@ impl NativeVecEnv {
         py: Python<'py>,
         actions: Option<&[f64]>,
     ) -> PyResult<(BatchStep, BatchObs<'py>)> {
-        let shape = self.shape;
+        let (shape, task) = (self.shape, self.task.as_str());
         let venv = OnThisThread(&mut self.venv);
         let result = py.detach(move || {
             let venv = venv;
@@ -280,7 +282,7 @@ impl NativeVecEnv {
                 None => venv.0.reset()?,
                 Some(a) => venv.0.step(a)?,
             };
-            let gathered = gather(&mut batch, shape)?;
+            let gathered = gather(&mut batch, shape, task)?;
             Ok::<_, EnvError>((batch, gathered))
         });
         let (batch, gathered) = result.map_err(py_err)?;
@@ -326,7 +328,8 @@ impl NativeVecEnv {
             state_dim: spec.state_dim,
             images,
         };
-        Ok(Self { venv, shape })
+        let task = spec.id.clone();
+        Ok(Self { venv, shape, task })
     }
 
     fn spec_json(&self) -> String {
