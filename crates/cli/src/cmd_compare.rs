@@ -531,16 +531,23 @@ pub fn report(a: ReportArgs) -> Result<()> {
 pub struct DemoArgs {
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    #[arg(long, default_value_t = 1)]
+    /// Seeds 0..N; each seed is a teacher, its student and an AAC run. Two show the spread.
+    #[arg(long, default_value_t = 2)]
     seeds: u64,
     #[arg(long, default_value = "dmc/cartpole-balance")]
     task: String,
 }
 
-/// Env steps of the demo: stage 1, stage 2, and AAC with the same total as S2V.
+/// Env steps of the demo's stage 1 and stage 2.
 const DEMO_SAC_STEPS: u64 = 12_000;
-const DEMO_DAGGER_STEPS: u64 = 8_000;
-const DEMO_IMAGE: usize = 32;
+const DEMO_DAGGER_STEPS: u64 = 24_000;
+/// AAC's budget: S2V's env steps, or this many seconds of wall-clock, whichever comes first;
+/// set above what S2V's stages 1 + 2 take on a 2-core machine, so that the "at equal
+/// wall-clock" table reads AAC inside its own run (a ‡ marks a seed where it ran shorter).
+const DEMO_AAC_WALL_S: u64 = 330;
+/// Frames of 48x48 pixels rendered with multisampling: at 32x32 the pole is one pixel wide and
+/// a student cannot see the small angles balancing needs (docs/benchmarks.md, the demo entry).
+const DEMO_IMAGE: usize = 48;
 
 /// The README's main job: a small but real S2V-vs-AAC comparison that fits a 2-core CPU in
 /// about ten minutes, then its report. Every setting is an ordinary override of the
@@ -550,36 +557,38 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     let img = [
         format!("env.pixels.width={DEMO_IMAGE}"),
         format!("env.pixels.height={DEMO_IMAGE}"),
+        "env.pixels.preset=\"fast-aa\"".to_string(),
     ];
     let mut set_dagger = sets(&[
         "student.encoder=tiny",
-        "student.head.hidden=[64]",
+        "student.head.hidden=[256,256]",
         "env.num_envs=4",
         "dagger.n_collect=500",
         "dagger.batch_size=64",
         "dagger.buffer_size=20000",
         "dagger.learning_starts=500",
-        "eval.every=1000",
+        "eval.every=3000",
         "eval.episodes=3",
-        "run.log_every=500",
-        "run.checkpoint_every=8000",
+        "run.log_every=1000",
+        "run.checkpoint_every=0",
     ]);
     set_dagger.extend(img.iter().cloned());
     let mut set_aac = sets(&[
         "actor.encoder=tiny",
-        "actor.head.hidden=[64]",
+        "actor.head.hidden=[256,256]",
         "critic.hidden=[128,128]",
         "env.num_envs=4",
         "env.pixels.action_repeat=4",
         "sac.batch_size=128",
-        "sac.buffer_size=20000",
+        "sac.buffer_size=40000",
         "sac.learning_starts=2000",
         "sac.utd=0.5",
-        "eval.every=2000",
+        "eval.every=3000",
         "eval.episodes=3",
         "run.log_every=1000",
-        "run.checkpoint_every=8000",
+        "run.checkpoint_every=0",
     ]);
+    set_aac.push(format!("run.max_wall_s={DEMO_AAC_WALL_S}"));
     set_aac.extend(img.iter().cloned());
     let set_sac = sets(&[
         "env.action_repeat=4",
@@ -591,14 +600,15 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "eval.every=2000",
         "eval.episodes=5",
         "run.log_every=1000",
-        "run.checkpoint_every=8000",
+        "run.checkpoint_every=0",
     ]);
     let note = format!(
-        "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores: stage 1 (state SAC, \
-         2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, AAC {aac} env steps (the same \
-         total as S2V); visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 through a 2-layer CNN, action repeat 4. \
-         The paper-scale presets (84x84 or 128x128 images, the paper's encoders, millions of env steps) need a GPU: \
-         `s2v compare --suite paper --set-... run.device=cuda`.",
+        "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run: \
+         stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \
+         AAC {aac} env steps (the same total as S2V) or {DEMO_AAC_WALL_S} s of wall-clock, whichever comes first; \
+         visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 (`fast-aa` rendering) through the 2-layer `tiny` CNN \
+         and a 256x256 head, action repeat 4. The paper-scale presets (84x84 or 128x128 images, the paper's encoders, \
+         millions of env steps) need a GPU: `s2v compare --suite paper --set-... run.device=cuda`.",
         task = a.task,
         seeds = a.seeds,
         cores = s2v_learn::runtime::available_cores(),
