@@ -25,9 +25,9 @@ pub use error::EnvError;
 pub use obs::{Observation, PhysicsState, Pixels, TimeStep};
 pub use pixels::{render_seconds_on_this_thread, PixelRenderer};
 pub use registry::{
-    canonical_id, lookup, make, make_with, registry, Constructor, EnvOptions, TaskEntry,
+    canonical_id, lookup, make, make_with, registry, wrap, Constructor, EnvOptions, TaskEntry,
 };
 pub use rng::{episode_seed, TaskRng};
 pub use spec::{CameraInfo, ImageSpec, PixelConfig, TaskSpec};
 pub use vec_env::{BatchStep, EnvFactory, EpisodeStats, VecEnv};
-pub use wrappers::{ActionRepeat, FrameStack};
+pub use wrappers::{ActionRepeat, FrameStack, TimeLimit};

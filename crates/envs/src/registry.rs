@@ -96,14 +96,19 @@ pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
 /// spec carries the canonical id.
 pub fn make_with(id: &str, options: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     let entry = lookup(id)?;
-    let mut env = (entry.build)(entry.id, options.pixels.clone())?;
+    wrap((entry.build)(entry.id, options.pixels.clone())?, options)
+}
+
+/// Wraps a base env (pixels already as `options` asks) in the action repeat and frame stack
+/// of `options`, as [`make_with`] does.
+pub fn wrap(mut env: Box<dyn Env>, options: &EnvOptions) -> Result<Box<dyn Env>, EnvError> {
     if options.action_repeat > 1 {
         env = Box::new(ActionRepeat::new(env, options.action_repeat)?);
     }
     if options.frame_stack > 1 {
         if options.pixels.is_none() {
             return Err(EnvError::BadOption {
-                task: entry.id.to_string(),
+                task: env.spec().id.clone(),
                 reason: "frame stacking needs pixels".into(),
             });
         }

@@ -147,3 +147,72 @@ impl<E: Env> Env for FrameStack<E> {
         self.inner.physics()
     }
 }
+
+/// Cuts episodes after `max_steps` steps of the wrapped env (marked `truncated`, so learners
+/// bootstrap), when the env's own limit is longer: a training option, e.g. ManiSkill3's
+/// 50-step PickCube episodes on a port whose ManiSkill2 episodes last 200 steps.
+pub struct TimeLimit<E: Env> {
+    inner: E,
+    max_steps: usize,
+    steps: usize,
+    spec: TaskSpec,
+}
+
+impl<E: Env> TimeLimit<E> {
+    pub fn new(inner: E, max_steps: usize) -> Result<Self, EnvError> {
+        let mut spec = inner.spec().clone();
+        if max_steps == 0 || max_steps > spec.episode_len {
+            return Err(EnvError::BadOption {
+                task: spec.id.clone(),
+                reason: format!(
+                    "time limit {max_steps} must be between 1 and the task's episode length {}",
+                    spec.episode_len
+                ),
+            });
+        }
+        spec.episode_len = max_steps;
+        Ok(Self {
+            inner,
+            max_steps,
+            steps: 0,
+            spec,
+        })
+    }
+    fn count(&mut self, mut ts: TimeStep) -> TimeStep {
+        self.steps += 1;
+        if self.steps >= self.max_steps && !ts.terminated {
+            ts.truncated = true;
+        }
+        ts
+    }
+}
+
+impl<E: Env> Env for TimeLimit<E> {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+    fn reset(&mut self, seed: u64) -> Result<TimeStep, EnvError> {
+        self.steps = 0;
+        self.inner.reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
+        let ts = self.inner.step(action)?;
+        Ok(self.count(ts))
+    }
+    fn step_state_only(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
+        let ts = self.inner.step_state_only(action)?;
+        Ok(self.count(ts))
+    }
+    fn render(&mut self) -> Result<Option<Pixels>, EnvError> {
+        self.inner.render()
+    }
+    fn physics_state(&self) -> PhysicsState {
+        self.inner.physics_state()
+    }
+    fn task_state(&self) -> serde_json::Value {
+        self.inner.task_state()
+    }
+    fn physics(&self) -> Option<&s2v_sim::Data> {
+        self.inner.physics()
+    }
+}

@@ -2,6 +2,7 @@
 //! paper's tables and the released code (see each function); anything a preset does not set
 //! keeps [`SacConfig::defaults`] (the released Adroit code's SAC).
 
+use s2v_envs::maniskill::RewardMode;
 use s2v_envs::TaskSpec;
 use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
@@ -235,9 +236,7 @@ pub fn ppo_config(task: &str) -> Result<PpoConfig, String> {
     let mut cfg = PpoConfig {
         task: sac.task.clone(),
         run: sac.run,
-        env: PpoEnvConfig {
-            action_repeat: sac.env.action_repeat,
-        },
+        env: ppo_env(task, sac.env.action_repeat)?,
         ppo: ppo_preset(&sac.task)?,
         eval: sac.eval,
     };
@@ -246,6 +245,38 @@ pub fn ppo_config(task: &str) -> Result<PpoConfig, String> {
     let rollout = cfg.rollout_env_steps();
     cfg.run.checkpoint_every = cfg.run.checkpoint_every.div_ceil(rollout) * rollout;
     Ok(cfg)
+}
+
+/// The PPO env options per benchmark. ManiSkill follows ManiSkill3's PPO baseline where its
+/// PickCube-v1 differs from our ManiSkill2 port: `normalized_dense` rewards (ManiSkill3's
+/// default reward mode, dense / 5, so a success is worth 1 and the value targets stay near
+/// the scale its gamma 0.8, 0.5 value coefficient and joint gradient clipping were tuned for)
+/// and 50-step episodes (PickCube-v1's `max_episode_steps`; the port keeps ManiSkill2's 200),
+/// so more of the collected steps are early, varied starts. The control mode stays the task's
+/// default (`pd_ee_delta_pos`, not the baseline's `pd_joint_delta_pos`) so that the teacher
+/// acts in the students' action space. Adroit and DMC: the task's own env.
+fn ppo_env(task: &str, action_repeat: usize) -> Result<PpoEnvConfig, String> {
+    let mut env = PpoEnvConfig {
+        action_repeat,
+        ..PpoEnvConfig::default()
+    };
+    if Benchmark::of(task)? == Benchmark::ManiSkill {
+        env.reward_mode = Some(RewardMode::NormalizedDense);
+        env.time_limit = maniskill3_episode_steps(task);
+    }
+    Ok(env)
+}
+
+/// ManiSkill3's `max_episode_steps` of the tasks it has (PickCube-v1, StackCube-v1 50,
+/// PegInsertionSide-v1 100); `None`: keep the port's 200.
+fn maniskill3_episode_steps(task: &str) -> Option<usize> {
+    let name = task.strip_prefix("maniskill/")?;
+    let name = name.rsplit_once('-').map_or(name, |(n, _)| n);
+    match name {
+        "pick-cube" | "stack-cube" => Some(50),
+        "peg-insertion-side" => Some(100),
+        _ => None,
+    }
 }
 
 fn tanh_mlp(hidden: &[usize]) -> MlpConfig {
@@ -477,6 +508,27 @@ mod ppo_tests {
         assert!(dmc.norm_obs && dmc.norm_reward && dmc.anneal_lr);
         let adroit = ppo_preset("adroit/door-v1").unwrap();
         assert_eq!(adroit.gamma, 0.99);
+        // ManiSkill3's episode lengths and normalised rewards; the task's own control mode.
+        let pick = ppo_config("maniskill/pick-cube-v1").unwrap().env;
+        assert_eq!(
+            (pick.reward_mode, pick.time_limit, pick.control_mode),
+            (Some(RewardMode::NormalizedDense), Some(50), None)
+        );
+        let peg = ppo_config("maniskill/peg-insertion-side-v1").unwrap().env;
+        assert_eq!(peg.time_limit, Some(100));
+        let faucet = ppo_config("maniskill/turn-faucet-v0").unwrap().env;
+        assert_eq!(faucet.time_limit, None);
+        let cartpole = ppo_config("dmc/cartpole-balance").unwrap().env;
+        assert_eq!((cartpole.reward_mode, cartpole.time_limit), (None, None));
+        let mut wrong = ppo_config("dmc/cartpole-balance").unwrap();
+        wrong.env.reward_mode = Some(RewardMode::Sparse);
+        let err = s2v_learn::toml_config::TomlConfig::validate(&wrong)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("env.reward_mode") && err.contains("dmc/cartpole-balance"),
+            "{err}"
+        );
         assert!(ppo_preset("gym/whatever").unwrap_err().contains("prefix"));
     }
 }

@@ -13,7 +13,10 @@ use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 
-use s2v_envs::{BatchStep, EnvFactory};
+use std::sync::Arc;
+
+use s2v_envs::maniskill::{ControlMode, ManiSkillOptions, RewardMode};
+use s2v_envs::{ActionRepeat, BatchStep, Env, EnvError, EnvFactory, TimeLimit};
 
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
@@ -25,12 +28,54 @@ use crate::run_loop::{
 use crate::sac::AgentShape;
 use crate::toml_config::TomlConfig;
 
-/// The state envs PPO trains on.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The state envs PPO trains and evaluates on. The three options beyond action repeat change
+/// how the teacher *learns* (reward scale, episode cut), never what a student sees: a
+/// teacher trained on them labels the registry's default env. `None`: the task's own.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PpoEnvConfig {
     /// Agent action repeat (1 = the suite's own control step).
     pub action_repeat: usize,
+    /// ManiSkill only: the arm's control mode. A teacher for DAgger must keep the task's
+    /// default, which the students' envs use.
+    #[serde(default)]
+    pub control_mode: Option<ControlMode>,
+    /// ManiSkill only: `dense`, `normalized_dense` (dense / the task's constant) or `sparse`.
+    #[serde(default)]
+    pub reward_mode: Option<RewardMode>,
+    /// Episodes cut (truncated) after this many control steps, shorter than the task's own.
+    #[serde(default)]
+    pub time_limit: Option<usize>,
+}
+
+impl PpoEnvConfig {
+    /// Builds env `index`'s factory for `task` with these options.
+    pub fn factory(&self, task: &str) -> EnvFactory {
+        let (task, env) = (task.to_string(), self.clone());
+        Arc::new(move |_| env.build(&task))
+    }
+
+    fn build(&self, task: &str) -> Result<Box<dyn Env>, EnvError> {
+        let mut base: Box<dyn Env> = if self.control_mode.is_some() || self.reward_mode.is_some() {
+            s2v_envs::maniskill::make_with_options(
+                task,
+                ManiSkillOptions {
+                    control: self.control_mode,
+                    reward_mode: self.reward_mode.unwrap_or_default(),
+                    ..ManiSkillOptions::default()
+                },
+            )?
+        } else {
+            s2v_envs::make(task)?
+        };
+        if let Some(limit) = self.time_limit {
+            base = Box::new(TimeLimit::new(base, limit)?);
+        }
+        if self.action_repeat > 1 {
+            base = Box::new(ActionRepeat::new(base, self.action_repeat)?);
+        }
+        Ok(base)
+    }
 }
 
 /// Every hyperparameter of a PPO teacher run (the env count is `ppo.num_envs`).
@@ -56,6 +101,23 @@ impl TomlConfig for PpoConfig {
         self.run.validate()?;
         self.eval.validate()?;
         self.ppo.validate()?;
+        let maniskill = self.task.starts_with("maniskill/");
+        for (key, set) in [
+            ("env.control_mode", self.env.control_mode.is_some()),
+            ("env.reward_mode", self.env.reward_mode.is_some()),
+        ] {
+            if set && !maniskill {
+                return Err(ConfigError::Invalid(format!(
+                    "{key} is a ManiSkill option; task {} is not a ManiSkill task",
+                    self.task
+                )));
+            }
+        }
+        if self.env.time_limit == Some(0) {
+            return Err(ConfigError::Invalid(
+                "env.time_limit must be at least 1 control step".into(),
+            ));
+        }
         if self.env.action_repeat == 0 {
             return Err(ConfigError::Invalid(
                 "env.action_repeat must be at least 1".into(),
@@ -88,7 +150,7 @@ impl TrainConfig for PpoConfig {
         self.env.action_repeat
     }
     fn factory(&self) -> EnvFactory {
-        crate::train::registry_factory(&self.task, self.env.action_repeat)
+        self.env.factory(&self.task)
     }
 }
 

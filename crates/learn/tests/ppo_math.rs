@@ -376,7 +376,10 @@ pub fn toy_config(total_env_steps: u64) -> PpoConfig {
     PpoConfig {
         task: "test/reach-1d".into(),
         run,
-        env: PpoEnvConfig { action_repeat: 1 },
+        env: PpoEnvConfig {
+            action_repeat: 1,
+            ..PpoEnvConfig::default()
+        },
         ppo: toy_params(),
         eval: s2v_learn::config::EvalConfig {
             every: 0,

@@ -25,7 +25,10 @@ fn config() -> PpoConfig {
     PpoConfig {
         task: task.into(),
         run,
-        env: PpoEnvConfig { action_repeat: 4 },
+        env: PpoEnvConfig {
+            action_repeat: 4,
+            ..PpoEnvConfig::default()
+        },
         ppo: PpoParams {
             num_envs: 4,
             rollout_steps: 32,
