@@ -6,9 +6,10 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use s2v_envs::maniskill::ControlMode;
 use s2v_learn::aac::train_aac;
 use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::{train_dagger, DaggerConfig};
+use s2v_learn::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
 use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary, TrainConfig};
 use s2v_learn::toml_config::TomlConfig;
 use s2v_learn::train::train;
@@ -33,7 +34,9 @@ enum Algo {
 
 #[derive(clap::Args)]
 pub struct DaggerArgs {
-    /// The stage-1 checkpoint: a run directory, a sidecar (.json) or a .safetensors file.
+    /// The stage-1 checkpoint: a run directory, a sidecar (.json) or a .safetensors file; or
+    /// `scripted`, the task's scripted solution (ManiSkill tasks whose script is a function of
+    /// the state; the student then acts in pd_ee_delta_pose, the scripts' control mode).
     /// Not needed with --resume (the run records its teacher).
     #[arg(long, required_unless_present = "resume")]
     teacher: Option<PathBuf>,
@@ -378,8 +381,11 @@ fn announce(what: &str, o: &RunOptions<impl TrainConfig>) {
     }
 }
 
-/// The checkpoint sidecar a `--teacher` path names, as an absolute path.
+/// The checkpoint sidecar a `--teacher` path names, as an absolute path; `scripted` stays.
 fn teacher_sidecar(path: &Path) -> Result<PathBuf> {
+    if path == Path::new(SCRIPTED_TEACHER) {
+        return Ok(path.to_path_buf());
+    }
     let sidecar = s2v_learn::checkpoint::resolve(path)?;
     sidecar
         .canonicalize()
@@ -417,12 +423,21 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         "the DAgger student",
         |task| {
             let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
-            // The student repeats each action as long as the teacher did, so that every label
-            // is the teacher's action for exactly that control interval; `--set` still wins.
-            let repeat = s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
             let mut preset =
                 s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-            preset.env.pixels.action_repeat = repeat;
+            if teacher == Path::new(SCRIPTED_TEACHER) {
+                // The scripts act in pd_ee_delta_pose at the env's own control step.
+                if s2v_envs::maniskill::lookup(task).is_ok() {
+                    preset.env.pixels.control_mode = Some(ControlMode::PdEeDeltaPose);
+                }
+                preset.env.pixels.action_repeat = 1;
+            } else {
+                // The student repeats each action as long as the teacher did, so that every
+                // label is the teacher's action for exactly that control interval; `--set`
+                // still wins.
+                preset.env.pixels.action_repeat =
+                    s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
+            }
             preset.teacher = teacher.display().to_string();
             Ok(preset)
         },

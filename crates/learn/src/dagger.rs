@@ -30,6 +30,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
+use s2v_envs::maniskill::scripted::{self, ScriptedPolicy};
+use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{BatchStep, TaskSpec};
 
 use crate::adam::Adam;
@@ -170,17 +172,31 @@ impl TrainConfig for DaggerConfig {
     crate::visual_env_accessors!();
 }
 
+/// `--teacher scripted`: the task's scripted solution labels the student's states.
+pub const SCRIPTED_TEACHER: &str = "scripted";
+
 /// What labels the student's states: a stage-1 state policy's deterministic action (SAC or
-/// PPO; the checkpoint's kind decides).
+/// PPO; the checkpoint's kind decides), or the task's scripted solution.
 pub struct Teacher {
-    pub policy: StatePolicy,
-    /// The teacher run's own env steps and wall-clock (stage-1 cost).
+    pub policy: TeacherPolicy,
+    /// The teacher run's own env steps and wall-clock (stage-1 cost; zero for a script).
     pub info: TeacherInfo,
 }
 
+/// The labelling rule of a [`Teacher`].
+pub enum TeacherPolicy {
+    State(StatePolicy),
+    /// A script that is a function of the state ([`ScriptedPolicy::is_state_function`]).
+    Scripted(Box<dyn ScriptedPolicy>),
+}
+
 impl Teacher {
-    /// Loads the teacher checkpoint at `path` (file, sidecar or run directory) for `spec`.
+    /// Loads the teacher `path` names for `spec`: [`SCRIPTED_TEACHER`], or a checkpoint
+    /// (file, sidecar or run directory).
     pub fn load(path: &Path, spec: &TaskSpec, device: tch::Device) -> Result<Self> {
+        if path == Path::new(SCRIPTED_TEACHER) {
+            return Self::scripted(spec);
+        }
         let policy = StatePolicy::load(path, device)
             .with_context(|| format!("loading the teacher {}", path.display()))?;
         policy
@@ -194,13 +210,82 @@ impl Teacher {
             env_steps,
             wall_s,
         };
-        Ok(Self { policy, info })
+        Ok(Self {
+            policy: TeacherPolicy::State(policy),
+            info,
+        })
+    }
+
+    /// The scripted solution of `spec`'s task as a teacher. Refused where the task has none,
+    /// where the script keeps phase memory (its label for a state the student reached by a
+    /// detour would be the label of a phase the script only remembers), and where the
+    /// student's env does not act in the scripts' `pd_ee_delta_pose`.
+    pub fn scripted(spec: &TaskSpec) -> Result<Self> {
+        let task = &spec.id;
+        let script = scripted::policy_for(task)
+            .with_context(|| format!("--teacher scripted: task {task} has no scripted solution"))?;
+        if !script.is_state_function() {
+            bail!(
+                "--teacher scripted: the scripted solution of {task} keeps phase memory (it is not                  a function of the state), so it cannot label the states a student visits;                  state-function scripts exist for {}",
+                state_function_tasks().join(", ")
+            );
+        }
+        let want = ControlMode::PdEeDeltaPose.action_dim();
+        if spec.action_dim != want {
+            bail!(
+                "--teacher scripted: the scripts of {task} act in pd_ee_delta_pose ({want} action                  dims), but the student's env has {} (set env.pixels.control_mode = \"pd_ee_delta_pose\")",
+                spec.action_dim
+            );
+        }
+        Ok(Self {
+            policy: TeacherPolicy::Scripted(script),
+            info: TeacherInfo {
+                checkpoint: SCRIPTED_TEACHER.into(),
+                method: None,
+                task: task.clone(),
+                env_steps: 0,
+                wall_s: 0.0,
+            },
+        })
     }
 
     /// Labels for `[n, state_dim]` states.
-    pub fn label(&self, states: &Tensor) -> Tensor {
-        self.policy.act(states)
+    pub fn label(&mut self, states: &Tensor) -> Result<Tensor> {
+        match &mut self.policy {
+            TeacherPolicy::State(p) => Ok(p.act(states)),
+            TeacherPolicy::Scripted(script) => {
+                let dim = states.size()[1] as usize;
+                let flat: Vec<f64> = Vec::try_from(states.to_kind(Kind::Double).flatten(0, -1))?;
+                let labels = script_labels(script.as_mut(), &flat, dim);
+                let n = labels.len() / ControlMode::PdEeDeltaPose.action_dim();
+                Ok(Tensor::from_slice(&labels)
+                    .reshape([n as i64, -1])
+                    .to_device(states.device()))
+            }
+        }
     }
+}
+
+/// The labels a state-function script gives each of the `dim`-wide states in `states`, one
+/// after another (rows concatenated). Each state is labelled on its own: the script is reset
+/// before each, so nothing carries over from the previous row.
+pub fn script_labels(script: &mut dyn ScriptedPolicy, states: &[f64], dim: usize) -> Vec<f64> {
+    states
+        .chunks(dim)
+        .flat_map(|s| {
+            script.reset();
+            script.act(s)
+        })
+        .collect()
+}
+
+/// Tasks whose scripted solution can be a DAgger teacher.
+pub fn state_function_tasks() -> Vec<&'static str> {
+    s2v_envs::registry()
+        .iter()
+        .map(|e| e.id)
+        .filter(|id| scripted::policy_for(id).is_some_and(|p| p.is_state_function()))
+        .collect()
 }
 
 /// The teacher run's own totals (env steps, wall-clock), from the last row of its run
@@ -353,7 +438,7 @@ impl Algorithm for Dagger {
 
     fn build(cfg: &DaggerConfig, ctx: &BuildCtx) -> Result<Self> {
         if cfg.teacher.is_empty() {
-            bail!("no teacher: pass --teacher RUN_DIR (a stage-1 run or checkpoint)");
+            bail!("no teacher: pass --teacher RUN_DIR (a stage-1 run or checkpoint) or --teacher scripted");
         }
         let teacher = Teacher::load(Path::new(&cfg.teacher), ctx.spec, ctx.device)?;
         let pix = &cfg.env.pixels;
@@ -412,7 +497,7 @@ impl Algorithm for Dagger {
                 Tensor::from_slice(&obs.states).reshape([n as i64, self.spec.state_dim as i64]);
             self.labels = Vec::try_from(
                 self.teacher
-                    .label(&states)
+                    .label(&states)?
                     .to_kind(Kind::Float)
                     .to_device(tch::Device::Cpu)
                     .flatten(0, -1),

@@ -8,6 +8,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
+use s2v_envs::maniskill::{ControlMode, ManiSkillOptions};
 use s2v_envs::{BatchStep, EnvFactory, EnvOptions, PixelConfig, Pixels, TaskSpec};
 use s2v_sim::VisualPreset;
 
@@ -31,6 +32,10 @@ pub struct PixelEnvConfig {
     pub frame_stack: usize,
     pub action_repeat: usize,
     pub preset: VisualPreset,
+    /// ManiSkill only: the arm's control mode; `None`: the task's default. A scripted DAgger
+    /// teacher needs `pd_ee_delta_pose`, the mode its scripts act in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_mode: Option<ControlMode>,
 }
 
 impl PixelEnvConfig {
@@ -45,6 +50,7 @@ impl PixelEnvConfig {
             frame_stack: img.frame_stack.max(1),
             action_repeat: img.action_repeat.max(1),
             preset: VisualPreset::Fast,
+            control_mode: None,
         }
     }
 
@@ -64,8 +70,21 @@ impl PixelEnvConfig {
 
     /// Builds pixel environments of `task`.
     pub fn factory(&self, task: &str) -> EnvFactory {
-        let (task, options) = (task.to_string(), self.env_options());
-        Arc::new(move |_| s2v_envs::make_with(&task, &options))
+        let (task, options, control) = (task.to_string(), self.env_options(), self.control_mode);
+        Arc::new(move |_| match control {
+            None => s2v_envs::make_with(&task, &options),
+            Some(mode) => {
+                let base = s2v_envs::maniskill::make_with_options(
+                    &task,
+                    ManiSkillOptions {
+                        control: Some(mode),
+                        pixels: options.pixels.clone(),
+                        ..ManiSkillOptions::default()
+                    },
+                )?;
+                s2v_envs::wrap(base, &options)
+            }
+        })
     }
 
     /// Cameras actually used (the task's defaults when none are configured).
