@@ -8,12 +8,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use s2v_exp::compare::{self, plan, Job, MethodSets, Outcome};
+use s2v_exp::compare::{self, plan_with_teacher, Job, MethodSets, Outcome, TeacherChoice};
 use s2v_exp::report::{write_report, ReportOptions};
 use s2v_exp::runs::Method;
 use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::ppo_teacher::PpoConfig;
 use s2v_learn::run_dir::DirLock;
 use s2v_learn::toml_config::TomlConfig;
 
@@ -57,6 +58,17 @@ pub struct Args {
     /// One line on the scale of these runs, written at the top of the report.
     #[arg(long, default_value = "")]
     scale_note: String,
+    /// S2V's stage-1 teacher: `sac` (the paper's), `ppo` (state PPO; its env steps and
+    /// wall-clock count as stage 1), or `scripted` (the task's scripted solution: no stage-1
+    /// run, stage 1 costs nothing, and the report says so).
+    #[arg(long, default_value = "sac")]
+    teacher: TeacherChoice,
+    /// Env steps for a PPO stage 1 (default: the preset's).
+    #[arg(long)]
+    budget_ppo: Option<u64>,
+    /// Overrides for every PPO stage-1 run, e.g. --set-ppo ppo.num_envs=32 (repeatable).
+    #[arg(long = "set-ppo", value_name = "KEY=VALUE")]
+    set_ppo: Vec<String>,
 }
 
 fn budget(sets: &mut Vec<String>, steps: Option<u64>) {
@@ -95,18 +107,44 @@ fn tree<C: TomlConfig>(c: &C) -> toml::Value {
 /// or value of any method stops the whole compare before its first run.
 struct Requested {
     sac: SacConfig,
+    /// With `--teacher ppo`.
+    ppo: Option<PpoConfig>,
     dagger: DaggerConfig,
     aac: AacConfig,
 }
 
-fn requested(task: &str, sets: &MethodSets) -> Result<Requested> {
+fn requested(task: &str, sets: &MethodSets, teacher: TeacherChoice) -> Result<Requested> {
     let ctx = |m: &str| format!("compare: the {m} settings for {task}");
     let sac = crate::cmd_train::resolve_config(task, None, None, &sets.sac)
         .with_context(|| ctx("stage-1 (--set-sac, --budget-sac)"))?;
+    let ppo = match teacher {
+        TeacherChoice::Ppo => {
+            let preset = s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg)?;
+            Some(
+                crate::cmd_train::layer(preset, task, None, None, &sets.ppo, |c, s| c.run.seed = s)
+                    .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
+            )
+        }
+        _ => None,
+    };
     let spec = s2v_envs::make(task)?.spec().clone();
     let mut dagger = s2v_exp::presets::dagger_preset(&spec).map_err(anyhow::Error::msg)?;
-    // As `s2v train dagger` does: the student repeats actions as long as its teacher.
-    dagger.env.pixels.action_repeat = sac.env.action_repeat;
+    // As `s2v train dagger` does: the student repeats actions as long as its teacher; a
+    // scripted teacher acts at the env's own step, in the scripts' control mode.
+    dagger.env.pixels.action_repeat = match (&ppo, teacher) {
+        (Some(p), _) => p.env.action_repeat,
+        (None, TeacherChoice::Scripted) => {
+            if !s2v_learn::dagger::state_function_tasks().contains(&task) {
+                bail!(
+                    "compare --teacher scripted: {task} has no scripted solution that is a function                      of the state; tasks with one: {}",
+                    s2v_learn::dagger::state_function_tasks().join(", ")
+                );
+            }
+            dagger.env.pixels.control_mode = Some(s2v_envs::maniskill::ControlMode::PdEeDeltaPose);
+            1
+        }
+        (None, _) => sac.env.action_repeat,
+    };
     let dagger = crate::cmd_train::layer(dagger, task, None, None, &sets.dagger, |c, s| {
         c.run.seed = s
     })
@@ -114,7 +152,12 @@ fn requested(task: &str, sets: &MethodSets) -> Result<Requested> {
     let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
     let aac = crate::cmd_train::layer(aac, task, None, None, &sets.aac, |c, s| c.run.seed = s)
         .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
-    Ok(Requested { sac, dagger, aac })
+    Ok(Requested {
+        sac,
+        ppo,
+        dagger,
+        aac,
+    })
 }
 
 /// Keys that may differ between a recorded run and this call: how many threads a run got
@@ -226,22 +269,28 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         sac: args.set_sac.clone(),
         dagger: args.set_dagger.clone(),
         aac: args.set_aac.clone(),
-        ppo: Vec::new(),
+        ppo: args.set_ppo.clone(),
     };
     budget(&mut sets.sac, args.budget_sac);
     budget(&mut sets.dagger, args.budget_dagger);
     budget(&mut sets.aac, args.budget_aac);
-    for list in [&mut sets.sac, &mut sets.dagger, &mut sets.aac] {
+    budget(&mut sets.ppo, args.budget_ppo);
+    for list in [
+        &mut sets.sac,
+        &mut sets.dagger,
+        &mut sets.aac,
+        &mut sets.ppo,
+    ] {
         for (k, s) in thread_sets(args.jobs, args.threads).into_iter().enumerate() {
             list.insert(k, s);
         }
     }
     let seeds: Vec<u64> = (0..args.seeds).collect();
-    let jobs = plan(&args.out, &tasks, &seeds, &sets);
+    let jobs = plan_with_teacher(&args.out, &tasks, &seeds, &sets, args.teacher);
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
     for task in &tasks {
-        asked.insert(task.clone(), requested(task, &sets)?);
+        asked.insert(task.clone(), requested(task, &sets, args.teacher)?);
     }
     if std::fs::metadata(&args.out).is_ok_and(|m| !m.is_dir()) {
         bail!(
@@ -262,7 +311,8 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         .filter_map(|j| {
             let r = &asked[&j.task];
             let mut t = match j.method {
-                Method::Sac | Method::Ppo => tree(&r.sac),
+                Method::Sac => tree(&r.sac),
+                Method::Ppo => tree(r.ppo.as_ref().expect("planned with --teacher ppo")),
                 Method::Dagger => tree(&r.dagger),
                 Method::Aac => tree(&r.aac),
             };
@@ -357,6 +407,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     } else {
         args.scale_note.clone()
     };
+    let note = format!("{note} {}", teacher_note(args.teacher));
     let report = write_report(
         &args.out,
         &report_dir,
@@ -378,6 +429,15 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         report_dir.join("report.md").display(),
         report_dir.join("index.html").display()
     ))
+}
+
+/// What the report's scale note says about stage 1.
+fn teacher_note(teacher: TeacherChoice) -> &'static str {
+    match teacher {
+        TeacherChoice::Sac => "Stage 1: state SAC teachers; S2V's totals count their env steps and wall-clock.",
+        TeacherChoice::Ppo => "Stage 1: state PPO teachers; S2V's totals count their env steps and wall-clock.",
+        TeacherChoice::Scripted => "Stage 1: the task's scripted solution labels the student's states; it costs 0 env steps and 0 s (no teacher run), so S2V's totals are stage 2 alone.",
+    }
 }
 
 fn default_scale_note() -> String {

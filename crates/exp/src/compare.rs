@@ -1,5 +1,7 @@
-//! `s2v compare`: for each task and seed, stage 1 (state SAC) → stage 2 (DAgger from that
-//! seed's teacher), and AAC, as separate `s2v train` processes.
+//! `s2v compare`: for each task and seed, stage 1 (state SAC, or PPO with `--teacher ppo`)
+//! → stage 2 (DAgger from that seed's teacher, or from the task's scripted solution with
+//! `--teacher scripted`, which has no stage-1 run), and AAC, as separate `s2v train`
+//! processes.
 //!
 //! Layout: `<out>/<task>/<method>/seed<k>/` (a run directory each) with `<dir>.log` beside it.
 //! A run is *finished* when its `done.json` marker exists (written after the trainer exits
@@ -141,8 +143,56 @@ fn method_name(m: Method) -> &'static str {
     m.as_str()
 }
 
-/// The jobs for `tasks` × `seeds`, in dependency order.
+/// Which stage-1 teacher S2V's DAgger learns from (`s2v compare --teacher`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TeacherChoice {
+    /// State SAC (the paper's).
+    #[default]
+    Sac,
+    /// State PPO over many parallel envs.
+    Ppo,
+    /// The task's scripted solution: no stage-1 run, stage 1 costs nothing.
+    Scripted,
+}
+
+impl TeacherChoice {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TeacherChoice::Sac => "sac",
+            TeacherChoice::Ppo => "ppo",
+            TeacherChoice::Scripted => "scripted",
+        }
+    }
+}
+
+impl std::str::FromStr for TeacherChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "sac" => Ok(Self::Sac),
+            "ppo" => Ok(Self::Ppo),
+            "scripted" => Ok(Self::Scripted),
+            other => Err(format!(
+                "unknown teacher '{other}' (expected sac, ppo or scripted)"
+            )),
+        }
+    }
+}
+
+/// The jobs for `tasks` × `seeds` with state-SAC teachers, in dependency order.
 pub fn plan(out: &Path, tasks: &[String], seeds: &[u64], sets: &MethodSets) -> Vec<Job> {
+    plan_with_teacher(out, tasks, seeds, sets, TeacherChoice::Sac)
+}
+
+/// The jobs for `tasks` × `seeds`, in dependency order: per seed the teacher's run (none
+/// for a scripted teacher), DAgger from it, and AAC.
+pub fn plan_with_teacher(
+    out: &Path,
+    tasks: &[String],
+    seeds: &[u64],
+    sets: &MethodSets,
+    teacher: TeacherChoice,
+) -> Vec<Job> {
     let mut jobs = Vec::new();
     for task in tasks {
         for &seed in seeds {
@@ -169,23 +219,32 @@ pub fn plan(out: &Path, tasks: &[String], seeds: &[u64], sets: &MethodSets) -> V
                 }
                 a
             };
-            let sac_index = jobs.len();
-            jobs.push(Job {
-                task: task.clone(),
-                seed,
-                method: Method::Sac,
-                dir: dir(Method::Sac),
-                after: None,
-                args: args(Method::Sac, vec![]),
-            });
-            let teacher = vec!["--teacher".into(), dir(Method::Sac).display().to_string()];
+            let stage1 = match teacher {
+                TeacherChoice::Sac => Some(Method::Sac),
+                TeacherChoice::Ppo => Some(Method::Ppo),
+                TeacherChoice::Scripted => None,
+            };
+            let (after, teacher_arg) = match stage1 {
+                Some(m) => {
+                    jobs.push(Job {
+                        task: task.clone(),
+                        seed,
+                        method: m,
+                        dir: dir(m),
+                        after: None,
+                        args: args(m, vec![]),
+                    });
+                    (Some(jobs.len() - 1), dir(m).display().to_string())
+                }
+                None => (None, "scripted".to_string()),
+            };
             jobs.push(Job {
                 task: task.clone(),
                 seed,
                 method: Method::Dagger,
                 dir: dir(Method::Dagger),
-                after: Some(sac_index),
-                args: args(Method::Dagger, teacher),
+                after,
+                args: args(Method::Dagger, vec!["--teacher".into(), teacher_arg]),
             });
             jobs.push(Job {
                 task: task.clone(),

@@ -108,6 +108,8 @@ pub struct MethodResult {
     pub phases: BTreeMap<String, f64>,
     /// True when some seed's asymptotic window held no evaluation point.
     pub window_fallback: bool,
+    /// S2V learnt from the task's scripted solution (stage 1 costs zero).
+    pub scripted_teacher: bool,
     pub per_seed: Vec<SeedResult>,
 }
 
@@ -294,6 +296,7 @@ fn method_result(method: Method, runs: &[&RunRecord], baseline: &Baseline) -> Me
         reach_wall_s: (!reach_wall.is_empty()).then(|| mean_ci95(&reach_wall)),
         phases,
         window_fallback: per_seed.iter().any(|s| s.window_fallback),
+        scripted_teacher: runs.iter().any(|r| r.scripted_teacher),
         per_seed,
     }
 }
@@ -472,7 +475,13 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         "return"
     }
     .to_string();
-    let teachers: Vec<&RunRecord> = by_method.get(&Method::Sac).cloned().unwrap_or_default();
+    // The state teachers of the task: SAC or PPO runs (whichever `compare --teacher` ran).
+    let teachers: Vec<&RunRecord> = [Method::Sac, Method::Ppo]
+        .iter()
+        .filter_map(|m| by_method.get(m))
+        .flatten()
+        .copied()
+        .collect();
     let teacher_final: Vec<f64> = teachers
         .iter()
         .filter_map(|t| asymptotic(&t.curve, t.total_env_steps, ASYMPTOTIC_WINDOW))
@@ -1139,7 +1148,7 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     }
     let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the teacher's (state SAC's) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
     let _ = writeln!(md, "## Final performance\n");
-    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State SAC (teacher) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
+    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State teacher (SAC or PPO) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     for t in &s.tasks {
         let paper = paper_result(&t.task);
@@ -1151,7 +1160,7 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             t.difficulty,
             cell(t.method(Method::Dagger)),
             cell(t.method(Method::Aac)),
-            cell(t.method(Method::Sac)),
+            cell(t.method(Method::Sac).or(t.method(Method::Ppo))),
             of_cell(t.method(Method::Dagger)),
             of_cell(t.method(Method::Aac)),
             paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
@@ -1221,7 +1230,14 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
                 md,
                 "| {} | {} | {:.0} | {:.1} | {} | {} | {:.1} / {:.1} / {:.1} / {:.1} |",
                 t.task,
-                m.method.label(),
+                if m.scripted_teacher {
+                    format!(
+                        "{} (scripted teacher: stage 1 costs 0 env steps, 0 s)",
+                        m.method.label()
+                    )
+                } else {
+                    m.method.label().to_string()
+                },
                 m.env_steps,
                 m.wall_s,
                 m.reach_env_steps

@@ -30,6 +30,8 @@ pub struct RunRecord {
     pub phases: Phases,
     /// For a DAgger run: the env steps and wall-clock of its teacher's run.
     pub teacher_cost: Option<(u64, f64)>,
+    /// For a DAgger run: its teacher was the task's scripted solution (stage 1 costs zero).
+    pub scripted_teacher: bool,
 }
 
 impl RunRecord {
@@ -102,6 +104,10 @@ pub fn load_run(dir: &Path) -> Result<RunRecord> {
         wall_s: wall,
         phases,
         teacher_cost: meta.teacher.as_ref().map(|t| (t.env_steps, t.wall_s)),
+        scripted_teacher: meta
+            .teacher
+            .as_ref()
+            .is_some_and(|t| t.checkpoint == s2v_learn::dagger::SCRIPTED_TEACHER),
     })
 }
 

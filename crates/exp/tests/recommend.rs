@@ -43,6 +43,7 @@ fn run(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> Ru
         .map(|(k, v)| (k.to_string(), v))
         .collect(),
         teacher_cost: (method == Method::Dagger).then_some(TEACHER),
+        scripted_teacher: false,
     }
 }
 
