@@ -21,6 +21,8 @@ enum What {
     Sac(crate::cmd_bench_sac::Args),
     /// Pixel env steps/s and student updates/s for each of the paper's encoders.
     Visual(VisualArgs),
+    /// PPO's state env steps/s on 1 and 2 threads and the collect / update split of an iteration.
+    Ppo(crate::cmd_bench_ppo::Args),
 }
 
 #[derive(clap::Args)]
@@ -47,6 +49,7 @@ pub fn run(args: Args) -> Result<()> {
         What::Env(a) => bench_env(a),
         What::Sac(a) => crate::cmd_bench_sac::run(a),
         What::Visual(a) => bench_visual(a),
+        What::Ppo(a) => crate::cmd_bench_ppo::run(a),
     }
 }
 

@@ -4,6 +4,7 @@
 //! lives in its own module.
 
 mod cmd_bench;
+mod cmd_bench_ppo;
 mod cmd_bench_sac;
 mod cmd_compare;
 mod cmd_envs;
