@@ -185,7 +185,7 @@ pub struct Teacher {
 
 /// The labelling rule of a [`Teacher`].
 pub enum TeacherPolicy {
-    State(StatePolicy),
+    State(Box<StatePolicy>),
     /// A script that is a function of the state ([`ScriptedPolicy::is_state_function`]).
     Scripted(Box<dyn ScriptedPolicy>),
 }
@@ -211,7 +211,7 @@ impl Teacher {
             wall_s,
         };
         Ok(Self {
-            policy: TeacherPolicy::State(policy),
+            policy: TeacherPolicy::State(Box::new(policy)),
             info,
         })
     }
