@@ -136,7 +136,7 @@ fn requested(task: &str, sets: &MethodSets, teacher: TeacherChoice) -> Result<Re
         (None, TeacherChoice::Scripted) => {
             if !s2v_learn::dagger::state_function_tasks().contains(&task) {
                 bail!(
-                    "compare --teacher scripted: {task} has no scripted solution that is a function                      of the state; tasks with one: {}",
+                    "compare --teacher scripted: {task} has no scripted solution that is a function of the state; tasks with one: {}",
                     s2v_learn::dagger::state_function_tasks().join(", ")
                 );
             }

@@ -226,14 +226,14 @@ impl Teacher {
             .with_context(|| format!("--teacher scripted: task {task} has no scripted solution"))?;
         if !script.is_state_function() {
             bail!(
-                "--teacher scripted: the scripted solution of {task} keeps phase memory (it is not                  a function of the state), so it cannot label the states a student visits;                  state-function scripts exist for {}",
+                "--teacher scripted: the scripted solution of {task} keeps phase memory (it is not a function of the state), so it cannot label the states a student visits; state-function scripts exist for {}",
                 state_function_tasks().join(", ")
             );
         }
         let want = ControlMode::PdEeDeltaPose.action_dim();
         if spec.action_dim != want {
             bail!(
-                "--teacher scripted: the scripts of {task} act in pd_ee_delta_pose ({want} action                  dims), but the student's env has {} (set env.pixels.control_mode = \"pd_ee_delta_pose\")",
+                "--teacher scripted: the scripts of {task} act in pd_ee_delta_pose ({want} action dims), but the student's env has {} (set env.pixels.control_mode = \"pd_ee_delta_pose\")",
                 spec.action_dim
             );
         }
