@@ -366,6 +366,11 @@ pub fn execute<H>(
                 Some(d) => outcomes[d].is_some(),
             })
             .collect();
+        // Jobs that others wait for (stage 1) start first, so their dependents can start
+        // sooner: with two slots a teacher/student/AAC compare then ends when its slowest
+        // lane does, instead of leaving the last AAC to run alone.
+        let mut ready = ready;
+        ready.sort_by_key(|&i| !jobs.iter().any(|j| j.after == Some(i)));
         for i in ready {
             if let Some(d) = jobs[i].after {
                 if !matches!(outcomes[d], Some(Outcome::Ran) | Some(Outcome::Skipped)) {
@@ -479,6 +484,33 @@ mod tests {
         calls.clear();
         let third = fake_run(&jobs, &[], &mut calls);
         assert!(third.iter().all(|o| *o == Outcome::Skipped) && calls.is_empty());
+    }
+
+    #[test]
+    fn teachers_start_before_runs_nobody_waits_for() {
+        let tmp = tempfile::tempdir().unwrap();
+        let jobs = plan(
+            tmp.path(),
+            &["dmc/cartpole-swingup".into()],
+            &[0, 1],
+            &MethodSets::default(),
+        );
+        let mut calls = Vec::new();
+        fake_run(&jobs, &[], &mut calls);
+        let started: Vec<(String, String)> = calls
+            .iter()
+            .map(|a| {
+                let seed = a.windows(2).find(|w| w[0] == "--seed").unwrap()[1].clone();
+                (a[1].clone(), seed)
+            })
+            .collect();
+        let name = |m: &str, s: &str| (m.to_string(), s.to_string());
+        assert_eq!(
+            started[..2],
+            [name("sac", "0"), name("sac", "1")],
+            "both teachers first: {started:?}"
+        );
+        assert_eq!(started.len(), 6);
     }
 
     #[test]
