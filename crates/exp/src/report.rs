@@ -1166,7 +1166,7 @@ pub fn seed_table(t: &TaskResult) -> String {
     let num = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.1}"));
     let share = |x: Option<f64>| x.map_or("—".into(), |x| format!("{:.0}%", 100.0 * x));
     let mut md = String::new();
-    let _ = writeln!(md, "| Seed | Teacher | S2V student | Student of its teacher | S2V wall-clock (stage 1 + 2) | AAC at that wall-clock (of teacher) | AAC final | AAC wall-clock |");
+    let _ = writeln!(md, "| Seed | Teacher | S2V student | Student of its teacher | S2V wall-clock (stage 1 + 2) | AAC at that wall-clock (of the teachers' mean) | AAC final | AAC wall-clock |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     let mut ratios = Vec::new();
     for &seed in &seeds {
