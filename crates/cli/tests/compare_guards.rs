@@ -2,28 +2,13 @@
 //! trainers, bad input stops everything before the first run, old runs are never reported as
 //! a new budget.
 
+mod common;
+use common::{s2v, text};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 const TASK: &str = "dmc/cartpole-balance";
-
-fn s2v() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
-    c.env("RUST_BACKTRACE", "0")
-        .env("RUST_LIB_BACKTRACE", "0")
-        .env("S2V_LOG", "warn")
-        .stdin(Stdio::null());
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 /// `compare` of one seed of TASK into `out` with a stage-1 budget of `sac_steps`.
 fn compare_args(out: &Path, sac_steps: u64, extra: &[&str]) -> Vec<String> {

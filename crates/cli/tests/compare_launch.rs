@@ -1,25 +1,9 @@
 //! `compare --dry-run`, `--status` and `--seeds` lists and ranges with the local launcher (the
 //! Slurm side, with a real Slurm, is in slurm_harness.rs).
 
+mod common;
+use common::{s2v, text};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
-
-fn s2v() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
-    c.env("RUST_BACKTRACE", "0")
-        .env("S2V_LOG", "warn")
-        .env("OMP_WAIT_POLICY", "PASSIVE")
-        .stdin(Stdio::null());
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
 
 fn tiny(out: &Path, seeds: &str) -> Vec<String> {
     let mut a: Vec<String> = [

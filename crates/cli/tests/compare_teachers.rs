@@ -3,25 +3,10 @@
 //! stage 1 as it was (PPO's env steps and wall-clock; zero for a script, said in the scale
 //! note and the cost table).
 
+mod common;
+use common::{s2v, text};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
-
-fn s2v() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_s2v"));
-    c.env("RUST_BACKTRACE", "0")
-        .env("RUST_LIB_BACKTRACE", "0")
-        .env("S2V_LOG", "warn")
-        .stdin(Stdio::null());
-    c
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use std::process::Output;
 
 /// Tiny visual settings shared by DAgger and AAC: 16x16 frames, the tiny encoder.
 const VISUAL: [&str; 6] = [
