@@ -218,8 +218,9 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
         .collect();
     assert_eq!(
         rows.len(),
-        2 + 2 + 5,
-        "one row per task in the performance and threshold tables, one cost row per method"
+        2 + 2 + 2 + 5,
+        "one row per task in the performance, threshold and equal-wall-clock tables, one cost \
+         row per method"
     );
     let hammer = rows
         .iter()
