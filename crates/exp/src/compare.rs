@@ -366,11 +366,15 @@ pub fn execute<H>(
                 Some(d) => outcomes[d].is_some(),
             })
             .collect();
-        // Jobs that others wait for (stage 1) start first, so their dependents can start
-        // sooner: with two slots a teacher/student/AAC compare then ends when its slowest
-        // lane does, instead of leaving the last AAC to run alone.
+        // Jobs that others wait for (stage 1) start first, then the jobs that waited (stage
+        // 2), then the rest (AAC): with two slots a teacher/student/AAC compare then runs the
+        // S2V chains side by side and the AAC runs side by side, and ends with its slowest
+        // lane instead of one AAC running alone.
         let mut ready = ready;
-        ready.sort_by_key(|&i| !jobs.iter().any(|j| j.after == Some(i)));
+        ready.sort_by_key(|&i| {
+            let awaited = jobs.iter().any(|j| j.after == Some(i));
+            (!awaited, jobs[i].after.is_none())
+        });
         for i in ready {
             if let Some(d) = jobs[i].after {
                 if !matches!(outcomes[d], Some(Outcome::Ran) | Some(Outcome::Skipped)) {
@@ -509,6 +513,11 @@ mod tests {
             started[..2],
             [name("sac", "0"), name("sac", "1")],
             "both teachers first: {started:?}"
+        );
+        assert_eq!(
+            started[2..4],
+            [name("dagger", "0"), name("dagger", "1")],
+            "then the students, before AAC: {started:?}"
         );
         assert_eq!(started.len(), 6);
     }
