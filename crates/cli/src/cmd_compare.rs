@@ -598,27 +598,47 @@ pub struct DemoArgs {
     task: String,
 }
 
-/// Env steps of the demo's stage 1 and stage 2.
-const DEMO_SAC_STEPS: u64 = 12_000;
+/// Env steps of the demo's stage 1 and stage 2. A 16k-step teacher balances on both seeds
+/// (998 / 988); at 12k one seed's teacher was still unstable (703).
+const DEMO_SAC_STEPS: u64 = 16_000;
 const DEMO_DAGGER_STEPS: u64 = 24_000;
 /// AAC's budget: S2V's env steps, or this many seconds of wall-clock, whichever comes first;
 /// set above what S2V's stages 1 + 2 take on a 2-core machine, so that the "at equal
 /// wall-clock" table reads AAC inside its own run (a ‡ marks a seed where it ran shorter).
-const DEMO_AAC_WALL_S: u64 = 330;
+const DEMO_AAC_WALL_S: u64 = 300;
 /// Frames of 48x48 pixels rendered with multisampling: at 32x32 the pole is one pixel wide and
 /// a student cannot see the small angles balancing needs (docs/benchmarks.md, the demo entry).
 const DEMO_IMAGE: usize = 48;
+/// The camera both visual policies see. cartpole's `lookatcart` (dm_control's second camera,
+/// 2 m from the cart and turning to follow it) shows the pole about twice as large as the
+/// default `fixed` camera 4 m away; at 48x48 the fixed view leaves a student at two thirds of
+/// its teacher, this one within a few percent (docs/benchmarks.md, the demo, session 6).
+const DEMO_CAMERA: &str = "lookatcart";
+
+/// The camera the demo's visual policies see: `lookatcart` on cartpole tasks, the task's
+/// default camera on any other `--task`.
+fn demo_camera(task: &str) -> Option<&'static str> {
+    task.starts_with("dmc/cartpole-").then_some(DEMO_CAMERA)
+}
 
 /// The README's main job: a small but real S2V-vs-AAC comparison that fits a 2-core CPU in
 /// about ten minutes, then its report. Every setting is an ordinary override of the
 /// benchmark presets, listed in the report's scale note and in each run's config.toml.
 pub fn demo(a: DemoArgs) -> Result<()> {
     let sets = |list: &[&str]| list.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    let img = [
+    let camera = demo_camera(&a.task);
+    let mut img = vec![
         format!("env.pixels.width={DEMO_IMAGE}"),
         format!("env.pixels.height={DEMO_IMAGE}"),
         "env.pixels.preset=\"fast-aa\"".to_string(),
     ];
+    if let Some(c) = camera {
+        img.push(format!("env.pixels.cameras=[\"{c}\"]"));
+    }
+    let camera_phrase = match camera {
+        Some(c) => format!("the `{c}` camera"),
+        None => "the task's default camera".to_string(),
+    };
     let mut set_dagger = sets(&[
         "student.encoder=tiny",
         "student.head.hidden=[256,256]",
@@ -627,7 +647,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "dagger.batch_size=64",
         "dagger.buffer_size=20000",
         "dagger.learning_starts=500",
-        "eval.every=3000",
+        "eval.every=6000",
         "eval.episodes=3",
         "run.log_every=1000",
         "run.checkpoint_every=0",
@@ -666,7 +686,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \
          AAC {aac} env steps (the same total as S2V) or {DEMO_AAC_WALL_S} s of wall-clock, whichever comes first; \
-         visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 (`fast-aa` rendering) through the 2-layer `tiny` CNN \
+         visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 of {camera_phrase} (`fast-aa` rendering) through the 2-layer `tiny` CNN \
          and a 256x256 head, action repeat 4. The paper-scale presets (84x84 or 128x128 images, the paper's encoders, \
          millions of env steps) need a GPU: `s2v compare --suite paper --set-... run.device=cuda`.",
         task = a.task,

@@ -7,6 +7,10 @@
 //!   task's maximum (100% success, DMC return 1000).
 //! * **Wall-clock to a common threshold**: the first evaluation reaching 90% of that baseline,
 //!   S2V counting stage 1 + stage 2.
+//! * **At equal wall-clock**: S2V's final value against AAC read at the moment S2V finished
+//!   (stage 1 + 2), seed by seed.
+//! * The headline names the method ahead in final performance; failing that, the one ahead at
+//!   equal wall-clock; failing that, the one faster to the threshold ("if wall-clock matters").
 //! * A method is named better only when the two Student-t 95% CIs do not overlap; otherwise the
 //!   report says "no significant difference at n seeds".
 //!
@@ -121,6 +125,9 @@ pub struct Verdict {
     /// The method that reaches the common threshold sooner in wall-clock, significantly (or
     /// that reaches it in every seed while the other never does).
     pub faster: Option<Method>,
+    /// The method ahead when AAC is read at S2V's wall-clock (stage 1 + 2), with separated
+    /// 95% CIs: what a user with S2V's compute budget gets from each.
+    pub at_equal_wall_clock: Option<Method>,
     pub text: String,
 }
 
@@ -381,11 +388,13 @@ pub fn recommend(
     baseline: &Baseline,
     s2v: Option<&MethodResult>,
     aac: Option<&MethodResult>,
+    equal_wall: Option<&EqualWallClock>,
 ) -> Verdict {
     let (Some(s), Some(a)) = (s2v, aac) else {
         return Verdict {
             final_winner: None,
             faster: None,
+            at_equal_wall_clock: None,
             text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
         };
     };
@@ -393,6 +402,7 @@ pub fn recommend(
         return Verdict {
             final_winner: None,
             faster: None,
+            at_equal_wall_clock: None,
             text: format!(
                 "not enough runs: {} S2V and {} AAC seeds have an evaluation point",
                 s.seeds, a.seeds
@@ -481,15 +491,47 @@ pub fn recommend(
             ),
         ),
     };
-    let head = match (final_winner, faster) {
-        (Some(m), _) => format!("**{}**", m.label()),
-        (None, Some(m)) => format!("**{} if wall-clock matters**", m.label()),
-        (None, None) => format!("**No significant difference at {seeds}**"),
+    let (at_equal_wall_clock, equal_text) = match equal_wall {
+        Some(e) => {
+            let winner = match separated(&e.s2v, &e.aac) {
+                Some(true) => Some(Method::Dagger),
+                Some(false) => Some(Method::Aac),
+                None => None,
+            };
+            let verdict = match winner {
+                Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
+                Some(_) => "AAC ahead, 95% CIs separate".to_string(),
+                None => "no significant difference".to_string(),
+            };
+            let shorter = match e.aac_shorter {
+                0 => String::new(),
+                k => format!(
+                    "; AAC read at its final value in {k} seed(s) that ended sooner than S2V"
+                ),
+            };
+            (
+                winner,
+                format!(
+                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs AAC {} of {of} ({verdict}{shorter})",
+                    e.wall_s,
+                    pct(&e.s2v),
+                    pct(&e.aac)
+                ),
+            )
+        }
+        None => (None, "no equal-wall-clock reading".to_string()),
+    };
+    let head = match (final_winner, at_equal_wall_clock, faster) {
+        (Some(m), _, _) => format!("**{}**", m.label()),
+        (None, Some(m), _) => format!("**{} at equal wall-clock**", m.label()),
+        (None, None, Some(m)) => format!("**{} if wall-clock matters**", m.label()),
+        (None, None, None) => format!("**No significant difference at {seeds}**"),
     };
     Verdict {
         final_winner,
         faster,
-        text: format!("{head}: {final_text}; {speed_text}."),
+        at_equal_wall_clock,
+        text: format!("{head}: {final_text}; {equal_text}; {speed_text}."),
     }
 }
 
@@ -555,11 +597,16 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         })
         .unwrap_or(Difficulty::Undetermined);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
-    let verdict = recommend(&baseline, find(Method::Dagger), find(Method::Aac));
     let equal_wall_clock = match (find(Method::Dagger), by_method.get(&Method::Aac)) {
         (Some(s), Some(aac)) if s.seeds > 0 => equal_wall_clock(s, aac, &baseline),
         _ => None,
     };
+    let verdict = recommend(
+        &baseline,
+        find(Method::Dagger),
+        find(Method::Aac),
+        equal_wall_clock.as_ref(),
+    );
     TaskResult {
         task: task.to_string(),
         benchmark: benchmark_of(task),

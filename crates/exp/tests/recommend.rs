@@ -135,11 +135,19 @@ fn a_tie_in_final_performance_with_a_faster_s2v() {
     );
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, Some(Method::Dagger));
+    // At S2V's 300 s, AAC is at 3/20 of its final: S2V is ahead there.
+    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
     let text = &t.verdict.text;
     assert!(
-        text.starts_with("**S2V DAgger (stage 1 + 2) if wall-clock matters**"),
+        text.starts_with("**S2V DAgger (stage 1 + 2) at equal wall-clock**"),
         "{text}"
     );
+    assert!(
+        text.contains("at S2V's wall-clock (300 s, stage 1 + 2) S2V 100% ["),
+        "{text}"
+    );
+    assert!(text.contains("vs AAC 15% ["), "{text}");
+    assert!(text.contains("(S2V ahead, 95% CIs separate)"), "{text}");
     assert!(
         text.contains("no significant difference in final performance at 3 seeds"),
         "{text}"
@@ -168,6 +176,29 @@ fn one_method_never_reaching_the_threshold() {
         "{}",
         t.verdict.text
     );
+}
+
+#[test]
+fn aac_higher_in_the_end_but_behind_at_s2vs_wall_clock() {
+    // S2V 600/620/640 (75-80% of the teacher, never 90%) in 300 s; AAC rises over 2000 s to
+    // 750/800/850: final CIs [569.8, 669.7] vs [675.8, 924.2] separate for AAC, but at 300 s
+    // AAC is at 3/20 of that (112.5-127.5), far below S2V.
+    let (_, t) = task(
+        &[600.0, 620.0, 640.0],
+        100.0,
+        &[750.0, 800.0, 850.0],
+        2000.0,
+    );
+    assert_eq!(t.verdict.final_winner, Some(Method::Aac));
+    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
+    let text = &t.verdict.text;
+    assert!(text.starts_with("**Visual RL (AAC)**:"), "{text}");
+    assert!(text.contains("S2V 78% [71, 84] vs AAC 15% ["), "{text}");
+    assert!(text.contains("(S2V ahead, 95% CIs separate)"), "{text}");
+    // Equal finals and equal run lengths: no side at equal wall-clock either.
+    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
+    assert_eq!(t.verdict.at_equal_wall_clock, None);
+    assert!(t.verdict.text.contains("(no significant difference)"), "{}", t.verdict.text);
 }
 
 #[test]
