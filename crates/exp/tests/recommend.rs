@@ -198,7 +198,11 @@ fn aac_higher_in_the_end_but_behind_at_s2vs_wall_clock() {
     // Equal finals and equal run lengths: no side at equal wall-clock either.
     let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
     assert_eq!(t.verdict.at_equal_wall_clock, None);
-    assert!(t.verdict.text.contains("(no significant difference)"), "{}", t.verdict.text);
+    assert!(
+        t.verdict.text.contains("(no significant difference)"),
+        "{}",
+        t.verdict.text
+    );
 }
 
 #[test]
