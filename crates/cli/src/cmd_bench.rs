@@ -20,7 +20,7 @@ enum What {
     /// SAC updates/s on libtorch, beside the same update in PyTorch.
     Sac(crate::cmd_bench_sac::Args),
     /// Pixel env steps/s and student updates/s for each of the paper's encoders.
-    Visual(VisualArgs),
+    Visual(crate::cmd_bench_visual::VisualArgs),
     /// PPO's state env steps/s on 1 and 2 threads and the collect / update split of an iteration.
     Ppo(crate::cmd_bench_ppo::Args),
 }
@@ -48,7 +48,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Env(a) => bench_env(a),
         What::Sac(a) => crate::cmd_bench_sac::run(a),
-        What::Visual(a) => bench_visual(a),
+        What::Visual(a) => crate::cmd_bench_visual::run(a),
         What::Ppo(a) => crate::cmd_bench_ppo::run(a),
     }
 }
@@ -331,123 +331,4 @@ fn run_vec(venv: &mut VecEnv, actions: &[Vec<f64>], batches: usize) -> Result<f6
         steps += rows;
     }
     Ok(steps as f64 / t.elapsed().as_secs_f64())
-}
-
-#[derive(clap::Args)]
-pub struct VisualArgs {
-    /// Timed updates per encoder and thread count (after one warm-up).
-    #[arg(long, default_value_t = 3)]
-    updates: usize,
-    /// Torch intra-op thread counts to measure, in turn.
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
-    threads: Vec<usize>,
-    /// Agent steps per pixel-throughput measurement.
-    #[arg(long, default_value_t = 100)]
-    steps: usize,
-    /// Where the updates run: cpu, cuda or cuda:N (tools/gpu_check.sh compares the two).
-    #[arg(long, default_value = "cpu")]
-    device: String,
-}
-
-/// Each paper encoder on its benchmark's image at the paper's DAgger batch size: env steps/s
-/// with pixels (state + rendered observation, fast preset) and student updates/s.
-fn bench_visual(a: VisualArgs) -> Result<()> {
-    use s2v_learn::encoders::EncoderKind;
-    use s2v_learn::visual::{
-        observations_to_input, PixelEnvConfig, VisualPolicy, VisualPolicyConfig,
-    };
-    let rt = s2v_learn::runtime::init(&a.device, 0).map_err(anyhow::Error::msg)?;
-    let device = rt.torch_device;
-    // CUDA runs asynchronously: a timing ends only when the device has finished.
-    let sync = || {
-        if let tch::Device::Cuda(n) = device {
-            tch::Cuda::synchronize(n as i64);
-        }
-    };
-    println!(
-        "s2v bench visual on {}: BC updates/s at torch threads {:?}",
-        rt.device, a.threads
-    );
-    let cases: [(&str, EncoderKind, usize); 5] = [
-        ("dmc/walker-run", EncoderKind::Dmc84, 100),
-        ("adroit/hammer-v1", EncoderKind::Adroit128, 512),
-        ("maniskill/pick-cube-v1", EncoderKind::ManiskillRgbd64, 128),
-        ("maniskill/pick-cube-v1", EncoderKind::AacManiskill, 512),
-        (
-            "maniskill/open-cabinet-drawer-v1",
-            EncoderKind::ManiskillPanoramic,
-            64,
-        ),
-    ];
-    for (task, kind, batch) in cases {
-        let spec = s2v_envs::make(task)?.spec().clone();
-        let pix = PixelEnvConfig::for_task(&spec);
-        let mut env = s2v_envs::make_with(task, &pix.env_options())?;
-        let mut ts = env.reset(0)?;
-        let t = Instant::now();
-        for i in 0..a.steps {
-            let action: Vec<f64> = spec
-                .action_low
-                .iter()
-                .zip(&spec.action_high)
-                .map(|(l, h)| l + (h - l) * ((i % 7) as f64 / 6.0))
-                .collect();
-            ts = if ts.done() {
-                env.reset(i as u64)?
-            } else {
-                env.step(&action)?
-            };
-        }
-        let env_rate = a.steps as f64 / t.elapsed().as_secs_f64();
-        let pixels = ts.obs.pixels.clone().context("no pixels")?;
-        let (c, h, w) = pix.input_shape(&spec);
-        let cfg = VisualPolicyConfig {
-            encoder: kind,
-            head: s2v_learn::nets::MlpConfig {
-                hidden: vec![256, 256],
-                activation: s2v_learn::nets::Activation::Relu,
-                layer_norm: false,
-            },
-        };
-        let policy = VisualPolicy::new(
-            &cfg,
-            (c, h, w),
-            &spec.action_low,
-            &spec.action_high,
-            false,
-            0,
-            device,
-        )?;
-        let mut opt = s2v_learn::adam::Adam::new(policy.params.tensors(), 3e-4);
-        let x = observations_to_input(&vec![pixels; batch], device);
-        let target = tch::Tensor::zeros(
-            [batch as i64, spec.action_dim as i64],
-            (tch::Kind::Float, device),
-        );
-        let mut step = || {
-            let loss = (policy.act(&x) - &target).square().mean(tch::Kind::Float);
-            opt.minimize(&loss);
-        };
-        let mut rates = Vec::new();
-        for &threads in &a.threads {
-            s2v_learn::runtime::init(&a.device, threads).map_err(anyhow::Error::msg)?;
-            step();
-            sync();
-            let t = Instant::now();
-            for _ in 0..a.updates {
-                step();
-            }
-            sync();
-            rates.push(format!(
-                "{:.2} ({} thr)",
-                a.updates as f64 / t.elapsed().as_secs_f64(),
-                threads
-            ));
-        }
-        println!(
-            "  {task:<34} {kind:?} input {c}x{h}x{w}: env with pixels {env_rate:>7.1} steps/s; BC updates/s at batch {batch}: {}",
-            rates.join(", ")
-        );
-    }
-    Ok(())
 }

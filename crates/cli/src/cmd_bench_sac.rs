@@ -109,12 +109,21 @@ fn python(a: &Args) -> PathBuf {
 
 const SCRIPT: &str = "tools/bench_sac_pytorch.py";
 
-/// The PyTorch script: `--script`, else `tools/` in an ancestor of the binary's folder
-/// (`target/release/s2v` sits two below the checkout), else of the current directory.
+/// The PyTorch script: `--script`, else found by [`find_tool_script`].
 fn find_script(a: &Args) -> Result<PathBuf, String> {
-    if let Some(p) = &a.script {
+    find_tool_script(SCRIPT, a.script.as_deref())
+}
+
+/// A script of the checkout: `explicit` when given, else `rel` (such as `tools/x.py`) in an
+/// ancestor of the binary's folder (`target/release/s2v` sits two below the checkout), else of
+/// the current directory, so that no absolute path is compiled in.
+pub(crate) fn find_tool_script(
+    rel: &str,
+    explicit: Option<&std::path::Path>,
+) -> Result<PathBuf, String> {
+    if let Some(p) = explicit {
         return if p.is_file() {
-            Ok(p.clone())
+            Ok(p.to_path_buf())
         } else {
             Err(format!("--script {}: no such file", p.display()))
         };
@@ -131,11 +140,11 @@ fn find_script(a: &Args) -> Result<PathBuf, String> {
     roots
         .iter()
         .flat_map(|r| r.ancestors())
-        .map(|d| d.join(SCRIPT))
+        .map(|d| d.join(rel))
         .find(|p| p.is_file())
         .ok_or_else(|| {
             format!(
-                "{SCRIPT} not found above {} (pass --script)",
+                "{rel} not found above {} (pass --script)",
                 roots
                     .iter()
                     .map(|r| r.display().to_string())

@@ -6,6 +6,7 @@
 mod cmd_bench;
 mod cmd_bench_ppo;
 mod cmd_bench_sac;
+mod cmd_bench_visual;
 mod cmd_compare;
 mod cmd_envs;
 mod cmd_eval;
