@@ -13,6 +13,7 @@ use s2v_learn::encoders::EncoderKind;
 use s2v_learn::visual::{observations_to_input, PixelEnvConfig, VisualPolicy, VisualPolicyConfig};
 
 use crate::cmd_bench::Spread;
+use s2v_learn::runtime::OMP_POLICY_SET_BY_S2V;
 
 const SCRIPT: &str = "tools/bench_visual_pytorch.py";
 
@@ -117,7 +118,13 @@ impl PyServer {
         threads: usize,
     ) -> Result<Self> {
         let what = format!("{} {}", python.display(), script.display());
-        let mut child = Command::new(python)
+        let mut cmd = Command::new(python);
+        // PyTorch as its users run it: without the OMP_WAIT_POLICY s2v gave itself.
+        if std::env::var_os(OMP_POLICY_SET_BY_S2V).is_some() {
+            cmd.env_remove("OMP_WAIT_POLICY")
+                .env_remove(OMP_POLICY_SET_BY_S2V);
+        }
+        let mut child = cmd
             .arg(script)
             .args(["--serve", "--encoder", encoder])
             .arg("--input-shape")
@@ -239,6 +246,27 @@ pub fn run(a: VisualArgs) -> Result<()> {
             "; s2v and PyTorch runs alternate"
         } else {
             "; PyTorch not compared (pass --python)"
+        }
+    );
+    let omp = |v: Option<std::ffi::OsString>| {
+        v.map_or("unset".to_string(), |v| v.to_string_lossy().into_owned())
+    };
+    let user_omp = if std::env::var_os(OMP_POLICY_SET_BY_S2V).is_some() {
+        None
+    } else {
+        std::env::var_os("OMP_WAIT_POLICY")
+    };
+    println!(
+        "  s2v: heap {} (S2V_MALLOC), OMP_WAIT_POLICY {}{}",
+        s2v_learn::runtime::malloc_mode(),
+        omp(std::env::var_os("OMP_WAIT_POLICY")),
+        if pytorch.is_some() {
+            format!(
+                "; PyTorch: glibc's malloc, OMP_WAIT_POLICY {}",
+                omp(user_omp)
+            )
+        } else {
+            String::new()
         }
     );
     for case in cases {

@@ -59,6 +59,10 @@ enum Command {
 /// (causes and backtrace) is printed instead. A closed stdout (`s2v envs | head`) ends quietly.
 fn main() -> std::process::ExitCode {
     s2v_learn::runtime::ensure_passive_omp();
+    if let Err(e) = s2v_learn::runtime::retain_freed_memory() {
+        eprintln!("error: {e}");
+        return std::process::ExitCode::FAILURE;
+    }
     s2v_sim::route_mujoco_messages();
     tracing_subscriber::fmt()
         .with_env_filter(

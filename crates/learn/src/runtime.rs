@@ -195,6 +195,11 @@ fn load_torch_cuda() -> Result<(), String> {
     Ok(())
 }
 
+/// Set (to 1) in the environment of a process that [`ensure_passive_omp`] re-executed, so that
+/// a child that should see the user's own environment (the PyTorch side of `s2v bench
+/// visual`) can drop the `OMP_WAIT_POLICY` s2v added.
+pub const OMP_POLICY_SET_BY_S2V: &str = "S2V_OMP_WAIT_POLICY_ADDED";
+
 /// libgomp reads `OMP_WAIT_POLICY` when it is loaded, before `main`; spinning OpenMP threads
 /// collapse throughput when another process holds a core. If the variable is unset, this
 /// re-executes the current program with `OMP_WAIT_POLICY=PASSIVE` (once; the user's value
@@ -211,6 +216,7 @@ pub fn ensure_passive_omp() {
     let err = std::process::Command::new(exe)
         .args(args)
         .env("OMP_WAIT_POLICY", "PASSIVE")
+        .env(OMP_POLICY_SET_BY_S2V, "1")
         .exec();
     eprintln!("warning: could not re-execute with OMP_WAIT_POLICY=PASSIVE: {err}");
 }
@@ -220,4 +226,53 @@ pub fn ensure_passive_omp() {
 pub fn seed_torch(run_seed: u64, phase: u64, counter: u64) {
     let s = s2v_envs::episode_seed(run_seed ^ 0x5AC0_5AC0, phase as usize, counter);
     tch::manual_seed((s >> 1) as i64);
+}
+
+/// Whether [`retain_freed_memory`] took effect in this process (for the benchmarks' headers).
+static MALLOC_RETAINED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// How freed heap memory is handled, as `S2V_MALLOC` chose: `retain` (the default) or `system`.
+pub fn malloc_mode() -> &'static str {
+    if MALLOC_RETAINED.load(std::sync::atomic::Ordering::Relaxed) {
+        "retain"
+    } else {
+        "system"
+    }
+}
+
+/// Keeps freed heap memory in the process for reuse instead of handing it back to the kernel.
+///
+/// Why: glibc's malloc serves every allocation above its mmap threshold (128 KiB, rising to at
+/// most 32 MiB) with a fresh `mmap` and unmaps it on free, so each conv activation and gradient
+/// of each update (tens to hundreds of MiB at the paper's batch sizes) is page-faulted and
+/// zeroed by the kernel anew: about half of a conv update's time on the CPU, in libtorch and
+/// PyTorch alike (docs/benchmarks.md, "Conv updates vs PyTorch"). With mmap off and trimming
+/// off, the memory of one update is reused by the next; the process keeps its peak heap.
+/// Results are unchanged (only where the bytes live changes).
+///
+/// `S2V_MALLOC=system` keeps glibc's defaults (to compare, or where memory must go back);
+/// any other value than `retain` or `system` is an error naming the variable. Call it first
+/// thing in `main`, before other threads exist.
+pub fn retain_freed_memory() -> Result<(), String> {
+    let mode = std::env::var("S2V_MALLOC").unwrap_or_else(|_| "retain".into());
+    match mode.as_str() {
+        "system" => Ok(()),
+        "retain" => {
+            // SAFETY: mallopt only sets allocator parameters; documented values: M_MMAP_MAX 0
+            // disables mmap for large requests, M_TRIM_THRESHOLD -1 disables trimming.
+            let ok = unsafe {
+                libc::mallopt(libc::M_MMAP_MAX, 0) == 1
+                    && libc::mallopt(libc::M_TRIM_THRESHOLD, -1) == 1
+            };
+            if !ok {
+                return Err("S2V_MALLOC=retain: glibc's mallopt refused the setting".into());
+            }
+            MALLOC_RETAINED.store(true, std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        }
+        other => Err(format!(
+            "S2V_MALLOC={other}: expected `retain` (the default: freed memory is reused) or \
+             `system` (glibc's defaults)"
+        )),
+    }
 }
