@@ -57,7 +57,7 @@ for run in sac dagger; do
 done
 
 echo "--- s2v bench visual (BC updates/s of the paper's encoders) ---"
-"$S2V" bench visual --device cpu --threads 1 --updates 5 --steps 20
-"$S2V" bench visual --device cuda --threads 1 --updates 20 --steps 20
+"$S2V" bench visual --device cpu --threads 1 --updates 5 --steps 20 --repeats 1
+"$S2V" bench visual --device cuda --threads 1 --updates 20 --steps 20 --repeats 1
 [[ $status == 0 ]] && echo "gpu_check: all checks passed ($OUT)"
 exit $status

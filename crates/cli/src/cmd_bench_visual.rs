@@ -364,17 +364,25 @@ pub fn run(a: VisualArgs) -> Result<()> {
                 }
             }
             let ours_s = Spread::of(&ours);
+            // Three significant figures for the slow encoders (adroit128: ~0.1 updates/s).
+            let p = |s: &Spread| if s.median < 1.0 { 3 } else { 2 };
             if server.is_some() {
                 let ratio: Vec<f64> = ours.iter().zip(&theirs).map(|(o, p)| o / p).collect();
+                let theirs_s = Spread::of(&theirs);
                 println!(
-                    "    {} thread(s): s2v {ours_s:.2}, PyTorch {:.2} updates/s; s2v / PyTorch \
-                     (per pair) {:.2}",
+                    "    {} thread(s): s2v {ours_s:.po$}, PyTorch {theirs_s:.pt$} updates/s; s2v / \
+                     PyTorch (per pair) {:.2}",
                     rt.threads,
-                    Spread::of(&theirs),
-                    Spread::of(&ratio)
+                    Spread::of(&ratio),
+                    po = p(&ours_s),
+                    pt = p(&theirs_s),
                 );
             } else {
-                println!("    {} thread(s): s2v {ours_s:.2} updates/s", rt.threads);
+                println!(
+                    "    {} thread(s): s2v {ours_s:.po$} updates/s",
+                    rt.threads,
+                    po = p(&ours_s)
+                );
             }
         }
     }
