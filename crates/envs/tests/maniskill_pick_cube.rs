@@ -286,3 +286,121 @@ fn bad_actions_are_rejected_with_the_task_named() {
         "{err}"
     );
 }
+
+/// `goal_max_height` (ManiSkill3's PickCube-v1 range, 0.3 m) bounds the goal's height above
+/// the resting cube; the default keeps ManiSkill2's 0.5 m; bad values and other tasks are
+/// refused by name.
+#[test]
+fn goal_max_height_bounds_the_goal_and_is_checked() {
+    let heights = |max: Option<f64>| -> Vec<f64> {
+        let mut e = ManiSkillEnv::new(
+            PickCube::with_goal_max_height(
+                max.unwrap_or(s2v_envs::maniskill::pick_cube::GOAL_MAX_HEIGHT),
+            ),
+            "maniskill/pick-cube-v1",
+            RewardVersion::V1,
+            ManiSkillOptions::default(),
+        )
+        .unwrap();
+        (0..200)
+            .map(|seed| {
+                e.reset(seed).unwrap();
+                e.task().goal[2] - s2v_envs::maniskill::pick_cube::CUBE_HALF
+            })
+            .collect()
+    };
+    let top = |h: &[f64]| h.iter().cloned().fold(f64::MIN, f64::max);
+    let low = heights(Some(0.3));
+    assert!(low.iter().all(|&z| (0.0..0.3).contains(&z)), "{low:?}");
+    assert!(top(&low) > 0.25, "0.3 m range reaches high: {}", top(&low));
+    let default = heights(None);
+    assert!(
+        top(&default) > 0.35,
+        "default range 0.5 m: {}",
+        top(&default)
+    );
+
+    // Through the registry, as `s2v train ppo` builds it.
+    let with = |id: &str, h: f64| {
+        s2v_envs::maniskill::make_with_options(
+            id,
+            ManiSkillOptions {
+                goal_max_height: Some(h),
+                ..ManiSkillOptions::default()
+            },
+        )
+    };
+    assert!(with("maniskill/pick-cube-v1", 0.3).is_ok());
+    for (id, h, word) in [
+        ("maniskill/pick-cube-v1", 0.0, "goal_max_height"),
+        ("maniskill/pick-cube-v1", f64::NAN, "goal_max_height"),
+        ("maniskill/pick-cube-v1", 0.8, "goal_max_height"),
+        ("maniskill/stack-cube-v1", 0.3, "pick-cube option"),
+    ] {
+        let err = with(id, h).err().expect("refused").to_string();
+        assert!(err.contains(word), "{id} {h}: {err}");
+    }
+}
+
+/// The largest non-success reward of scripted pick-cube-v1 episodes (dense reward: below 2
+/// unless a grasp is counted) and the successes, with the grasp check asking `min_force`.
+fn scripted_grasp_rewards(min_force: Option<f64>) -> (f64, usize) {
+    let mut env = s2v_envs::maniskill::make_with_options(
+        "maniskill/pick-cube-v1",
+        ManiSkillOptions {
+            control: Some(ControlMode::PdEeDeltaPose),
+            grasp_min_force: min_force,
+            ..ManiSkillOptions::default()
+        },
+    )
+    .unwrap();
+    let mut policy = s2v_envs::maniskill::scripted::policy_for("maniskill/pick-cube-v1").unwrap();
+    let (mut best, mut successes) = (0.0f64, 0);
+    for seed in 0..3 {
+        let mut ts = env.reset(seed).unwrap();
+        policy.reset();
+        policy.observe_task(&env.task_state());
+        while !ts.done() {
+            ts = env.step_state_only(&policy.act(&ts.obs.state)).unwrap();
+            if ts.success == Some(true) {
+                successes += 1;
+            } else {
+                best = best.max(ts.reward);
+            }
+        }
+    }
+    (best, successes)
+}
+
+/// ManiSkill3's grasp check (0.5 N per finger) still counts the script's firm grasp (the
+/// fingers' drives squeeze with up to kp 1000 x 3 cm = 30 N), a threshold above what they
+/// can squeeze counts none, and success does not depend on the check.
+#[test]
+fn grasp_min_force_asks_the_fingers_for_a_real_squeeze() {
+    let (touch, touch_ok) = scripted_grasp_rewards(None);
+    let (firm, firm_ok) = scripted_grasp_rewards(Some(0.5));
+    let (never, never_ok) = scripted_grasp_rewards(Some(40.0));
+    assert!(touch >= 2.0 && firm >= 2.0, "grasp counted: {touch} {firm}");
+    assert!(
+        never < 2.0,
+        "no grasp reward above the drives' force: {never}"
+    );
+    assert_eq!(
+        (touch_ok, firm_ok, never_ok),
+        (3, 3, 3),
+        "success is unchanged"
+    );
+    for f in [0.0, -1.0, 51.0] {
+        let err = s2v_envs::maniskill::make_with_options(
+            "maniskill/pick-cube-v1",
+            ManiSkillOptions {
+                grasp_min_force: Some(f),
+                ..ManiSkillOptions::default()
+            },
+        )
+        .err()
+        .expect("refused")
+        .to_string();
+        assert!(err.contains("grasp_min_force"), "{f}: {err}");
+    }
+}

@@ -20,7 +20,8 @@
 //! project's PyTorch-default uniform initialisation ([`crate::nets`]) rather than orthogonal;
 //! the policy's output layer is scaled by `network.actor_out_scale` (0.01, CleanRL's `std=0.01`
 //! for that layer) so the initial mean is near zero. GAE is the standard recursion, not
-//! ManiSkill3's `finite_horizon_gae` variant. Minibatch order comes from a ChaCha8 stream
+//! ManiSkill3's `finite_horizon_gae` variant; whether a terminated episode bootstraps from its
+//! final observation (ManiSkill3) or not (CleanRL) is [`BootstrapAtDone`]. Minibatch order comes from a ChaCha8 stream
 //! derived from (seed, update count) so a resumed run shuffles exactly as an uninterrupted one.
 
 use rand::seq::SliceRandom;
@@ -81,7 +82,29 @@ pub struct PpoParams {
     /// of an epoch exceeds this.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_kl: Option<f64>,
+    /// Which ended episodes bootstrap from V(final observation) ([`BootstrapAtDone`]).
+    #[serde(default)]
+    pub bootstrap_at_done: BootstrapAtDone,
     pub network: PpoNetwork,
+}
+
+/// Which ended episodes are bootstrapped from the value of their final observation.
+///
+/// Tasks that end an episode on success (ManiSkill) and pay a dense reward every step make
+/// the choice matter: without a bootstrap a success is worth its one last reward, while a
+/// state just short of it keeps paying nearly as much every step, so with `truncated` the
+/// policy is taught to hover next to success rather than reach it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BootstrapAtDone {
+    /// Only time-limit truncations; a terminated episode is worth nothing after its last
+    /// reward (CleanRL's and the textbook choice).
+    #[default]
+    Truncated,
+    /// Every ended episode, terminated ones too: ManiSkill3's PPO baseline
+    /// (`examples/baselines/ppo/ppo.py` sets `final_values` from `final_observation` at every
+    /// done and never multiplies the bootstrap by `1 − terminated`).
+    Always,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -525,7 +548,8 @@ pub struct Rollout {
     pub rewards: Tensor,
     pub terminated: Tensor,
     pub truncated: Tensor,
-    /// V(final observation) where step t was truncated; 0 elsewhere.
+    /// V(final observation) where step t ended an episode that bootstraps
+    /// ([`BootstrapAtDone`]); 0 elsewhere.
     pub final_values: Tensor,
     /// `[N]`: V of the observation after the last step (to bootstrap unfinished episodes).
     pub last_values: Tensor,
@@ -559,13 +583,23 @@ impl Rollout {
         shifted.where_self(&done.logical_not(), &self.final_values)
     }
 
-    /// Advantages and returns of this rollout ([`gae`]).
-    pub fn advantages(&self, gamma: f64, lambda: f64) -> (Tensor, Tensor) {
+    /// Advantages and returns of this rollout ([`gae`]). With [`BootstrapAtDone::Always`] no
+    /// step counts as terminated, so every ended episode bootstraps from `final_values`.
+    pub fn advantages(
+        &self,
+        gamma: f64,
+        lambda: f64,
+        bootstrap: BootstrapAtDone,
+    ) -> (Tensor, Tensor) {
+        let terminated = match bootstrap {
+            BootstrapAtDone::Truncated => self.terminated.shallow_clone(),
+            BootstrapAtDone::Always => self.terminated.zeros_like(),
+        };
         gae(
             &self.rewards,
             &self.values,
             &self.next_values(),
-            &self.terminated,
+            &terminated,
             &self.dones(),
             gamma,
             lambda,
@@ -839,7 +873,8 @@ impl PpoAgent {
     }
 
     /// Records the env's answer to `act`: scales the rewards, evaluates V at the final
-    /// observation of every truncated episode (terminated ones do not bootstrap), pushes.
+    /// observation of every episode that bootstraps (truncated ones; terminated ones too
+    /// with [`BootstrapAtDone::Always`]), pushes.
     pub fn record(&mut self, rollout: &mut RolloutBuilder, act: &PpoAct, step: &BatchStep) {
         let n = step.rewards.len();
         let dones: Vec<bool> = (0..n)
@@ -847,8 +882,9 @@ impl PpoAgent {
             .collect();
         let rewards = self.scale_rewards(&step.rewards, &dones);
         let mut final_values = vec![0f32; n];
+        let always = self.cfg.bootstrap_at_done == BootstrapAtDone::Always;
         let boot: Vec<usize> = (0..n)
-            .filter(|&i| step.truncated[i] && !step.terminated[i])
+            .filter(|&i| dones[i] && (always || !step.terminated[i]))
             .collect();
         if !boot.is_empty() {
             let dim = self.obs_dim();
@@ -897,7 +933,8 @@ impl PpoAgent {
     /// Minibatch epochs of the clipped surrogate, value loss and entropy bonus on one rollout.
     pub fn update(&mut self, rollout: &Rollout) -> PpoStats {
         let cfg = self.cfg.clone();
-        let (advantages, returns) = rollout.advantages(cfg.gamma, cfg.gae_lambda);
+        let (advantages, returns) =
+            rollout.advantages(cfg.gamma, cfg.gae_lambda, cfg.bootstrap_at_done);
         let obs_dim = *rollout.obs.size().last().unwrap();
         let act_dim = *rollout.actions.size().last().unwrap();
         let b_obs = rollout.obs.reshape([-1, obs_dim]);

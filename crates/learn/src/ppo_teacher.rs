@@ -46,6 +46,16 @@ pub struct PpoEnvConfig {
     /// Episodes cut (truncated) after this many control steps, shorter than the task's own.
     #[serde(default)]
     pub time_limit: Option<usize>,
+    /// pick-cube only: goals up to this many metres above the resting cube (the port's
+    /// default 0.5 m is ManiSkill2's; ManiSkill3's PickCube-v1 uses 0.3 m). A DAgger student
+    /// of such a teacher sees the default goals unless its env is given the same range.
+    #[serde(default)]
+    pub goal_max_height: Option<f64>,
+    /// pick-cube only: the dense reward counts a grasp only when each finger pushes with at
+    /// least this many newtons (ManiSkill3's `is_grasping`, 0.5 N; the port's default is
+    /// ManiSkill2's touch). Rewards only: success, and so a DAgger student's task, is the same.
+    #[serde(default)]
+    pub grasp_min_force: Option<f64>,
 }
 
 impl PpoEnvConfig {
@@ -56,12 +66,18 @@ impl PpoEnvConfig {
     }
 
     fn build(&self, task: &str) -> Result<Box<dyn Env>, EnvError> {
-        let mut base: Box<dyn Env> = if self.control_mode.is_some() || self.reward_mode.is_some() {
+        let maniskill_options = self.control_mode.is_some()
+            || self.reward_mode.is_some()
+            || self.goal_max_height.is_some()
+            || self.grasp_min_force.is_some();
+        let mut base: Box<dyn Env> = if maniskill_options {
             s2v_envs::maniskill::make_with_options(
                 task,
                 ManiSkillOptions {
                     control: self.control_mode,
                     reward_mode: self.reward_mode.unwrap_or_default(),
+                    goal_max_height: self.goal_max_height,
+                    grasp_min_force: self.grasp_min_force,
                     ..ManiSkillOptions::default()
                 },
             )?
@@ -105,11 +121,41 @@ impl TomlConfig for PpoConfig {
         for (key, set) in [
             ("env.control_mode", self.env.control_mode.is_some()),
             ("env.reward_mode", self.env.reward_mode.is_some()),
+            ("env.goal_max_height", self.env.goal_max_height.is_some()),
+            ("env.grasp_min_force", self.env.grasp_min_force.is_some()),
         ] {
             if set && !maniskill {
                 return Err(ConfigError::Invalid(format!(
                     "{key} is a ManiSkill option; task {} is not a ManiSkill task",
                     self.task
+                )));
+            }
+        }
+        if let Some(h) = self.env.goal_max_height {
+            let limit = s2v_envs::maniskill::pick_cube::GOAL_MAX_HEIGHT_LIMIT;
+            if !self.task.starts_with("maniskill/pick-cube-") {
+                return Err(ConfigError::Invalid(format!(
+                    "env.goal_max_height is a pick-cube option; task {} has no goal height",
+                    self.task
+                )));
+            }
+            if !(h.is_finite() && h > 0.0 && h <= limit) {
+                return Err(ConfigError::Invalid(format!(
+                    "env.goal_max_height must be in (0, {limit}] m, got {h}"
+                )));
+            }
+        }
+        if let Some(f) = self.env.grasp_min_force {
+            let limit = s2v_envs::maniskill::pick_cube::GRASP_MIN_FORCE_LIMIT;
+            if !self.task.starts_with("maniskill/pick-cube-") {
+                return Err(ConfigError::Invalid(format!(
+                    "env.grasp_min_force is a pick-cube option; task {} is not pick-cube",
+                    self.task
+                )));
+            }
+            if !(f.is_finite() && f > 0.0 && f <= limit) {
+                return Err(ConfigError::Invalid(format!(
+                    "env.grasp_min_force must be in (0, {limit}] N, got {f}"
                 )));
             }
         }

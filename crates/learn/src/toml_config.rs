@@ -8,8 +8,18 @@ use serde::Serialize;
 
 use crate::config::ConfigError;
 
-/// Keys that may be absent from a serialised config (optional fields) yet set by the user.
-const OPTIONAL_KEYS: [&str; 1] = ["target_entropy"];
+/// Keys that may be absent from a serialised config (optional fields: TOML has no `None`) yet
+/// set by the user. A key set in the wrong section is still refused, by that section's
+/// `deny_unknown_fields`.
+const OPTIONAL_KEYS: [&str; 7] = [
+    "target_entropy",
+    "goal_max_height",
+    "grasp_min_force",
+    "target_kl",
+    "control_mode",
+    "reward_mode",
+    "time_limit",
+];
 
 /// Where a number must lie (beyond being finite, which every float must be).
 #[derive(Clone, Copy, Debug)]

@@ -13,8 +13,8 @@ use s2v_envs::{
 };
 use s2v_learn::nets::{Activation, MlpConfig};
 use s2v_learn::ppo::{
-    clipped_policy_loss, gae, value_loss, PpoAgent, PpoNetwork, PpoParams, PpoStats, Rollout,
-    RolloutBuilder, RunningMeanStd,
+    clipped_policy_loss, gae, value_loss, BootstrapAtDone, PpoAgent, PpoNetwork, PpoParams,
+    PpoStats, Rollout, RolloutBuilder, RunningMeanStd,
 };
 use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig, PpoTeacher};
 use s2v_learn::run_loop::{self, RunOptions, RunSummary};
@@ -95,9 +95,29 @@ fn gae_matches_a_hand_computed_case_with_truncation_and_termination() {
         &values_of(&next_values),
         "next values",
     );
-    let (adv2, ret2) = r.advantages(0.5, 0.5);
+    let (adv2, ret2) = r.advantages(0.5, 0.5, BootstrapAtDone::Truncated);
     assert_close(&values_of(&adv2), &WANT_ADV, "rollout advantages");
     assert_close(&values_of(&ret2), &WANT_RET, "rollout returns");
+}
+
+/// The same rollout with `bootstrap_at_done = "always"` (ManiSkill3's PPO): env 1's
+/// terminated step 1 now bootstraps from its final value 10; env 0 is unchanged.
+///   δ1 = 2 + 0.5·10 − 1 = 6;  A1 = 6 (still cut: the next row is a new episode)
+///   A0 = −0.5 + 0.25·6 = 1;  A2 = 2;  returns = [2, 7, 3]
+#[test]
+fn gae_bootstraps_terminated_episodes_when_asked() {
+    let r = hand_rollout();
+    let (adv, ret) = r.advantages(0.5, 0.5, BootstrapAtDone::Always);
+    assert_close(
+        &values_of(&adv),
+        &[1.25, 1.0, 1.0, 6.0, -1.0, 2.0],
+        "advantages (always)",
+    );
+    assert_close(
+        &values_of(&ret),
+        &[2.25, 2.0, 3.0, 7.0, 2.0, 3.0],
+        "returns (always)",
+    );
 }
 
 /// Six samples, clip 0.2, old log-probs 0 (so the ratio is exp(new_logp)):
@@ -303,6 +323,7 @@ fn toy_params() -> PpoParams {
         norm_obs: true,
         norm_reward: true,
         target_kl: None,
+        bootstrap_at_done: BootstrapAtDone::Truncated,
         network: PpoNetwork {
             actor: mlp.clone(),
             critic: mlp,
@@ -522,5 +543,92 @@ fn a_restored_agent_updates_exactly_like_the_original() {
     for (name, t) in &after_a {
         let u = &after_b[name];
         assert!(t.equal(u), "{name} differs after the update");
+    }
+}
+
+/// `ppo.bootstrap_at_done` round-trips through the TOML a run records, an old config without
+/// the key reads as `truncated`, and a value outside the two choices is refused by name.
+#[test]
+fn bootstrap_at_done_is_a_checked_config_choice() {
+    use s2v_learn::toml_config::TomlConfig;
+    let mut cfg = toy_config(1024);
+    cfg.ppo.bootstrap_at_done = BootstrapAtDone::Always;
+    let text = cfg.to_toml();
+    assert!(text.contains("bootstrap_at_done = \"always\""), "{text}");
+    assert_eq!(PpoConfig::from_toml(&text, "t.toml").unwrap(), cfg);
+
+    let old = text.replace("bootstrap_at_done = \"always\"\n", "");
+    assert_ne!(old, text);
+    let read = PpoConfig::from_toml(&old, "old.toml").unwrap();
+    assert_eq!(read.ppo.bootstrap_at_done, BootstrapAtDone::Truncated);
+
+    let bad = text.replace("\"always\"", "\"sometimes\"");
+    let err = PpoConfig::from_toml(&bad, "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("bad.toml") && err.contains("sometimes") && err.contains("always"),
+        "{err}"
+    );
+}
+
+/// `--set env.control_mode=...` reaches the optional key (absent from the serialised preset),
+/// is refused off ManiSkill and for a mode that does not exist, and only in its own section.
+#[test]
+fn control_mode_can_be_set_from_the_command_line() {
+    use s2v_envs::maniskill::ControlMode;
+    use s2v_learn::toml_config::TomlConfig;
+    let toy = toy_config(1024);
+    let err = toy
+        .set("env.control_mode=pd_joint_delta_pos")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("ManiSkill option"), "{err}");
+    let mut pick = toy.clone();
+    pick.task = "maniskill/pick-cube-v1".into();
+    let set = pick.set("env.control_mode=pd_joint_delta_pos").unwrap();
+    assert_eq!(set.env.control_mode, Some(ControlMode::PdJointDeltaPos));
+    let err = pick
+        .set("env.control_mode=pd_joint_speed")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("pd_joint_speed"), "{err}");
+    let err = pick
+        .set("run.control_mode=pd_joint_delta_pos")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("control_mode"), "{err}");
+}
+
+/// The pick-cube env options of a PPO run (`env.goal_max_height`, `env.grasp_min_force`):
+/// settable from the command line, refused on other tasks and out of range, naming the key.
+#[test]
+fn pick_cube_env_options_are_checked() {
+    use s2v_learn::toml_config::TomlConfig;
+    let mut pick = toy_config(1024);
+    pick.task = "maniskill/pick-cube-v1".into();
+    let set = pick
+        .set("env.goal_max_height=0.3")
+        .and_then(|c| c.set("env.grasp_min_force=0.5"))
+        .unwrap();
+    assert_eq!(
+        (set.env.goal_max_height, set.env.grasp_min_force),
+        (Some(0.3), Some(0.5))
+    );
+    for bad in [
+        "env.goal_max_height=0",
+        "env.goal_max_height=0.9",
+        "env.grasp_min_force=-1",
+        "env.grasp_min_force=100",
+    ] {
+        let key = bad.split('=').next().unwrap();
+        let err = pick.set(bad).unwrap_err().to_string();
+        assert!(err.contains(key), "{bad}: {err}");
+    }
+    let mut stack = pick.clone();
+    stack.task = "maniskill/stack-cube-v1".into();
+    for a in ["env.goal_max_height=0.3", "env.grasp_min_force=0.5"] {
+        let err = stack.set(a).unwrap_err().to_string();
+        assert!(err.contains("pick-cube option"), "{a}: {err}");
     }
 }

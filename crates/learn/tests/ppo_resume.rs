@@ -47,6 +47,7 @@ fn config() -> PpoConfig {
             norm_obs: true,
             norm_reward: true,
             target_kl: None,
+            bootstrap_at_done: s2v_learn::ppo::BootstrapAtDone::Truncated,
             network: PpoNetwork {
                 actor: mlp.clone(),
                 critic: mlp,

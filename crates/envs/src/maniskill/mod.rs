@@ -194,6 +194,14 @@ pub struct ManiSkillOptions {
     /// Real YCB meshes for the pick tasks (layout in [`objects`]); `None`: the folder named by
     /// `S2V_YCB_DIR`, else the stand-ins.
     pub ycb_dir: Option<std::path::PathBuf>,
+    /// pick-cube only: the goal's height above the resting cube is drawn from [0, this) m;
+    /// `None`: the port's ManiSkill2 range, [`pick_cube::GOAL_MAX_HEIGHT`] (0.5 m).
+    /// ManiSkill3's PickCube-v1 uses 0.3 m.
+    pub goal_max_height: Option<f64>,
+    /// pick-cube only: the dense reward's grasp check asks each finger for at least this
+    /// many newtons (ManiSkill3's `is_grasping`: 0.5); `None`: ManiSkill2's check, which a
+    /// touch on both sides passes. Success does not depend on it.
+    pub grasp_min_force: Option<f64>,
 }
 
 struct Sim {
@@ -605,7 +613,14 @@ macro_rules! maniskill_tasks {
 
 maniskill_tasks! {
     "pick-cube" [v0, v1] mobile: false,
-        build: |id, v, o| boxed(pick_cube::PickCube::new(), id, v, o),
+        build: |id, v, o| {
+            let height = o.goal_max_height.unwrap_or(pick_cube::GOAL_MAX_HEIGHT);
+            let mut task = pick_cube::PickCube::with_goal_max_height(height);
+            if let Some(f) = o.grasp_min_force {
+                task = task.with_grasp_min_force(f);
+            }
+            boxed(task, id, v, o)
+        },
         script: Some(|| Box::new(scripted::PickCubeScript));
     "stack-cube" [v0, v1] mobile: false,
         build: |id, v, o| boxed(stack_cube::StackCube::new(), id, v, o),
@@ -666,6 +681,40 @@ pub fn is_mobile(id: &str) -> bool {
 /// mode).
 pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn Env>, EnvError> {
     let (task, version, id) = lookup(id)?;
+    if let Some(h) = options.goal_max_height {
+        if task.name != "pick-cube" {
+            return Err(EnvError::BadOption {
+                task: id.to_string(),
+                reason: "goal_max_height is a pick-cube option".into(),
+            });
+        }
+        if !(h.is_finite() && h > 0.0 && h <= pick_cube::GOAL_MAX_HEIGHT_LIMIT) {
+            return Err(EnvError::BadOption {
+                task: id.to_string(),
+                reason: format!(
+                    "goal_max_height must be in (0, {}] m, got {h}",
+                    pick_cube::GOAL_MAX_HEIGHT_LIMIT
+                ),
+            });
+        }
+    }
+    if let Some(f) = options.grasp_min_force {
+        if task.name != "pick-cube" {
+            return Err(EnvError::BadOption {
+                task: id.to_string(),
+                reason: "grasp_min_force is a pick-cube option".into(),
+            });
+        }
+        if !(f.is_finite() && f > 0.0 && f <= pick_cube::GRASP_MIN_FORCE_LIMIT) {
+            return Err(EnvError::BadOption {
+                task: id.to_string(),
+                reason: format!(
+                    "grasp_min_force must be in (0, {}] N, got {f}",
+                    pick_cube::GRASP_MIN_FORCE_LIMIT
+                ),
+            });
+        }
+    }
     if task.mobile && options.control.is_some() {
         return Err(EnvError::BadOption {
             task: id.to_string(),

@@ -15,18 +15,43 @@ use crate::TaskRng;
 pub const CUBE_HALF: f64 = 0.02;
 pub const GOAL_THRESHOLD: f64 = 0.025;
 const MIN_GOAL_DIST: f64 = 0.05;
+/// The goal's height above the resting cube is uniform in [0, this) m: ManiSkill2's
+/// PickCube-v0, which this port follows by default (ManiSkill3's PickCube-v1: 0.3 m).
+pub const GOAL_MAX_HEIGHT: f64 = 0.5;
+/// The most [`PickCube::with_goal_max_height`] accepts: goals stay within the arm's reach.
+pub const GOAL_MAX_HEIGHT_LIMIT: f64 = 0.5;
+
+/// The most [`PickCube::with_grasp_min_force`] accepts (N): well above what the gripper's
+/// drives can squeeze, so a larger value would only switch the grasp reward off.
+pub const GRASP_MIN_FORCE_LIMIT: f64 = 50.0;
 
 pub struct PickCube {
     cube: Option<FreeBody>,
     pub goal: V3,
+    goal_max_height: f64,
+    /// `None`: ManiSkill2's grasp check (any touch on both sides); `Some(f)`: ManiSkill3's,
+    /// each finger pushing with at least `f` N.
+    grasp_min_force: Option<f64>,
 }
 
 impl PickCube {
     pub fn new() -> Self {
+        Self::with_goal_max_height(GOAL_MAX_HEIGHT)
+    }
+    /// Goals up to `height` m above the resting cube (ManiSkill3's PickCube-v1: 0.3).
+    pub fn with_goal_max_height(height: f64) -> Self {
         Self {
             cube: None,
             goal: [0.0, 0.0, 0.1],
+            goal_max_height: height,
+            grasp_min_force: None,
         }
+    }
+    /// The dense reward's grasp check asks each finger for at least `newtons` (ManiSkill3's
+    /// PickCube-v1: 0.5 N) instead of ManiSkill2's touch. Success does not use it.
+    pub fn with_grasp_min_force(mut self, newtons: f64) -> Self {
+        self.grasp_min_force = Some(newtons);
+        self
     }
     pub fn cube(&self) -> &FreeBody {
         self.cube.as_ref().expect("task is bound")
@@ -75,7 +100,7 @@ impl ManiTask for PickCube {
         let yaw = Uniform::new(0.0, 2.0 * std::f64::consts::PI).sample(rng);
         self.cube().set_pose(data, xyz, math::yaw_quat(yaw));
         for _ in 0..100 {
-            let z = Uniform::new(0.0, 0.5).sample(rng) + xyz[2];
+            let z = Uniform::new(0.0, self.goal_max_height).sample(rng) + xyz[2];
             self.goal = [u.sample(rng), u.sample(rng), z];
             if math::norm(math::sub(self.goal, xyz)) > MIN_GOAL_DIST {
                 break;
@@ -113,7 +138,12 @@ impl ManiTask for PickCube {
             RewardVersion::V0 => 30.0,
             RewardVersion::V1 => 85.0,
         };
-        let grasped = ctx.robot.check_grasp(ctx.data, self.cube_body(), max_angle);
+        let grasped = match self.grasp_min_force {
+            None => ctx.robot.check_grasp(ctx.data, self.cube_body(), max_angle),
+            Some(f) => ctx
+                .robot
+                .check_grasp_min_force(ctx.data, self.cube_body(), max_angle, f),
+        };
         if grasped {
             let to_goal = math::norm(math::sub(self.goal, obj));
             reward += 1.0 + (1.0 - (5.0 * to_goal).tanh());

@@ -362,11 +362,35 @@ impl Panda {
     /// direction.
     pub fn check_grasp(&self, data: &Data, object: usize, max_angle_deg: f64) -> bool {
         const MIN_IMPULSE: f64 = 1e-6;
+        self.check_grasp_min_impulse(data, object, max_angle_deg, MIN_IMPULSE)
+    }
+
+    /// ManiSkill3's `Panda.is_grasping(min_force=0.5, max_angle=85)`: as [`Self::check_grasp`]
+    /// but each finger must push with at least `min_force_n` newtons. ManiSkill2's 1e-6 N·s
+    /// per 2 ms substep is 5e-4 N: a touch on both sides already counts as a grasp there.
+    pub fn check_grasp_min_force(
+        &self,
+        data: &Data,
+        object: usize,
+        max_angle_deg: f64,
+        min_force_n: f64,
+    ) -> bool {
+        let impulse = min_force_n * data.model().timestep();
+        self.check_grasp_min_impulse(data, object, max_angle_deg, impulse)
+    }
+
+    fn check_grasp_min_impulse(
+        &self,
+        data: &Data,
+        object: usize,
+        max_angle_deg: f64,
+        min_impulse: f64,
+    ) -> bool {
         let dt = data.model().timestep();
         let ok = |finger: usize, sign: f64| {
             let force = self.contact_force_on(data, finger, object);
             let impulse = math::norm(force) * dt;
-            if impulse < MIN_IMPULSE {
+            if impulse < min_impulse {
                 return false;
             }
             let open = math::scale(math::column(&data.body_xmat(finger), 1), sign);
