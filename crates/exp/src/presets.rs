@@ -9,7 +9,7 @@ use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
-use s2v_learn::ppo::{PpoNetwork, PpoParams};
+use s2v_learn::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
 use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig};
 
 /// The benchmark a task belongs to, from its id prefix.
@@ -289,15 +289,20 @@ fn tanh_mlp(hidden: &[usize]) -> MlpConfig {
 
 /// ManiSkill3's state PPO baseline (`examples/baselines/ppo/ppo.py` defaults, haosulab/ManiSkill):
 /// gamma 0.8, gae_lambda 0.9, clip 0.2, no value clipping, ent_coef 0, vf_coef 0.5,
-/// max_grad_norm 0.5, update_epochs 4, 32 minibatches, lr 3e-4 without annealing, advantage
-/// normalisation, target_kl 0.1, no observation or reward normalisation, actor and critic
-/// 3x256 tanh, log-std starting at -0.5; 512 envs x 50 steps per rollout (the PickCube line
-/// of its `baselines.sh` uses 1024 envs and 8 epochs). Its trainer uses `pd_joint_delta_pos`.
+/// max_grad_norm 0.5, lr 3e-4 without annealing, advantage normalisation, target_kl 0.1, no
+/// observation or reward normalisation, actor and critic 3x256 tanh, log-std starting at -0.5,
+/// and its bootstrap at *every* done: `final_values` come from the final observation whether
+/// the episode was truncated or terminated by success (`bootstrap_at_done = always`; without
+/// it a success, which ends the episode, is worth less than hovering next to the goal, see
+/// docs/benchmarks.md, session 6). Its trainer uses `pd_joint_delta_pos`.
 ///
-/// **CPU choice**: 64 envs (not 512: the 2 cores step about 5k env steps/s) x 50 steps =
-/// 3200 transitions per rollout in 4 minibatches, so a minibatch is still 800 transitions
-/// (512 x 50 / 32) and each gradient step still sees 200 fresh transitions per epoch, as in
-/// the baseline; only the rollout is smaller (more, earlier updates per env step).
+/// **The update follows its CPU-simulation recipe** (`examples/baselines/ppo/ppo_cpu.py`, its
+/// PickCube-v1 command: 16 envs x 200 steps, 8 epochs, 8 minibatches): 3200 transitions per
+/// rollout, here from 64 envs x 50 steps (more episodes in flight, the same batch), in 8
+/// minibatches of 400 for 8 epochs. With the bootstrap above this reached the plateau of
+/// session 5's best run (eval return about 20 of 50, 670k env steps) in 384k. Neither the
+/// preset nor ManiSkill3's env options (`env.goal_max_height`, `env.grasp_min_force`,
+/// `env.control_mode`) has reached a success on this port yet (docs/benchmarks.md).
 fn ppo_maniskill() -> PpoParams {
     PpoParams {
         num_envs: 64,
@@ -309,14 +314,15 @@ fn ppo_maniskill() -> PpoParams {
         ent_coef: 0.0,
         vf_coef: 0.5,
         max_grad_norm: 0.5,
-        update_epochs: 4,
-        num_minibatches: 4,
+        update_epochs: 8,
+        num_minibatches: 8,
         lr: 3e-4,
         anneal_lr: false,
         norm_adv: true,
         norm_obs: false,
         norm_reward: false,
         target_kl: Some(0.1),
+        bootstrap_at_done: BootstrapAtDone::Always,
         network: PpoNetwork {
             actor: tanh_mlp(&[256, 256, 256]),
             critic: tanh_mlp(&[256, 256, 256]),
@@ -352,6 +358,7 @@ fn ppo_dmc() -> PpoParams {
         norm_obs: true,
         norm_reward: true,
         target_kl: None,
+        bootstrap_at_done: BootstrapAtDone::Truncated,
         network: PpoNetwork {
             actor: tanh_mlp(&[64, 64]),
             critic: tanh_mlp(&[64, 64]),
@@ -387,6 +394,7 @@ fn ppo_adroit() -> PpoParams {
         norm_obs: true,
         norm_reward: true,
         target_kl: Some(0.1),
+        bootstrap_at_done: BootstrapAtDone::Truncated,
         network: PpoNetwork {
             actor: tanh_mlp(&[256, 256, 256]),
             critic: tanh_mlp(&[256, 256, 256]),
@@ -502,7 +510,13 @@ mod ppo_tests {
             (ms.gamma, ms.gae_lambda, ms.target_kl),
             (0.8, 0.9, Some(0.1))
         );
-        assert_eq!(ms.minibatch_size(), 800, "the baseline's 512 x 50 / 32");
+        assert_eq!(ms.minibatch_size(), 400, "ppo_cpu.py's 16 x 200 / 8");
+        assert_eq!((ms.batch_size(), ms.update_epochs), (3200, 8));
+        assert_eq!(ms.bootstrap_at_done, BootstrapAtDone::Always);
+        assert_eq!(
+            ppo_preset("adroit/door-v1").unwrap().bootstrap_at_done,
+            BootstrapAtDone::Truncated
+        );
         let dmc = ppo_preset("dmc/cartpole-balance").unwrap();
         assert_eq!((dmc.batch_size(), dmc.minibatch_size()), (2048, 64));
         assert!(dmc.norm_obs && dmc.norm_reward && dmc.anneal_lr);
