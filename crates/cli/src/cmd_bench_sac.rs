@@ -38,8 +38,8 @@ pub struct Args {
     /// the binary, else in the current directory or one above it).
     #[arg(long)]
     script: Option<PathBuf>,
-    /// Python with torch installed (default: $S2V_TORCH_PYTHON, then /tmp/venv-torch/bin/python,
-    /// then python3).
+    /// Python with torch installed (default: $S2V_TORCH_PYTHON, then the checkout's
+    /// .deps/pyvenv-py/bin/python that `make setup` installs, then python3).
     #[arg(long)]
     python: Option<PathBuf>,
 }
@@ -100,14 +100,13 @@ fn python(a: &Args) -> PathBuf {
     if let Some(p) = std::env::var_os("S2V_TORCH_PYTHON") {
         return PathBuf::from(p);
     }
-    let venv = PathBuf::from("/tmp/venv-torch/bin/python");
-    if venv.is_file() {
-        return venv;
-    }
-    PathBuf::from("python3")
+    // The checkout's test venv (tools/setup.sh installs torch 2.13.0 there).
+    find_tool_script(PROJECT_TORCH_PYTHON, None).unwrap_or_else(|_| PathBuf::from("python3"))
 }
 
 const SCRIPT: &str = "tools/bench_sac_pytorch.py";
+/// The Python of the venv `tools/setup.sh` builds from `crates/py/requirements-test.txt`.
+const PROJECT_TORCH_PYTHON: &str = ".deps/pyvenv-py/bin/python";
 
 /// The PyTorch script: `--script`, else found by [`find_tool_script`].
 fn find_script(a: &Args) -> Result<PathBuf, String> {
@@ -262,9 +261,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(e) = py_error {
         println!(
-            "PyTorch: skipped ({e}); create one with `python3 -m venv /tmp/venv-torch && \
-             /tmp/venv-torch/bin/pip install numpy .deps/wheels/torch-2.13.0-*.whl` (torch \
-             needs its nvidia-* wheels even on the CPU) or pass --python"
+            "PyTorch: skipped ({e}); `make setup` installs torch (with the nvidia-* wheels it \
+             needs even on the CPU) into the checkout's {PROJECT_TORCH_PYTHON}, or pass --python"
         );
     }
     Ok(())

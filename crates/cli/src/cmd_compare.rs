@@ -598,14 +598,16 @@ pub struct DemoArgs {
     task: String,
 }
 
-/// Env steps of the demo's stage 1 and stage 2. A 16k-step teacher balances on both seeds
-/// (998 / 988); at 12k one seed's teacher was still unstable (703).
-const DEMO_SAC_STEPS: u64 = 16_000;
+/// Env steps of the demo's stage 1 and stage 2. 20k-step teachers score 981 / 999 and their
+/// students follow them within 2%; at 16k one seed's teacher had only just got there (675 at
+/// 14k, 988 at 16k) and its student swung between 606 and 958 from round to round
+/// (docs/benchmarks.md, the demo, session 6).
+const DEMO_SAC_STEPS: u64 = 20_000;
 const DEMO_DAGGER_STEPS: u64 = 24_000;
 /// AAC's budget: S2V's env steps, or this many seconds of wall-clock, whichever comes first;
 /// set above what S2V's stages 1 + 2 take on a 2-core machine, so that the "at equal
 /// wall-clock" table reads AAC inside its own run (a ‡ marks a seed where it ran shorter).
-const DEMO_AAC_WALL_S: u64 = 300;
+const DEMO_AAC_WALL_S: u64 = 280;
 /// Frames of 48x48 pixels rendered with multisampling: at 32x32 the pole is one pixel wide and
 /// a student cannot see the small angles balancing needs (docs/benchmarks.md, the demo entry).
 const DEMO_IMAGE: usize = 48;
