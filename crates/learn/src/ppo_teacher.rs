@@ -131,32 +131,13 @@ impl TomlConfig for PpoConfig {
                 )));
             }
         }
-        if let Some(h) = self.env.goal_max_height {
-            let limit = s2v_envs::maniskill::pick_cube::GOAL_MAX_HEIGHT_LIMIT;
-            if !self.task.starts_with("maniskill/pick-cube-") {
-                return Err(ConfigError::Invalid(format!(
-                    "env.goal_max_height is a pick-cube option; task {} has no goal height",
-                    self.task
-                )));
-            }
-            if !(h.is_finite() && h > 0.0 && h <= limit) {
-                return Err(ConfigError::Invalid(format!(
-                    "env.goal_max_height must be in (0, {limit}] m, got {h}"
-                )));
-            }
-        }
-        if let Some(f) = self.env.grasp_min_force {
-            let limit = s2v_envs::maniskill::pick_cube::GRASP_MIN_FORCE_LIMIT;
-            if !self.task.starts_with("maniskill/pick-cube-") {
-                return Err(ConfigError::Invalid(format!(
-                    "env.grasp_min_force is a pick-cube option; task {} is not pick-cube",
-                    self.task
-                )));
-            }
-            if !(f.is_finite() && f > 0.0 && f <= limit) {
-                return Err(ConfigError::Invalid(format!(
-                    "env.grasp_min_force must be in (0, {limit}] N, got {f}"
-                )));
+        for (name, value) in [
+            ("goal_max_height", self.env.goal_max_height),
+            ("grasp_min_force", self.env.grasp_min_force),
+        ] {
+            if let Some(v) = value {
+                s2v_envs::maniskill::check_pick_cube_option(&self.task, name, v)
+                    .map_err(|reason| ConfigError::Invalid(format!("env.{reason}")))?;
             }
         }
         if self.env.time_limit == Some(0) {

@@ -677,42 +677,41 @@ pub fn is_mobile(id: &str) -> bool {
     lookup(id).is_ok_and(|(t, _, _)| t.mobile)
 }
 
+/// Checks one of pick-cube's own options (`goal_max_height` in m, `grasp_min_force` in N):
+/// the task must be pick-cube and the value in (0, its limit]. One place for the env and the
+/// trainers' configs, which name the key as `env.<name>`.
+pub fn check_pick_cube_option(id: &str, name: &str, value: f64) -> Result<(), String> {
+    let (limit, unit) = match name {
+        "goal_max_height" => (pick_cube::GOAL_MAX_HEIGHT_LIMIT, "m"),
+        "grasp_min_force" => (pick_cube::GRASP_MIN_FORCE_LIMIT, "N"),
+        other => return Err(format!("{other} is not a pick-cube option")),
+    };
+    if !id.starts_with("maniskill/pick-cube-") {
+        return Err(format!(
+            "{name} is a pick-cube option; task {id} is not pick-cube"
+        ));
+    }
+    if !(value.is_finite() && value > 0.0 && value <= limit) {
+        return Err(format!(
+            "{name} must be in (0, {limit}] {unit}, got {value}"
+        ));
+    }
+    Ok(())
+}
+
 /// Builds `maniskill/<task>-v0|v1` with options beyond the registry's (control mode, reward
 /// mode).
 pub fn make_with_options(id: &str, options: ManiSkillOptions) -> Result<Box<dyn Env>, EnvError> {
     let (task, version, id) = lookup(id)?;
-    if let Some(h) = options.goal_max_height {
-        if task.name != "pick-cube" {
-            return Err(EnvError::BadOption {
+    for (name, value) in [
+        ("goal_max_height", options.goal_max_height),
+        ("grasp_min_force", options.grasp_min_force),
+    ] {
+        if let Some(v) = value {
+            check_pick_cube_option(id, name, v).map_err(|reason| EnvError::BadOption {
                 task: id.to_string(),
-                reason: "goal_max_height is a pick-cube option".into(),
-            });
-        }
-        if !(h.is_finite() && h > 0.0 && h <= pick_cube::GOAL_MAX_HEIGHT_LIMIT) {
-            return Err(EnvError::BadOption {
-                task: id.to_string(),
-                reason: format!(
-                    "goal_max_height must be in (0, {}] m, got {h}",
-                    pick_cube::GOAL_MAX_HEIGHT_LIMIT
-                ),
-            });
-        }
-    }
-    if let Some(f) = options.grasp_min_force {
-        if task.name != "pick-cube" {
-            return Err(EnvError::BadOption {
-                task: id.to_string(),
-                reason: "grasp_min_force is a pick-cube option".into(),
-            });
-        }
-        if !(f.is_finite() && f > 0.0 && f <= pick_cube::GRASP_MIN_FORCE_LIMIT) {
-            return Err(EnvError::BadOption {
-                task: id.to_string(),
-                reason: format!(
-                    "grasp_min_force must be in (0, {}] N, got {f}",
-                    pick_cube::GRASP_MIN_FORCE_LIMIT
-                ),
-            });
+                reason,
+            })?;
         }
     }
     if task.mobile && options.control.is_some() {
