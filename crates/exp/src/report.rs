@@ -355,6 +355,17 @@ fn separated(a: &Interval, b: &Interval) -> Option<bool> {
     }
 }
 
+/// The method whose CI lies wholly above the other's, S2V's interval first.
+fn ahead(s2v: &Interval, aac: &Interval) -> Option<Method> {
+    separated(s2v, aac).map(|s2v_above| {
+        if s2v_above {
+            Method::Dagger
+        } else {
+            Method::Aac
+        }
+    })
+}
+
 fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
     let one = |n: usize| if n == 1 { "seed" } else { "seeds" };
     if s.seeds == a.seeds {
@@ -411,11 +422,7 @@ pub fn recommend(
     }
     let seeds = seeds_phrase(s, a);
     let of = baseline.phrase();
-    let final_winner = match separated(&s.of_baseline, &a.of_baseline) {
-        Some(true) => Some(Method::Dagger),
-        Some(false) => Some(Method::Aac),
-        None => None,
-    };
+    let final_winner = ahead(&s.of_baseline, &a.of_baseline);
     let final_nums = format!(
         "S2V {} vs AAC {} of {of}",
         pct(&s.of_baseline),
@@ -493,11 +500,7 @@ pub fn recommend(
     };
     let (at_equal_wall_clock, equal_text) = match equal_wall {
         Some(e) => {
-            let winner = match separated(&e.s2v, &e.aac) {
-                Some(true) => Some(Method::Dagger),
-                Some(false) => Some(Method::Aac),
-                None => None,
-            };
+            let winner = ahead(&e.s2v, &e.aac);
             let verdict = match winner {
                 Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
                 Some(_) => "AAC ahead, 95% CIs separate".to_string(),
