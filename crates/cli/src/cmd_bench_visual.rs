@@ -10,7 +10,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use s2v_learn::encoders::EncoderKind;
-use s2v_learn::visual::{observations_to_input, PixelEnvConfig, VisualPolicy, VisualPolicyConfig};
+use s2v_learn::visual::{
+    observations_to_input, PixelEnvConfig, VisualInput, VisualPolicy, VisualPolicyConfig,
+};
 
 use crate::cmd_bench::Spread;
 use s2v_learn::runtime::OMP_POLICY_SET_BY_S2V;
@@ -298,10 +300,12 @@ pub fn run(a: VisualArgs) -> Result<()> {
                 activation: s2v_learn::nets::Activation::Relu,
                 layer_norm: false,
             },
+            state_input: false,
         };
         let policy = VisualPolicy::new(
             &cfg,
             (c, h, w),
+            0,
             &spec.action_low,
             &spec.action_high,
             false,
@@ -309,7 +313,10 @@ pub fn run(a: VisualArgs) -> Result<()> {
             device,
         )?;
         let mut opt = s2v_learn::adam::Adam::new(policy.params.tensors(), 3e-4);
-        let x = observations_to_input(&vec![pixels; case.batch], device);
+        let x = VisualInput {
+            pixels: observations_to_input(&vec![pixels; case.batch], device),
+            state: None,
+        };
         let target = tch::Tensor::zeros(
             [case.batch as i64, spec.action_dim as i64],
             (tch::Kind::Float, device),
@@ -329,7 +336,7 @@ pub fn run(a: VisualArgs) -> Result<()> {
             a.updates as f64 / t.elapsed().as_secs_f64()
         };
         let input_file = match &pytorch {
-            Some(_) => Some(write_sample(&x, case.name)?),
+            Some(_) => Some(write_sample(&x.pixels, case.name)?),
             None => None,
         };
         let env_text = if a.steps > 0 {

@@ -596,6 +596,10 @@ pub struct DemoArgs {
     seeds: u64,
     #[arg(long, default_value = "dmc/cartpole-balance")]
     task: String,
+    /// Training processes at once, one core each. The default 2 fits the 2-core machine the
+    /// demo's budget was set on; with 1 a run never shares its core with another demo run.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
 }
 
 /// Env steps of the demo's stage 1 and stage 2. 20k-step teachers score 981 / 999 and their
@@ -685,7 +689,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "run.checkpoint_every=0",
     ]);
     let note = format!(
-        "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run: \
+        "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run, {jobs} run(s) at once: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \
          AAC {aac} env steps (the same total as S2V) or {DEMO_AAC_WALL_S} s of wall-clock, whichever comes first; \
          visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 of {camera_phrase} (`fast-aa` rendering) through the 2-layer `tiny` CNN \
@@ -694,12 +698,13 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         task = a.task,
         seeds = a.seeds,
         cores = s2v_learn::runtime::available_cores(),
+        jobs = a.jobs,
         aac = DEMO_SAC_STEPS + DEMO_DAGGER_STEPS,
     );
     let args = Args {
         tasks: vec![a.task.clone()],
         seeds: a.seeds,
-        jobs: 2,
+        jobs: a.jobs,
         out: a.out.clone(),
         budget_sac: Some(DEMO_SAC_STEPS),
         budget_dagger: Some(DEMO_DAGGER_STEPS),

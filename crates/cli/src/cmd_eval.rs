@@ -13,7 +13,7 @@ use s2v_envs::{Env, EnvOptions, Observation, PixelConfig};
 use s2v_learn::checkpoint::StatePolicy;
 use s2v_learn::eval::{evaluate, evaluate_with};
 use s2v_learn::train::registry_factory;
-use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
+use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
 use s2v_sim::VisualPreset;
 use tch::Tensor;
 
@@ -249,7 +249,12 @@ fn run_visual(args: &Args, device: tch::Device) -> Result<()> {
         video.depth = false;
         let mut act = |obs: &Observation| -> Result<Vec<f64>> {
             let pixels = obs.pixels.clone().context("pixel env gave no pixels")?;
-            let x = observations_to_input(&[pixels], device);
+            let states = tch::Tensor::from_slice(&obs.state).reshape([1, -1]);
+            let x = VisualInput::new(
+                observations_to_input(&[pixels], device),
+                &states,
+                ckpt.policy.state_inputs(),
+            );
             Ok(Vec::try_from(
                 tch::no_grad(|| ckpt.policy.act(&x))
                     .to_kind(tch::Kind::Double)

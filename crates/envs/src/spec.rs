@@ -42,6 +42,14 @@ pub struct TaskSpec {
     pub default_image: ImageSpec,
     /// Whether steps carry a `success` flag.
     pub reports_success: bool,
+    /// How many leading entries of the state the benchmark's visual observation mode also
+    /// gives a policy beside its images: ManiSkill's `rgbd` mode keeps the agent (joint
+    /// positions and velocities, base pose) and the task's reduced extra (TCP pose, goal), which
+    /// are the first entries of the `state` mode's vector. 0 where visual policies see images
+    /// only (DMC and Adroit, as in the paper, and the mobile ManiSkill tasks, whose image modes
+    /// insert the base pose and so are not a prefix of the state).
+    #[serde(default)]
+    pub visual_state_dim: usize,
     /// One line for `s2v envs`.
     pub description: String,
 }

@@ -155,6 +155,9 @@ pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
             (d.n_collect, d.batch_size, d.utd, d.bc_threshold) =
                 (64, if mobile { 64 } else { 128 }, 1.0, 0.01);
             cfg.run.total_env_steps = 5_000_000;
+            // ManiSkill's rgbd observations keep the agent state and the goal beside the
+            // images; the student reads them where the port exposes them.
+            cfg.student.state_input = spec.visual_state_dim > 0;
         }
         Benchmark::Dmc => {
             d.buffer_size = 500_000;
@@ -194,6 +197,8 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
                 500_000
             };
             (s.gamma, s.utd) = (0.8, 0.25);
+            // As the student: the rgbd mode's agent state and goal beside the images.
+            cfg.actor.state_input = spec.visual_state_dim > 0;
             cfg.actor.encoder = if spec.default_image.height == 50 {
                 EncoderKind::ManiskillPanoramic
             } else {
@@ -486,16 +491,23 @@ mod tests {
         let d = dagger_preset(&drawer).unwrap();
         assert_eq!((d.dagger.buffer_size, d.dagger.batch_size), (60_000, 64));
         assert_eq!(d.student.encoder, EncoderKind::ManiskillPanoramic);
+        // The mobile tasks' image modes give no state prefix: images only.
+        assert!(!d.student.state_input && !aac_preset(&drawer).unwrap().actor.state_input);
         let cube = spec("maniskill/pick-cube-v1");
-        assert_eq!(
-            dagger_preset(&cube).unwrap().student.encoder,
-            EncoderKind::ManiskillRgbd64
+        let d = dagger_preset(&cube).unwrap();
+        assert_eq!(d.student.encoder, EncoderKind::ManiskillRgbd64);
+        assert!(
+            d.student.state_input,
+            "ManiSkill's rgbd state beside the images"
         );
         let a = aac_preset(&cube).unwrap();
         assert_eq!(
             (a.sac.gamma, a.sac.buffer_size, a.actor.encoder),
             (0.8, 500_000, EncoderKind::AacManiskill)
         );
+        assert!(a.actor.state_input);
+        assert!(!aac_preset(&walker).unwrap().actor.state_input);
+        assert!(!dagger_preset(&hammer).unwrap().student.state_input);
     }
 }
 

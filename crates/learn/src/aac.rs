@@ -10,7 +10,7 @@
 //! **Resume** restores networks, optimizers, temperature and counters, with an empty replay
 //! (image buffers are not checkpointed), so it is not bit-identical.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -30,7 +30,7 @@ use crate::run_loop::{
 use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
-    observations_to_input, open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualPolicy,
+    open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
     VisualPolicyConfig,
 };
 
@@ -76,6 +76,7 @@ impl AacConfig {
                     activation: Activation::Relu,
                     layer_norm: false,
                 },
+                state_input: false,
             },
             critic: MlpConfig {
                 hidden: vec![256, 256, 256],
@@ -137,6 +138,7 @@ impl PixelActor {
         let policy = VisualPolicy::new(
             &cfg.actor,
             cfg.env.pixels.input_shape(spec),
+            cfg.actor.state_inputs(spec, "actor.state_input")?,
             &spec.action_low,
             &spec.action_high,
             true,
@@ -154,22 +156,23 @@ impl PixelActor {
 }
 
 impl SacActor for PixelActor {
-    fn sample(&self, pixels: &Tensor) -> ActionSample {
-        self.head.sample(&self.policy.head_output(pixels))
+    type Obs = VisualInput;
+    fn sample(&self, x: &VisualInput) -> ActionSample {
+        self.head.sample(&self.policy.head_output(x))
     }
-    fn deterministic(&self, pixels: &Tensor) -> Tensor {
-        self.head.deterministic(&self.policy.head_output(pixels))
+    fn deterministic(&self, x: &VisualInput) -> Tensor {
+        self.head.deterministic(&self.policy.head_output(x))
     }
     fn params(&self) -> &Params {
         &self.policy.params
     }
 }
 
-/// A replay batch as tensors on the training device: pixels for the actor, states for the
-/// critics.
+/// A replay batch as tensors on the training device: pixels (and, with state input, the
+/// visual state) for the actor, states for the critics.
 pub struct Tensors {
-    pub pixels: Tensor,
-    pub next_pixels: Tensor,
+    pub pixels: VisualInput,
+    pub next_pixels: VisualInput,
     pub states: Tensor,
     pub next_states: Tensor,
     pub actions: Tensor,
@@ -178,11 +181,14 @@ pub struct Tensors {
 }
 
 impl Tensors {
+    /// `state_inputs`: the leading state entries the actor reads (0: images only).
+    #[allow(clippy::too_many_arguments)]
     pub fn from_batch(
         b: &ImageBatch,
         n: usize,
         pix: &PixelEnvConfig,
         state_dim: usize,
+        state_inputs: usize,
         action_dim: usize,
         device: Device,
     ) -> Self {
@@ -191,25 +197,35 @@ impl Tensors {
                 .reshape([n as i64, cols as i64])
                 .to_device(device)
         };
+        let states = f(&b.states, state_dim);
+        let next_states = f(&b.next_states, state_dim);
         Self {
-            pixels: pixels_to_input(&b.obs_rgb, &b.obs_depth_m, n, pix.height, pix.width, device),
-            next_pixels: pixels_to_input(
-                &b.next_obs_rgb,
-                &b.next_obs_depth_m,
-                n,
-                pix.height,
-                pix.width,
-                device,
+            pixels: VisualInput::new(
+                pixels_to_input(&b.obs_rgb, &b.obs_depth_m, n, pix.height, pix.width, device),
+                &states,
+                state_inputs,
             ),
-            states: f(&b.states, state_dim),
-            next_states: f(&b.next_states, state_dim),
+            next_pixels: VisualInput::new(
+                pixels_to_input(
+                    &b.next_obs_rgb,
+                    &b.next_obs_depth_m,
+                    n,
+                    pix.height,
+                    pix.width,
+                    device,
+                ),
+                &next_states,
+                state_inputs,
+            ),
+            states,
+            next_states,
             actions: f(&b.actions, action_dim),
             rewards: Tensor::from_slice(&b.rewards).to_device(device),
             terminated: Tensor::from_slice(&b.terminated).to_device(device),
         }
     }
 
-    pub fn as_sac(&self) -> SacBatch<'_> {
+    pub fn as_sac(&self) -> SacBatch<'_, VisualInput> {
         SacBatch {
             actor_obs: &self.pixels,
             next_actor_obs: &self.next_pixels,
@@ -301,11 +317,13 @@ impl Algorithm for Aac {
             }
             return Ok(out);
         }
-        let pixels = obs
-            .pixels
-            .as_ref()
-            .context("AAC needs pixel observations")?;
-        let x = observations_to_input(pixels, ctx.device);
+        anyhow::ensure!(obs.pixels.is_some(), "AAC needs pixel observations");
+        let x = VisualInput::of_step(
+            obs,
+            self.spec.state_dim,
+            self.agent.actor.policy.state_inputs(),
+            ctx.device,
+        );
         Ok(Vec::try_from(
             self.agent
                 .act(&x, false)
@@ -340,6 +358,7 @@ impl Algorithm for Aac {
                 s.batch_size,
                 &self.cfg.env.pixels,
                 self.spec.state_dim,
+                self.agent.actor.policy.state_inputs(),
                 self.spec.action_dim,
                 ctx.device,
             );
@@ -353,9 +372,13 @@ impl Algorithm for Aac {
     }
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
-        let pixels = obs.pixels.as_ref().expect("AAC evaluates on pixels");
-        self.agent
-            .act(&observations_to_input(pixels, self.agent.device), true)
+        let x = VisualInput::of_step(
+            obs,
+            self.spec.state_dim,
+            self.agent.actor.policy.state_inputs(),
+            self.agent.device,
+        );
+        self.agent.act(&x, true)
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
@@ -367,6 +390,7 @@ impl Algorithm for Aac {
             pixels: self.cfg.env.pixels.clone(),
             policy: self.cfg.actor.clone(),
             gaussian: true,
+            state_inputs: self.agent.actor.policy.state_inputs(),
         }
     }
 

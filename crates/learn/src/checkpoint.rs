@@ -100,6 +100,10 @@ pub enum PolicySpec {
         policy: VisualPolicyConfig,
         /// Whether the head outputs mean and log-std (AAC) or the action (DAgger).
         gaussian: bool,
+        /// Leading state entries the head reads beside the images (0: images only, as in
+        /// checkpoints written before state input existed).
+        #[serde(default)]
+        state_inputs: usize,
     },
 }
 
@@ -295,6 +299,7 @@ fn legacy_sidecar(v: &serde_json::Value, format: &str) -> Result<Sidecar, String
                 pixels,
                 policy,
                 gaussian,
+                state_inputs: 0,
             },
             repeat,
         )

@@ -46,7 +46,7 @@ use crate::run_loop::{
 };
 use crate::toml_config::TomlConfig;
 use crate::visual::{
-    observations_to_input, open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualPolicy,
+    open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
     VisualPolicyConfig,
 };
 
@@ -125,6 +125,7 @@ impl DaggerConfig {
                     activation: Activation::Relu,
                     layer_norm: false,
                 },
+                state_input: false,
             },
             eval: EvalConfig {
                 every: 20_000,
@@ -384,13 +385,18 @@ impl Dagger {
                 }
             };
             let device = self.device;
-            let x = pixels_to_input(
-                &b.obs_rgb,
-                &b.obs_depth_m,
-                d.batch_size,
-                pix.height,
-                pix.width,
-                device,
+            let x = VisualInput::of_replay(
+                pixels_to_input(
+                    &b.obs_rgb,
+                    &b.obs_depth_m,
+                    d.batch_size,
+                    pix.height,
+                    pix.width,
+                    device,
+                ),
+                &b.states,
+                self.spec.state_dim,
+                self.student.state_inputs(),
             );
             let target = Tensor::from_slice(&b.actions)
                 .reshape([d.batch_size as i64, self.spec.action_dim as i64])
@@ -446,6 +452,7 @@ impl Algorithm for Dagger {
         let student = VisualPolicy::new(
             &cfg.student,
             pix.input_shape(ctx.spec),
+            cfg.student.state_inputs(ctx.spec, "student.state_input")?,
             &ctx.spec.action_low,
             &ctx.spec.action_high,
             false,
@@ -481,11 +488,13 @@ impl Algorithm for Dagger {
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.spec.state_dim;
         tch::no_grad(|| {
-            let pixels = obs
-                .pixels
-                .as_ref()
-                .context("DAgger needs pixel observations")?;
-            let x = observations_to_input(pixels, ctx.device);
+            anyhow::ensure!(obs.pixels.is_some(), "DAgger needs pixel observations");
+            let x = VisualInput::of_step(
+                obs,
+                self.spec.state_dim,
+                self.student.state_inputs(),
+                ctx.device,
+            );
             let actions: Vec<f64> = Vec::try_from(
                 self.student
                     .act(&x)
@@ -536,8 +545,13 @@ impl Algorithm for Dagger {
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
         let device = self.device;
-        let pixels = obs.pixels.as_ref().expect("DAgger evaluates on pixels");
-        tch::no_grad(|| self.student.act(&observations_to_input(pixels, device)))
+        let x = VisualInput::of_step(
+            obs,
+            self.spec.state_dim,
+            self.student.state_inputs(),
+            device,
+        );
+        tch::no_grad(|| self.student.act(&x))
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
@@ -561,6 +575,7 @@ impl Algorithm for Dagger {
             pixels: self.cfg.env.pixels.clone(),
             policy: self.cfg.student.clone(),
             gaussian: false,
+            state_inputs: self.student.state_inputs(),
         }
     }
 

@@ -12,13 +12,33 @@ use crate::replay::Batch;
 
 /// A policy SAC can train: reparameterised samples with their log-density.
 pub trait SacActor {
-    fn sample(&self, obs: &Tensor) -> ActionSample;
-    fn deterministic(&self, obs: &Tensor) -> Tensor;
+    /// What the actor reads: a state tensor, or a visual policy's images (and state).
+    type Obs: ActorObs;
+    fn sample(&self, obs: &Self::Obs) -> ActionSample;
+    fn deterministic(&self, obs: &Self::Obs) -> Tensor;
     /// Trainable parameters, named as the checkpoint stores them.
     fn params(&self) -> &Params;
 }
 
+/// An actor observation that can move to the agent's device.
+pub trait ActorObs {
+    fn to_device(&self, device: Device) -> Self;
+}
+
+impl ActorObs for Tensor {
+    fn to_device(&self, device: Device) -> Self {
+        Tensor::to_device(self, device)
+    }
+}
+
+impl ActorObs for crate::visual::VisualInput {
+    fn to_device(&self, device: Device) -> Self {
+        crate::visual::VisualInput::to_device(self, device)
+    }
+}
+
 impl SacActor for GaussianActor {
+    type Obs = Tensor;
     fn sample(&self, obs: &Tensor) -> ActionSample {
         GaussianActor::sample(self, obs)
     }
@@ -45,9 +65,9 @@ impl AgentShape {
 }
 
 /// One minibatch as SAC reads it: the actor's and the critics' views of each observation.
-pub struct SacBatch<'a> {
-    pub actor_obs: &'a Tensor,
-    pub next_actor_obs: &'a Tensor,
+pub struct SacBatch<'a, O = Tensor> {
+    pub actor_obs: &'a O,
+    pub next_actor_obs: &'a O,
     pub critic_obs: &'a Tensor,
     pub next_critic_obs: &'a Tensor,
     pub actions: &'a Tensor,
@@ -175,7 +195,7 @@ impl<A: SacActor> SacAgent<A> {
 
     /// Critic target: r * scale + gamma * (1 - terminated) * (min Q' - alpha log pi').
     /// Truncated transitions keep their bootstrap (their `terminated` is 0).
-    pub fn critic_target(&self, b: &SacBatch, alpha: f64) -> Tensor {
+    pub fn critic_target(&self, b: &SacBatch<A::Obs>, alpha: f64) -> Tensor {
         tch::no_grad(|| {
             let next = self.actor.sample(b.next_actor_obs);
             let soft_q =
@@ -185,7 +205,7 @@ impl<A: SacActor> SacAgent<A> {
     }
 
     /// The critics' loss alone (for tests and diagnostics).
-    pub fn critic_loss(&self, b: &SacBatch) -> Tensor {
+    pub fn critic_loss(&self, b: &SacBatch<A::Obs>) -> Tensor {
         let target = self.critic_target(b, self.alpha());
         let q1 = self.critic.q1.forward(b.critic_obs, b.actions);
         let q2 = self.critic.q2.forward(b.critic_obs, b.actions);
@@ -193,7 +213,7 @@ impl<A: SacActor> SacAgent<A> {
     }
 
     /// One gradient update of critics, then (on schedule) actor and temperature, then targets.
-    pub fn update(&mut self, b: &SacBatch, last: &UpdateStats) -> UpdateStats {
+    pub fn update(&mut self, b: &SacBatch<A::Obs>, last: &UpdateStats) -> UpdateStats {
         let mut stats = *last;
         let alpha = self.alpha();
         let target = self.critic_target(b, alpha);
@@ -234,7 +254,7 @@ impl<A: SacActor> SacAgent<A> {
     }
 
     /// Actions for a batch of actor observations (on any device).
-    pub fn act(&self, obs: &Tensor, deterministic: bool) -> Tensor {
+    pub fn act(&self, obs: &A::Obs, deterministic: bool) -> Tensor {
         tch::no_grad(|| {
             let obs = obs.to_device(self.device);
             if deterministic {

@@ -192,6 +192,8 @@ pub struct VisualPolicy {
     /// Whether the head outputs mean and log-std (AAC's Gaussian actor) or the action.
     gaussian: bool,
     action_dim: i64,
+    /// Leading state entries concatenated with the encoder's features (0: images only).
+    state_inputs: usize,
 }
 
 /// What a visual policy is, enough to rebuild it.
@@ -200,12 +202,92 @@ pub struct VisualPolicy {
 pub struct VisualPolicyConfig {
     pub encoder: EncoderKind,
     pub head: MlpConfig,
+    /// Whether the head also reads the state the benchmark's visual mode gives beside the
+    /// images ([`TaskSpec::visual_state_dim`]: ManiSkill's rgbd-mode agent state, TCP pose and
+    /// goal), concatenated with the encoder's features, as ManiSkill's rgbd observations and
+    /// the paper's ManiSkill policies have it. Absent in older configs: images only.
+    #[serde(default)]
+    pub state_input: bool,
+}
+
+impl VisualPolicyConfig {
+    /// How many leading state entries a policy of this config reads on `spec`'s task; asking
+    /// for state input on a task whose visual mode gives none is an error naming `key`.
+    pub fn state_inputs(
+        &self,
+        spec: &TaskSpec,
+        key: &str,
+    ) -> Result<usize, crate::config::ConfigError> {
+        match (self.state_input, spec.visual_state_dim) {
+            (false, _) => Ok(0),
+            (true, 0) => Err(crate::config::ConfigError::Invalid(format!(
+                "{key} = true, but {} gives visual policies no state beside the images \
+                 (only the stationary ManiSkill tasks do: their rgbd mode keeps the agent \
+                 state and the goal)",
+                spec.id
+            ))),
+            (true, k) => Ok(k),
+        }
+    }
+}
+
+/// What a visual policy reads: the images as network input and, for a policy with state
+/// input, the first `state_inputs` entries of each row's state.
+pub struct VisualInput {
+    pub pixels: Tensor,
+    pub state: Option<Tensor>,
+}
+
+impl VisualInput {
+    /// `pixels` with the first `k` columns of `states` (`[n, state_dim]`, any float kind)
+    /// as f32 on the pixels' device; no state tensor when `k` is 0.
+    pub fn new(pixels: Tensor, states: &Tensor, k: usize) -> Self {
+        let state = (k > 0).then(|| {
+            states
+                .narrow(1, 0, k as i64)
+                .to_kind(tch::Kind::Float)
+                .to_device(pixels.device())
+        });
+        Self { pixels, state }
+    }
+
+    /// The network input of a batch step's observations (pixels required).
+    pub fn of_step(step: &BatchStep, state_dim: usize, k: usize, device: Device) -> Self {
+        let pixels = step
+            .pixels
+            .as_ref()
+            .expect("a visual policy needs pixel observations");
+        let n = (step.states.len() / state_dim.max(1)) as i64;
+        let states = Tensor::from_slice(&step.states).reshape([n, state_dim as i64]);
+        Self::new(observations_to_input(pixels, device), &states, k)
+    }
+
+    /// The input of replayed rows: their frames and their stored f32 states.
+    pub fn of_replay(pixels: Tensor, states: &[f32], state_dim: usize, k: usize) -> Self {
+        let n = (states.len() / state_dim.max(1)) as i64;
+        Self::new(
+            pixels,
+            &Tensor::from_slice(states).reshape([n, state_dim as i64]),
+            k,
+        )
+    }
+
+    pub fn to_device(&self, device: Device) -> Self {
+        Self {
+            pixels: self.pixels.to_device(device),
+            state: self.state.as_ref().map(|s| s.to_device(device)),
+        }
+    }
 }
 
 impl VisualPolicy {
+    /// A policy on `input`-shaped images (C, H, W) and, when `state_inputs` > 0, that many
+    /// leading state entries.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         cfg: &VisualPolicyConfig,
         input: (usize, usize, usize),
+        state_inputs: usize,
         low: &[f64],
         high: &[f64],
         gaussian: bool,
@@ -219,7 +301,7 @@ impl VisualPolicy {
         let head = Mlp::new(
             &mut params,
             "head",
-            encoder.out_dim(),
+            encoder.out_dim() + state_inputs,
             outputs,
             &cfg.head,
             &mut rng,
@@ -234,16 +316,38 @@ impl VisualPolicy {
             offset: Tensor::from_slice(&offset).to_device(device),
             gaussian,
             action_dim: low.len() as i64,
+            state_inputs,
         })
     }
 
+    /// Leading state entries the head reads beside the encoder's features.
+    pub fn state_inputs(&self) -> usize {
+        self.state_inputs
+    }
+
     /// Pre-squash head output: the action's pre-tanh value, or (mean, raw log-std).
-    pub fn head_output(&self, x: &Tensor) -> Tensor {
-        self.head.forward(&self.encoder.forward(x))
+    pub fn head_output(&self, x: &VisualInput) -> Tensor {
+        let features = self.encoder.forward(&x.pixels);
+        match &x.state {
+            Some(s) => {
+                assert_eq!(
+                    s.size().last().copied(),
+                    Some(self.state_inputs as i64),
+                    "the policy reads {} state entries",
+                    self.state_inputs
+                );
+                self.head
+                    .forward(&Tensor::cat(&[features, s.shallow_clone()], 1))
+            }
+            None => {
+                assert_eq!(self.state_inputs, 0, "the policy needs its state input");
+                self.head.forward(&features)
+            }
+        }
     }
 
     /// The deterministic action in the task's bounds (tanh of the mean for a Gaussian head).
-    pub fn act(&self, x: &Tensor) -> Tensor {
+    pub fn act(&self, x: &VisualInput) -> Tensor {
         let out = self.head_output(x);
         let pre = if self.gaussian {
             out.narrow(-1, 0, self.action_dim)
@@ -280,6 +384,7 @@ impl VisualCheckpoint {
             pixels,
             policy,
             gaussian,
+            state_inputs,
         } = loaded.sidecar.policy.clone()
         else {
             return Err(loaded.corrupt("a visual policy without a visual policy spec".into()));
@@ -295,6 +400,7 @@ impl VisualCheckpoint {
         let net = VisualPolicy::new(
             &policy,
             input,
+            state_inputs,
             &s.action_low,
             &s.action_high,
             gaussian,
@@ -321,11 +427,13 @@ impl VisualCheckpoint {
     }
 
     pub fn act(&self, batch: &BatchStep) -> Tensor {
-        let pixels = batch
-            .pixels
-            .as_ref()
-            .expect("a visual policy needs pixel observations");
-        tch::no_grad(|| self.policy.act(&observations_to_input(pixels, self.device)))
+        let x = VisualInput::of_step(
+            batch,
+            self.sidecar.state_dim,
+            self.policy.state_inputs(),
+            self.device,
+        );
+        tch::no_grad(|| self.policy.act(&x))
     }
 }
 

@@ -237,6 +237,7 @@ fn reach_spec() -> TaskSpec {
             action_repeat: 1,
         },
         reports_success: false,
+        visual_state_dim: 0,
         description: "1-D reaching toy".into(),
     }
 }

@@ -10,7 +10,7 @@ use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig};
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig};
 use s2v_learn::run_loop::RunOptions;
-use s2v_learn::visual::{observations_to_input, VisualCheckpoint};
+use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
 use tch::{Device, Kind, Tensor};
 
 const TASK: &str = "dmc/cartpole-swingup";
@@ -282,7 +282,10 @@ fn aac_critic_sees_states_actor_sees_pixels_and_training_runs() {
     assert_eq!(ckpt.sidecar.kind, CheckpointKind::AacActor);
     let mut env = s2v_envs::make_with(TASK, &cfg.env.pixels.env_options()).unwrap();
     let ts = env.reset(0).unwrap();
-    let x = observations_to_input(&[ts.obs.pixels.unwrap()], Device::Cpu);
+    let x = VisualInput {
+        pixels: observations_to_input(&[ts.obs.pixels.unwrap()], Device::Cpu),
+        state: None,
+    };
     let a = ckpt.policy.act(&x);
     assert_eq!(a.size(), vec![1, 1]);
     let _ = SacConfig::defaults(TASK);

@@ -287,6 +287,7 @@ impl<T: AdroitTask> AdroitEnv<T> {
                 action_repeat: 1,
             },
             reports_success: true,
+            visual_state_dim: 0,
             description: format!(
                 "Adroit {} ({} reward; gymnasium-robotics 1.2.3 AdroitHand*-v1)",
                 task.name(),

@@ -377,6 +377,7 @@ impl<T: DmcTask> DmcEnv<T> {
             },
             cameras,
             reports_success: false,
+            visual_state_dim: 0,
             description: format!("DeepMind Control Suite {} (dm_control 1.0.50)", task.name()),
         };
         // The renderer gets its own copy so the data stays the model's sole owner and can take

@@ -556,6 +556,8 @@ impl<T: MobileTask> MobileEnv<T> {
                 action_repeat: 1,
             },
             reports_success: true,
+            // The image modes insert the base pose before the extras: not a state prefix.
+            visual_state_dim: 0,
             description: format!(
                 "MuJoCo port of ManiSkill2 {} (base_pd_joint_vel_arm_pd_joint_vel); contact dynamics differ from PhysX",
                 task.reference()

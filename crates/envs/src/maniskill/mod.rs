@@ -273,6 +273,8 @@ impl<T: ManiTask> ManiSkillEnv<T> {
         let mut sim = build_sim(&mut task, id, control, None, None)?;
         let mut obs_buf = Vec::new();
         observe_into(&task, &sim, true, &mut obs_buf);
+        let mut rgbd_buf = Vec::new();
+        observe_into(&task, &sim, false, &mut rgbd_buf);
         let model = sim.data.model().clone();
         let cameras = (0..model.ncam())
             .map(|i| CameraInfo {
@@ -299,6 +301,8 @@ impl<T: ManiTask> ManiSkillEnv<T> {
                 action_repeat: 1,
             },
             reports_success: true,
+            // The rgbd mode's state is the state mode's with the privileged extras cut off.
+            visual_state_dim: rgbd_buf.len(),
             description: format!(
                 "MuJoCo port of ManiSkill2 {} ({} reward, {}); contact dynamics differ from PhysX",
                 task.reference(),

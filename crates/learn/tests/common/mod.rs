@@ -49,6 +49,7 @@ pub fn two_state_spec(id: &str) -> TaskSpec {
             action_repeat: 1,
         },
         reports_success: false,
+        visual_state_dim: 0,
         description: "two-state test MDP".into(),
     }
 }
