@@ -93,3 +93,49 @@ def test_load_runs_frames_every_run(runs_root, sac_run, dagger_run):
     assert sac["eval_return"].notna().any()
     with pytest.raises(FileNotFoundError, match="no runs"):
         s2v.load_runs(runs_root / "sac" / "checkpoints")
+
+
+def test_a_student_with_state_input_reads_the_rgbd_state(s2v_bin, runs_root):
+    """A pick-cube student that also reads ManiSkill's rgbd-mode state (the preset's
+    `student.state_input`): the torch module needs that state, reads only its first
+    `state_inputs` entries, and acts as the checkpoint's head was trained to."""
+    out = runs_root / "dagger-state"
+    sets = [
+        "run.total_env_steps=100",
+        "run.threads=1",
+        "run.env_threads=1",
+        "run.progress=false",
+        "run.checkpoint_every=100",
+        "env.num_envs=2",
+        "env.pixels.width=16",
+        "env.pixels.height=16",
+        'env.pixels.control_mode="pd_ee_delta_pose"',
+        "eval.every=0",
+        "eval.episodes=1",
+        'student.encoder="tiny"',
+        "student.head.hidden=[16]",
+        "dagger.n_collect=50",
+        "dagger.batch_size=16",
+        "dagger.learning_starts=50",
+        "dagger.buffer_size=500",
+    ]
+    args = ["train", "dagger", "--task", "maniskill/pick-cube-v1", "--teacher", "scripted", "--seed", "0", "--out", str(out)]
+    for s in sets:
+        args += ["--set", s]
+    run_cli(s2v_bin, *args)
+    policy = s2v.load_policy(out)
+    k = policy.state_inputs
+    assert 0 < k < policy.sidecar["state_dim"]
+    assert policy.env_kwargs["obs_mode"] == "state+rgbd"
+    rgb = torch.randint(0, 256, (3, 6, 16, 16), dtype=torch.uint8)
+    depth = torch.rand(3, 2, 16, 16)
+    state = torch.randn(3, policy.sidecar["state_dim"])
+    with pytest.raises(ValueError, match="state"):
+        policy(rgb, depth)
+    base = policy(rgb, depth, state)
+    privileged = state.clone()
+    privileged[:, k:] += 3.0
+    assert torch.equal(policy(rgb, depth, privileged), base), "reads privileged state"
+    goal = state.clone()
+    goal[:, k - 1] += 3.0
+    assert (policy(rgb, depth, goal) - base).abs().max() > 0, "ignores its state input"

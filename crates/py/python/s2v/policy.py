@@ -220,8 +220,10 @@ def _make_modules(torch):
             return torch.tanh(mean) * self.scale + self.offset
 
     class VisualPolicyModule(nn.Module):
-        """A DAgger student or AAC actor: `forward(rgb, depth=None) -> action`; rgb uint8
-        [N, C, H, W], depth float32 metres [N, Cd, H, W] (scaled as encoders.rs does)."""
+        """A DAgger student or AAC actor: `forward(rgb, depth=None, state=None) -> action`; rgb
+        uint8 [N, C, H, W], depth float32 metres [N, Cd, H, W] (scaled as encoders.rs does);
+        state [N, state_dim] for a policy with state input (its first `state_inputs` entries,
+        ManiSkill's rgbd-mode state, join the encoder's features as in visual.rs)."""
 
         def __init__(self, sidecar: dict):
             super().__init__()
@@ -236,21 +238,31 @@ def _make_modules(torch):
             self.action_dim = sidecar["action_dim"]
             self.gaussian = bool(spec["gaussian"])
             outputs = 2 * self.action_dim if self.gaussian else self.action_dim
-            self.head = Mlp(self.encoder.out_dim, outputs, policy["head"])
+            self.state_inputs = int(spec.get("state_inputs", 0))
+            self.head = Mlp(self.encoder.out_dim + self.state_inputs, outputs, policy["head"])
             low, high = np.asarray(sidecar["action_low"]), np.asarray(sidecar["action_high"])
             self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
             self.register_buffer("offset", torch.tensor((high + low) / 2.0, dtype=torch.float32))
 
-        def forward(self, rgb, depth=None):
+        def forward(self, rgb, depth=None, state=None):
             if isinstance(rgb, dict):  # an s2v observation dict
-                rgb, depth = rgb["rgb"], rgb.get("depth")
+                rgb, depth, state = rgb["rgb"], rgb.get("depth"), rgb.get("state")
             x = torch.as_tensor(rgb).to(torch.float32) / 255.0
             if self.uses_depth:
                 if depth is None:
                     raise ValueError("this policy was trained on RGBD: pass depth (obs_mode 'rgbd')")
                 d = torch.as_tensor(depth, dtype=torch.float32).clamp(0.0, DEPTH_CLIP_M) / DEPTH_CLIP_M
                 x = torch.cat([x, d], dim=1)
-            out = self.head(self.encoder(x))
+            features = self.encoder(x)
+            if self.state_inputs:
+                if state is None:
+                    raise ValueError(
+                        f"this policy reads the first {self.state_inputs} state entries beside its "
+                        "images: pass state (obs_mode 'state+rgbd')"
+                    )
+                s = torch.as_tensor(state, dtype=torch.float32)[..., : self.state_inputs]
+                features = torch.cat([features, s], dim=1)
+            out = self.head(features)
             pre = out[..., : self.action_dim] if self.gaussian else out
             return torch.tanh(pre) * self.scale + self.offset
 
@@ -331,8 +343,9 @@ def _env_kwargs(sidecar: dict) -> dict[str, Any]:
     if sidecar["kind"] == "sac_teacher":
         return {"obs_mode": "state", "action_repeat": sidecar["action_repeat"]}
     pixels = sidecar["policy"]["pixels"]
+    images = "rgbd" if pixels["depth"] else "rgb"
     return {
-        "obs_mode": "rgbd" if pixels["depth"] else "rgb",
+        "obs_mode": f"state+{images}" if sidecar["policy"].get("state_inputs", 0) else images,
         "size": (pixels["height"], pixels["width"]),
         "cameras": list(pixels["cameras"]) or None,
         "frame_stack": pixels["frame_stack"],
