@@ -251,25 +251,42 @@ impl VisualInput {
         Self { pixels, state }
     }
 
-    /// The network input of a batch step's observations (pixels required).
+    /// The network input of a batch step's observations (pixels required). The states are
+    /// copied into a tensor only for a policy that reads them (this runs every env step).
     pub fn of_step(step: &BatchStep, state_dim: usize, k: usize, device: Device) -> Self {
         let pixels = step
             .pixels
             .as_ref()
             .expect("a visual policy needs pixel observations");
-        let n = (step.states.len() / state_dim.max(1)) as i64;
-        let states = Tensor::from_slice(&step.states).reshape([n, state_dim as i64]);
-        Self::new(observations_to_input(pixels, device), &states, k)
+        Self::of_rows(
+            observations_to_input(pixels, device),
+            &step.states,
+            state_dim,
+            k,
+        )
     }
 
     /// The input of replayed rows: their frames and their stored f32 states.
     pub fn of_replay(pixels: Tensor, states: &[f32], state_dim: usize, k: usize) -> Self {
+        Self::of_rows(pixels, states, state_dim, k)
+    }
+
+    /// `pixels` with the first `k` entries of each `state_dim`-long row of `states`.
+    fn of_rows<T: tch::kind::Element>(
+        pixels: Tensor,
+        states: &[T],
+        state_dim: usize,
+        k: usize,
+    ) -> Self {
+        if k == 0 {
+            return Self {
+                pixels,
+                state: None,
+            };
+        }
         let n = (states.len() / state_dim.max(1)) as i64;
-        Self::new(
-            pixels,
-            &Tensor::from_slice(states).reshape([n, state_dim as i64]),
-            k,
-        )
+        let rows = Tensor::from_slice(states).reshape([n, state_dim as i64]);
+        Self::new(pixels, &rows, k)
     }
 
     pub fn to_device(&self, device: Device) -> Self {
