@@ -3,7 +3,7 @@
 //!
 //! The recommendation compares what a user cares about, and only claims what the seeds show:
 //! * **Final performance** is each run's asymptotic value divided by a *common* baseline: the
-//!   teacher's (state SAC's) mean asymptotic value on that task, or, without teacher runs, the
+//!   state teacher's (SAC or PPO run) mean asymptotic value on that task, or, without teacher runs, the
 //!   task's maximum (100% success, DMC return 1000).
 //! * **Wall-clock to a common threshold**: the first evaluation reaching 90% of that baseline,
 //!   S2V counting stage 1 + stage 2.
@@ -725,18 +725,25 @@ type Band = Vec<(f64, f64, f64)>;
 /// An x axis of a learning-curve figure: file suffix, label, value of a point on it.
 type Axis = (&'static str, &'static str, fn(&EvalPoint) -> f64);
 
-/// Mean and 95% CI per grid point over seeds.
-fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -> (Line, Band) {
+/// Mean and 95% CI per grid point over seeds. A curve contributes from its first point on
+/// (S2V's starts after stage 1); past its last point only when `hold_final` (a finished run
+/// keeps its final policy, so on the wall-clock axis it keeps its final value while a slower
+/// seed is still running).
+fn banded(
+    curves: &[Vec<EvalPoint>],
+    grid: &[f64],
+    key: fn(&EvalPoint) -> f64,
+    hold_final: bool,
+) -> (Line, Band) {
     let mut line = Vec::new();
     let mut band = Vec::new();
     for &x in grid {
-        // A curve contributes only inside its own range (S2V's starts after stage 1).
         let values: Vec<f64> = curves
             .iter()
             .filter(|c| {
                 let lo = c.iter().map(key).fold(f64::INFINITY, f64::min);
                 let hi = c.iter().map(key).fold(f64::NEG_INFINITY, f64::max);
-                x >= lo && x <= hi
+                x >= lo && (hold_final || x <= hi)
             })
             .filter_map(|c| interpolate(c, x, key))
             .collect();
@@ -750,6 +757,35 @@ fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -
         }
     }
     (line, band)
+}
+
+/// The mean curve of one method's seeds, from where every seed has data. It ends where the
+/// shortest seed ends (seeds of different lengths would otherwise make the mean jump where one
+/// ends), or, with `hold_final` (the wall-clock axis: equal budgets in env steps finish at
+/// different times), where the longest ends, a finished seed counting with its final value.
+/// Returns the curve's end, the mean line and its 95% band; `None` without data.
+fn seed_mean_curve(
+    curves: &[Vec<EvalPoint>],
+    key: fn(&EvalPoint) -> f64,
+    hold_final: bool,
+) -> Option<(f64, Line, Band)> {
+    let ends = curves
+        .iter()
+        .map(|c| c.iter().map(key).fold(f64::NEG_INFINITY, f64::max));
+    let lo = curves
+        .iter()
+        .map(|c| c.iter().map(key).fold(f64::INFINITY, f64::min))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let hi = if hold_final {
+        ends.fold(f64::NEG_INFINITY, f64::max)
+    } else {
+        ends.fold(f64::INFINITY, f64::min)
+    };
+    if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
+        return None;
+    }
+    let (line, band) = banded(curves, &grid(lo, hi), key, hold_final);
+    Some((hi, line, band))
 }
 
 fn grid(lo: f64, hi: f64) -> Vec<f64> {
@@ -780,21 +816,13 @@ fn curve_figures(
         let mut x_max: f64 = 0.0;
         for (method, runs) in by_method {
             let curves: Vec<Vec<EvalPoint>> = runs.iter().map(|r| counted_curve(r)).collect();
-            // Only where every seed has data (seeds of different lengths would otherwise
-            // make the mean jump where one ends).
-            let lo = curves
-                .iter()
-                .map(|c| c.iter().map(key).fold(f64::INFINITY, f64::min))
-                .fold(f64::NEG_INFINITY, f64::max);
-            let hi = curves
-                .iter()
-                .map(|c| c.iter().map(key).fold(f64::NEG_INFINITY, f64::max))
-                .fold(f64::INFINITY, f64::min);
-            if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
-                continue;
-            }
-            x_max = x_max.max(hi);
-            let (points, band) = banded(&curves, &grid(lo, hi), key);
+            let (points, band) = match seed_mean_curve(&curves, key, suffix == "wall") {
+                Some((hi, points, band)) => {
+                    x_max = x_max.max(hi);
+                    (points, band)
+                }
+                None => continue,
+            };
             // The score cannot leave [0, maximum]; neither should its drawn interval.
             let band = band
                 .into_iter()
@@ -1323,10 +1351,15 @@ fn figures(s: &ReportSummary) -> Vec<(String, String)> {
                 format!("curves_{axis}_{}.svg", slug(&t.task)),
                 format!(
                     "{}: evaluation {} against {what} (mean over seeds, shaded 95% CI; S2V counts stage 1 + 2; \
-                     dashed grey: 90% of {}).",
+                     dashed grey: 90% of {}){}.",
                     t.task,
                     t.unit,
-                    t.baseline.phrase()
+                    t.baseline.phrase(),
+                    if axis == "wall" {
+                        "; a seed that finished earlier counts with its final value until the slowest ends"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }
@@ -1340,7 +1373,7 @@ fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     if !opts.scale_note.is_empty() {
         let _ = writeln!(md, "{}\n", opts.scale_note);
     }
-    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the teacher's (state SAC's) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
+    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
     let _ = writeln!(md, "## Final performance\n");
     let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State teacher (SAC or PPO) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
@@ -1574,4 +1607,47 @@ fn inline(s: &str) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(wall_s: f64, value: f64) -> EvalPoint {
+        EvalPoint {
+            env_steps: (wall_s * 10.0) as u64,
+            wall_s,
+            value,
+        }
+    }
+
+    fn value_at(line: &Line, x: f64) -> f64 {
+        line.iter()
+            .find(|(px, _)| (px - x).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("no grid point at {x}: {line:?}"))
+            .1
+    }
+
+    #[test]
+    fn the_wall_clock_mean_holds_a_finished_seeds_final_value() {
+        // Seed a ends at 100 s with 40; seed b runs to 200 s, at 60 from 100 s on.
+        let curves = vec![
+            vec![at(0.0, 0.0), at(100.0, 40.0)],
+            vec![at(0.0, 0.0), at(100.0, 60.0), at(200.0, 60.0)],
+        ];
+        let wall = |p: &EvalPoint| p.wall_s;
+        let (end, line, band) = seed_mean_curve(&curves, wall, true).unwrap();
+        assert_eq!(end, 200.0);
+        assert_eq!(line.len(), band.len());
+        assert!((value_at(&line, 50.0) - 25.0).abs() < 1e-9);
+        // Past seed a's end both seeds still count: (40 + 60) / 2, not seed b's 60 alone.
+        assert!((value_at(&line, 200.0) - 50.0).abs() < 1e-9);
+        assert!((value_at(&line, 150.0) - 50.0).abs() < 1e-9);
+
+        // Without holding, the curve stops where the shorter seed stops.
+        let (end, line, _) = seed_mean_curve(&curves, wall, false).unwrap();
+        assert_eq!(end, 100.0);
+        assert!((line.last().unwrap().1 - 50.0).abs() < 1e-9);
+        assert!(seed_mean_curve(&[vec![]], wall, true).is_none());
+    }
 }
