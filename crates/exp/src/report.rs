@@ -722,29 +722,19 @@ pub fn analyse(runs: &[RunRecord]) -> (Vec<TaskResult>, Aggregates) {
 
 type Line = Vec<(f64, f64)>;
 type Band = Vec<(f64, f64, f64)>;
-/// An x axis of a learning-curve figure: file suffix, label, value of a point on it.
-type Axis = (&'static str, &'static str, fn(&EvalPoint) -> f64);
+/// An x axis of a learning-curve figure: file suffix, label, value of a point on it, and
+/// whether a seed that ended earlier holds its final value to the slowest seed's end.
+type Axis = (&'static str, &'static str, fn(&EvalPoint) -> f64, bool);
 
-/// Mean and 95% CI per grid point over seeds. A curve contributes from its first point on
-/// (S2V's starts after stage 1); past its last point only when `hold_final` (a finished run
-/// keeps its final policy, so on the wall-clock axis it keeps its final value while a slower
-/// seed is still running).
-fn banded(
-    curves: &[Vec<EvalPoint>],
-    grid: &[f64],
-    key: fn(&EvalPoint) -> f64,
-    hold_final: bool,
-) -> (Line, Band) {
+/// Mean and 95% CI per grid point over seeds. Every curve counts at every point: the caller's
+/// grid starts where all seeds have data, and past a curve's last point [`interpolate`] holds
+/// its final value.
+fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -> (Line, Band) {
     let mut line = Vec::new();
     let mut band = Vec::new();
     for &x in grid {
         let values: Vec<f64> = curves
             .iter()
-            .filter(|c| {
-                let lo = c.iter().map(key).fold(f64::INFINITY, f64::min);
-                let hi = c.iter().map(key).fold(f64::NEG_INFINITY, f64::max);
-                x >= lo && (hold_final || x <= hi)
-            })
             .filter_map(|c| interpolate(c, x, key))
             .collect();
         if values.is_empty() {
@@ -784,7 +774,7 @@ fn seed_mean_curve(
     if !(lo.is_finite() && hi.is_finite() && hi >= lo) {
         return None;
     }
-    let (line, band) = banded(curves, &grid(lo, hi), key, hold_final);
+    let (line, band) = banded(curves, &grid(lo, hi), key);
     Some((hi, line, band))
 }
 
@@ -808,15 +798,17 @@ fn curve_figures(
     by_method: &BTreeMap<Method, Vec<&RunRecord>>,
 ) -> Result<()> {
     let axes: [Axis; 2] = [
-        ("steps", "environment steps", |p| p.env_steps as f64),
-        ("wall", "wall-clock (s)", |p| p.wall_s),
+        // Equal env-step budgets end together; on the wall-clock axis they end at different
+        // times, and a finished seed keeps its final policy.
+        ("steps", "environment steps", |p| p.env_steps as f64, false),
+        ("wall", "wall-clock (s)", |p| p.wall_s, true),
     ];
-    for (suffix, x_label, key) in axes {
+    for (suffix, x_label, key, hold_final) in axes {
         let mut series = Vec::new();
         let mut x_max: f64 = 0.0;
         for (method, runs) in by_method {
             let curves: Vec<Vec<EvalPoint>> = runs.iter().map(|r| counted_curve(r)).collect();
-            let (points, band) = match seed_mean_curve(&curves, key, suffix == "wall") {
+            let (points, band) = match seed_mean_curve(&curves, key, hold_final) {
                 Some((hi, points, band)) => {
                     x_max = x_max.max(hi);
                     (points, band)
