@@ -4,14 +4,15 @@
 //! the critics' inputs are built from the batch's `states`, the actor's from its pixels, and
 //! neither network is ever handed the other's tensors. Entropy is autotuned toward −|A|.
 //! Env steps count control steps (agent steps × action repeat), as in every s2v trainer, and
-//! so does the update schedule: a burst of `round(training_freq × utd)` updates every
-//! `training_freq` env steps once `learning_starts` env steps are collected.
+//! so does the update schedule, the shared off-policy one ([`crate::schedule`]): a burst of
+//! `round(training_freq × utd)` updates for every `training_freq` boundary crossed, once
+//! `learning_starts` env steps and a batch are collected.
 //!
 //! **Resume** restores networks, optimizers, temperature and counters, with an empty replay
 //! (image buffers are not checkpointed), so it is not bit-identical.
 
 use anyhow::Result;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
@@ -28,6 +29,7 @@ use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
+use crate::schedule::{warmup_actions, OffPolicySchedule};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
     open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
@@ -97,23 +99,10 @@ impl AacConfig {
 impl TomlConfig for AacConfig {
     fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
-        let s = &self.sac;
         self.run.validate()?;
         self.eval.validate()?;
         self.env.validate()?;
-        if !(0.0..=1.0).contains(&s.gamma) || !(0.0..=1.0).contains(&s.tau) {
-            return bad("sac.gamma and sac.tau must be in [0, 1]");
-        }
-        if s.batch_size == 0
-            || s.buffer_size == 0
-            || s.training_freq == 0
-            || s.utd.is_nan()
-            || s.utd <= 0.0
-        {
-            return bad(
-                "sac.batch_size, sac.buffer_size, sac.training_freq and sac.utd must be positive",
-            );
-        }
+        self.sac.validate()?;
         if self.log_std_min >= self.log_std_max {
             return bad("log_std_min must be below log_std_max");
         }
@@ -245,7 +234,7 @@ pub struct Aac {
     replay: ImageReplay,
     rng: ChaCha8Rng,
     spec: TaskSpec,
-    next_burst_at: u64,
+    schedule: OffPolicySchedule,
     pub last: UpdateStats,
 }
 
@@ -253,6 +242,9 @@ pub struct Aac {
 #[serde(deny_unknown_fields)]
 struct AacState {
     next_burst_at: u64,
+    /// Absent in checkpoints written before the shared schedule (it was not counted).
+    #[serde(default)]
+    bursts: u64,
     /// The sampling RNG's position.
     rng: RngPosition,
     last: UpdateStats,
@@ -295,7 +287,7 @@ impl Algorithm for Aac {
             replay,
             rng: ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0xAAC0),
             spec: ctx.spec.clone(),
-            next_burst_at: cfg.sac.learning_starts.max(cfg.sac.training_freq),
+            schedule: OffPolicySchedule::new(cfg.sac.training_freq),
             last: UpdateStats::default(),
             cfg: cfg.clone(),
         })
@@ -309,13 +301,12 @@ impl Algorithm for Aac {
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.spec.state_dim;
         if ctx.env_steps < self.cfg.sac.learning_starts {
-            let mut out = Vec::with_capacity(n * self.spec.action_dim);
-            for _ in 0..n {
-                for (lo, hi) in self.spec.action_low.iter().zip(&self.spec.action_high) {
-                    out.push(self.rng.gen_range(*lo..=*hi));
-                }
-            }
-            return Ok(out);
+            return Ok(warmup_actions(
+                &mut self.rng,
+                n,
+                &self.spec.action_low,
+                &self.spec.action_high,
+            ));
         }
         anyhow::ensure!(obs.pixels.is_some(), "AAC needs pixel observations");
         let x = VisualInput::of_step(
@@ -347,11 +338,14 @@ impl Algorithm for Aac {
 
     fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
         let s = &self.cfg.sac;
-        if ctx.env_steps < self.next_burst_at || ctx.env_steps < s.learning_starts {
-            return Ok(0);
-        }
-        let mut taken = 0;
-        for _ in 0..s.updates_per_burst() {
+        let bursts = self.schedule.bursts_due(
+            ctx.env_steps,
+            s.training_freq,
+            s.learning_starts,
+            self.replay.len() >= s.batch_size,
+        );
+        let updates = bursts * s.updates_per_burst();
+        for _ in 0..updates {
             let b = self.replay.sample(s.batch_size, &mut self.rng);
             let t = Tensors::from_batch(
                 &b,
@@ -363,12 +357,8 @@ impl Algorithm for Aac {
                 ctx.device,
             );
             self.last = self.agent.update(&t.as_sac(), &self.last);
-            taken += 1;
         }
-        while self.next_burst_at <= ctx.env_steps {
-            self.next_burst_at += s.training_freq;
-        }
-        Ok(taken)
+        Ok(updates)
     }
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
@@ -382,7 +372,10 @@ impl Algorithm for Aac {
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
-        self.last.fill_row(row);
+        // No losses before the first update: absent, not zeros that never happened.
+        if self.agent.updates > 0 {
+            self.last.fill_row(row);
+        }
     }
 
     fn policy_spec(&self) -> PolicySpec {
@@ -399,7 +392,8 @@ impl Algorithm for Aac {
             tensors: self.agent.state_tensors(),
             replay: None,
             state: serde_json::to_value(AacState {
-                next_burst_at: self.next_burst_at,
+                next_burst_at: self.schedule.next_burst_at,
+                bursts: self.schedule.bursts,
                 rng: RngPosition::of(&self.rng),
                 last: self.last,
             })
@@ -412,7 +406,10 @@ impl Algorithm for Aac {
             .load_state(&|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;
         let s: AacState = serde_json::from_value(state.clone())?;
-        self.next_burst_at = s.next_burst_at;
+        self.schedule = OffPolicySchedule {
+            next_burst_at: s.next_burst_at,
+            bursts: s.bursts,
+        };
         s.rng.restore(&mut self.rng)?;
         self.last = s.last;
         Ok(())

@@ -24,6 +24,7 @@ pub mod run_dir;
 pub mod run_loop;
 pub mod runtime;
 pub mod sac;
+pub mod schedule;
 pub mod tensorboard;
 pub mod toml_config;
 pub mod train;

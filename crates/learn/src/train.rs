@@ -1,16 +1,16 @@
 //! Stage 1: the state SAC teacher, as an [`Algorithm`] of the shared run loop — its collection
 //! rule and its update schedule; the maths is [`crate::sac`].
 //!
-//! Collection: uniform random actions for the first `sac.learning_starts` env steps, then the
-//! stochastic policy. Every `sac.training_freq` env steps (summed over envs) a burst of
-//! `round(training_freq × utd)` updates, once `learning_starts` env steps and a batch are
-//! collected. The replay (and the sampling RNG's position) is saved with every checkpoint
+//! Collection and update schedule: the shared off-policy one ([`crate::schedule`]): uniform
+//! random actions for the first `sac.learning_starts` env steps, then the stochastic policy;
+//! a burst of `round(training_freq × utd)` updates for every `sac.training_freq` boundary
+//! crossed, once `learning_starts` env steps and a batch are collected. The replay (and the sampling RNG's position) is saved with every checkpoint
 //! when `run.save_buffer` (the default), so a resumed run reproduces the uninterrupted one.
 
 use std::sync::Arc;
 
 use anyhow::Result;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
@@ -25,6 +25,7 @@ use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::sac::{AgentShape, SacAgent, UpdateStats};
+use crate::schedule::{warmup_actions, OffPolicySchedule};
 
 /// The registry's task with the configured action repeat, state only.
 pub fn registry_factory(task: &str, action_repeat: usize) -> EnvFactory {
@@ -64,8 +65,7 @@ pub struct SacTeacher {
     state_dim: usize,
     action_low: Vec<f64>,
     action_high: Vec<f64>,
-    next_burst_at: u64,
-    bursts: u64,
+    schedule: OffPolicySchedule,
     pub last: UpdateStats,
 }
 
@@ -98,8 +98,7 @@ impl Algorithm for SacTeacher {
             state_dim: spec.state_dim,
             action_low: spec.action_low.clone(),
             action_high: spec.action_high.clone(),
-            next_burst_at: cfg.sac.training_freq,
-            bursts: 0,
+            schedule: OffPolicySchedule::new(cfg.sac.training_freq),
             last: UpdateStats::default(),
             cfg: cfg.clone(),
         })
@@ -108,14 +107,12 @@ impl Algorithm for SacTeacher {
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.state_dim;
         if ctx.env_steps < self.cfg.sac.learning_starts {
-            let mut out = Vec::with_capacity(n * self.action_low.len());
-            for _ in 0..n {
-                for (lo, hi) in self.action_low.iter().zip(&self.action_high) {
-                    // Drawn in f32 (as stored in the replay), then widened.
-                    out.push(self.rng.gen_range(*lo..=*hi) as f32 as f64);
-                }
-            }
-            return Ok(out);
+            return Ok(warmup_actions(
+                &mut self.rng,
+                n,
+                &self.action_low,
+                &self.action_high,
+            ));
         }
         let s = Tensor::from_slice(&obs.states).reshape([n as i64, self.state_dim as i64]);
         let a: Vec<f32> = Vec::try_from(
@@ -160,20 +157,18 @@ impl Algorithm for SacTeacher {
 
     fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
         let s = &self.cfg.sac;
-        let mut taken = 0;
-        while ctx.env_steps >= self.next_burst_at {
-            self.next_burst_at += s.training_freq;
-            if ctx.env_steps < s.learning_starts || self.buffer.len() < s.batch_size {
-                continue;
-            }
-            for _ in 0..s.updates_per_burst() {
-                let batch = self.buffer.sample(s.batch_size, &mut self.rng, ctx.device);
-                self.last = self.agent.update(&batch.as_sac(), &self.last);
-                taken += 1;
-            }
-            self.bursts += 1;
+        let bursts = self.schedule.bursts_due(
+            ctx.env_steps,
+            s.training_freq,
+            s.learning_starts,
+            self.buffer.len() >= s.batch_size,
+        );
+        let updates = bursts * s.updates_per_burst();
+        for _ in 0..updates {
+            let batch = self.buffer.sample(s.batch_size, &mut self.rng, ctx.device);
+            self.last = self.agent.update(&batch.as_sac(), &self.last);
         }
-        Ok(taken)
+        Ok(updates)
     }
 
     fn eval_action(&self, obs: &BatchStep) -> Tensor {
@@ -183,7 +178,10 @@ impl Algorithm for SacTeacher {
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
-        self.last.fill_row(row);
+        // No losses before the first update: absent, not zeros that never happened.
+        if self.agent.updates > 0 {
+            self.last.fill_row(row);
+        }
     }
 
     fn policy_spec(&self) -> PolicySpec {
@@ -197,8 +195,8 @@ impl Algorithm for SacTeacher {
             tensors: self.agent.state_tensors(),
             replay: save_replay.then(|| self.buffer.to_tensors()),
             state: serde_json::to_value(SacState {
-                next_burst_at: self.next_burst_at,
-                bursts: self.bursts,
+                next_burst_at: self.schedule.next_burst_at,
+                bursts: self.schedule.bursts,
                 rng: RngPosition::of(&self.rng),
                 last: self.last,
             })
@@ -216,8 +214,10 @@ impl Algorithm for SacTeacher {
                 .map_err(|r| loaded.corrupt(r))?;
         }
         let s: SacState = serde_json::from_value(state.clone())?;
-        self.next_burst_at = s.next_burst_at;
-        self.bursts = s.bursts;
+        self.schedule = OffPolicySchedule {
+            next_burst_at: s.next_burst_at,
+            bursts: s.bursts,
+        };
         s.rng.restore(&mut self.rng)?;
         self.last = s.last;
         Ok(())
