@@ -161,8 +161,35 @@ impl EvalConfig {
 }
 
 impl SacParams {
-    /// Every number finite and in its range (shared by SAC and AAC).
+    /// Every number finite and in its range, and the counts that a schedule divides by at
+    /// least 1 (shared by SAC and AAC: one place, so neither can skip a check).
     pub fn validate(&self) -> Result<(), ConfigError> {
+        let at_least_one = [
+            ("sac.batch_size", self.batch_size as u64),
+            ("sac.buffer_size", self.buffer_size as u64),
+            ("sac.training_freq", self.training_freq),
+            // 0 would never be a multiple of the update count: no actor (or target) update
+            // after the first.
+            ("sac.actor_update_every", self.actor_update_every),
+            ("sac.target_update_every", self.target_update_every),
+        ];
+        for (key, v) in at_least_one {
+            if v == 0 {
+                return Err(ConfigError::Value {
+                    key: key.into(),
+                    message: "0 must be at least 1".into(),
+                });
+            }
+        }
+        if self.autotune && self.init_alpha == 0.0 {
+            return Err(ConfigError::Value {
+                key: "sac.init_alpha".into(),
+                message: "0 cannot be tuned (sac.autotune learns log(alpha), and log(0) is \
+                          -inf): give a positive start, or set sac.autotune = false for no \
+                          entropy term"
+                    .into(),
+            });
+        }
         let positive = [
             ("sac.lr_actor", self.lr_actor),
             ("sac.lr_critic", self.lr_critic),
@@ -282,24 +309,6 @@ impl TomlConfig for SacConfig {
             return bad("env.action_repeat must be at least 1");
         }
         s.validate()?;
-        if !(0.0..=1.0).contains(&s.gamma) {
-            return bad("sac.gamma must be in [0, 1]");
-        }
-        if !(0.0..=1.0).contains(&s.tau) {
-            return bad("sac.tau must be in [0, 1]");
-        }
-        if s.batch_size == 0 || s.buffer_size == 0 {
-            return bad("sac.batch_size and sac.buffer_size must be positive");
-        }
-        if s.training_freq == 0 {
-            return bad("sac.training_freq must be at least 1 env step");
-        }
-        if s.utd <= 0.0 || !s.utd.is_finite() {
-            return bad("sac.utd must be positive");
-        }
-        if s.actor_update_every == 0 || s.target_update_every == 0 {
-            return bad("sac.actor_update_every and sac.target_update_every must be at least 1");
-        }
         if !self.network.log_std_min.is_finite()
             || !self.network.log_std_max.is_finite()
             || self.network.log_std_min >= self.network.log_std_max

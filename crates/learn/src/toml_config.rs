@@ -11,7 +11,8 @@ use crate::config::ConfigError;
 /// Keys that may be absent from a serialised config (optional fields: TOML has no `None`) yet
 /// set by the user. A key set in the wrong section is still refused, by that section's
 /// `deny_unknown_fields`.
-const OPTIONAL_KEYS: [&str; 7] = [
+const OPTIONAL_KEYS: [&str; 8] = [
+    "anneal_env_steps",
     "target_entropy",
     "goal_max_height",
     "grasp_min_force",
@@ -22,8 +23,8 @@ const OPTIONAL_KEYS: [&str; 7] = [
 ];
 
 /// Where a number must lie (beyond being finite, which every float must be).
-#[derive(Clone, Copy, Debug)]
-enum Range {
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Range {
     /// `> 0`.
     Positive,
     /// `>= 0`.
@@ -32,33 +33,127 @@ enum Range {
     Unit,
     /// `>= 1` (sizes and counts).
     AtLeastOne,
+    /// Any finite value: the key has no range, and the table says so (every numeric key of
+    /// every config is in [`RANGES`], which `config_values.rs` checks by walking them all).
+    Any,
 }
 
-/// Ranges of keys of every config (SAC, DAgger, AAC), by dotted path; keys a config lacks are
-/// simply not there. Checked on the TOML tree, so every config gets them from one table.
-const RANGES: [(&str, Range); 20] = [
-    ("run.max_wall_s", Range::NonNegative),
+impl Range {
+    /// A value outside the range, for tests that walk every key.
+    pub fn violation(self) -> Option<&'static str> {
+        match self {
+            Range::Positive | Range::AtLeastOne => Some("0"),
+            Range::NonNegative => Some("-1"),
+            Range::Unit => Some("1.5"),
+            Range::Any => None,
+        }
+    }
+}
+
+/// The range of every numeric key of every config (SAC, PPO, DAgger, AAC), by dotted path:
+/// the one table a value is checked against, wherever the config comes from. `[]` stands for
+/// any array index, and a pattern starting with `*` matches any key ending in the rest.
+pub const RANGES: &[(&str, Range)] = &[
+    ("run.seed", Range::Any),
     ("run.total_env_steps", Range::AtLeastOne),
+    ("run.max_wall_s", Range::NonNegative),
+    // 0 = all cores / one env thread per core torch leaves free.
+    ("run.threads", Range::Any),
+    ("run.env_threads", Range::Any),
+    // 0 = a metrics line at every evaluation only / a checkpoint only at the end.
+    ("run.log_every", Range::Any),
+    ("run.checkpoint_every", Range::Any),
+    ("eval.every", Range::Any),
+    ("eval.episodes", Range::AtLeastOne),
+    ("eval.seed_offset", Range::Any),
+    ("env.num_envs", Range::AtLeastOne),
+    ("env.action_repeat", Range::AtLeastOne),
+    ("env.time_limit", Range::AtLeastOne),
+    ("env.goal_max_height", Range::Positive),
+    ("env.grasp_min_force", Range::NonNegative),
+    ("env.pixels.width", Range::AtLeastOne),
+    ("env.pixels.height", Range::AtLeastOne),
+    ("env.pixels.frame_stack", Range::AtLeastOne),
+    ("env.pixels.action_repeat", Range::AtLeastOne),
+    // Every MLP's hidden widths: a zero-width layer has no weights to draw.
+    ("*hidden[]", Range::AtLeastOne),
     ("sac.gamma", Range::Unit),
     ("sac.tau", Range::Unit),
+    ("sac.batch_size", Range::AtLeastOne),
+    ("sac.buffer_size", Range::AtLeastOne),
     ("sac.lr_actor", Range::Positive),
     ("sac.lr_critic", Range::Positive),
     ("sac.lr_alpha", Range::Positive),
     ("sac.reward_scale", Range::Positive),
+    ("sac.learning_starts", Range::Any),
+    ("sac.training_freq", Range::AtLeastOne),
     ("sac.utd", Range::Positive),
-    // 0 with autotune off: no entropy term.
+    // 0 with autotune off: no entropy term (with autotune, SacParams::validate refuses it).
     ("sac.init_alpha", Range::NonNegative),
-    ("sac.batch_size", Range::AtLeastOne),
-    ("sac.buffer_size", Range::AtLeastOne),
+    ("sac.target_entropy", Range::Any),
+    ("sac.actor_update_every", Range::AtLeastOne),
+    ("sac.target_update_every", Range::AtLeastOne),
+    // The bounds' order is a cross-field check (the configs' `validate`).
+    ("network.log_std_min", Range::Any),
+    ("network.log_std_max", Range::Any),
+    ("log_std_min", Range::Any),
+    ("log_std_max", Range::Any),
+    ("ppo.num_envs", Range::AtLeastOne),
+    ("ppo.rollout_steps", Range::AtLeastOne),
+    ("ppo.gamma", Range::Unit),
+    ("ppo.gae_lambda", Range::Unit),
+    ("ppo.clip_coef", Range::Positive),
+    ("ppo.ent_coef", Range::NonNegative),
+    ("ppo.vf_coef", Range::Positive),
+    ("ppo.max_grad_norm", Range::Positive),
+    ("ppo.update_epochs", Range::AtLeastOne),
+    ("ppo.num_minibatches", Range::AtLeastOne),
+    ("ppo.lr", Range::Positive),
+    ("ppo.target_kl", Range::Positive),
+    ("ppo.anneal_env_steps", Range::AtLeastOne),
+    ("ppo.network.init_log_std", Range::Any),
+    ("ppo.network.actor_out_scale", Range::Positive),
+    ("dagger.buffer_size", Range::AtLeastOne),
     ("dagger.lr", Range::Positive),
+    ("dagger.n_collect", Range::AtLeastOne),
+    ("dagger.batch_size", Range::AtLeastOne),
     ("dagger.utd", Range::Positive),
     ("dagger.bc_threshold", Range::NonNegative),
-    ("dagger.batch_size", Range::AtLeastOne),
-    ("dagger.buffer_size", Range::AtLeastOne),
-    ("env.pixels.width", Range::AtLeastOne),
-    ("env.pixels.height", Range::AtLeastOne),
-    ("eval.episodes", Range::AtLeastOne),
+    ("dagger.learning_starts", Range::Any),
 ];
+
+/// The range [`RANGES`] gives `key` (array indices written `[3]` or `[]`), if any.
+pub fn range_of(key: &str) -> Option<Range> {
+    let normalised = strip_indices(key);
+    RANGES
+        .iter()
+        .find(|(pattern, _)| match pattern.strip_prefix('*') {
+            Some(suffix) => normalised.ends_with(suffix),
+            None => *pattern == normalised,
+        })
+        .map(|(_, range)| *range)
+}
+
+/// `a.b[3].c[0]` → `a.b[].c[]`.
+fn strip_indices(key: &str) -> String {
+    let mut out = String::with_capacity(key.len());
+    let mut in_index = false;
+    for ch in key.chars() {
+        match ch {
+            '[' => {
+                in_index = true;
+                out.push('[');
+            }
+            ']' => {
+                in_index = false;
+                out.push(']');
+            }
+            _ if in_index => {}
+            _ => out.push(ch),
+        }
+    }
+    out
+}
 
 /// Every float in `value` finite, every key of [`RANGES`] in its range; errors name the key.
 pub fn check_values(value: &toml::Value, path: &str) -> Result<(), ConfigError> {
@@ -95,10 +190,11 @@ pub fn check_values(value: &toml::Value, path: &str) -> Result<(), ConfigError> 
         toml::Value::Integer(i) => *i as f64,
         _ => return Ok(()),
     };
-    let Some((_, range)) = RANGES.iter().find(|(k, _)| *k == path) else {
+    let Some(range) = range_of(path) else {
         return Ok(());
     };
     let (ok, want) = match range {
+        Range::Any => (true, ""),
         Range::Positive => (number > 0.0, "must be positive"),
         Range::NonNegative => (number >= 0.0, "must be non-negative"),
         Range::Unit => ((0.0..=1.0).contains(&number), "must be in [0, 1]"),
@@ -178,6 +274,13 @@ pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
             .split_once('=')
             .ok_or_else(|| err("expected key=value, e.g. run.seed=3".into()))?;
         let (key, raw) = (key.trim(), raw.trim());
+        if looks_like_integer(raw) && raw.replace('_', "").parse::<i64>().is_err() {
+            return Err(err(format!(
+                "{raw} is out of range: config integers lie in [{}, {}] (TOML's 64-bit integers)",
+                i64::MIN,
+                i64::MAX
+            )));
+        }
         let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
             .ok()
             .and_then(|mut t| t.remove("v"))
@@ -216,6 +319,15 @@ pub trait TomlConfig: Serialize + DeserializeOwned + Sized {
         cfg.check().map_err(|e| err(e.to_string()))?;
         Ok(cfg)
     }
+}
+
+/// A bare decimal integer (sign, digits, `_` separators): what TOML would read as an integer
+/// if it fitted, and what must not then be taken as a string.
+fn looks_like_integer(raw: &str) -> bool {
+    let digits = raw.strip_prefix(['+', '-']).unwrap_or(raw);
+    !digits.is_empty()
+        && digits.starts_with(|c: char| c.is_ascii_digit())
+        && digits.chars().all(|c| c.is_ascii_digit() || c == '_')
 }
 
 fn merge_tables(base: &mut toml::Table, overlay: toml::Table, path: &str) -> Result<(), String> {

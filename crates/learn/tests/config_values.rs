@@ -99,3 +99,196 @@ fn files_are_checked_too() {
     // The sample round-trips.
     SacConfig::from_toml(&sac.to_toml(), "ok").unwrap();
 }
+
+/// Every numeric leaf of a config tree (`a.b`, and `a.c[0]` for a numeric array's first entry).
+fn numeric_keys(v: &toml::Value, path: &str, out: &mut Vec<String>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                numeric_keys(v, &key, out);
+            }
+        }
+        toml::Value::Array(a) => {
+            if let Some(first) = a.first() {
+                numeric_keys(first, &format!("{path}[0]"), out);
+            }
+        }
+        toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.to_string()),
+        _ => {}
+    }
+}
+
+/// Walks every numeric key of `cfg`: each must have a declared range in the one table
+/// (`RANGES`), and an out-of-range value of each ranged key must be refused by `--set`,
+/// naming the key.
+fn walk_every_key<C: TomlConfig>(name: &str, cfg: &C) -> usize {
+    cfg.check()
+        .unwrap_or_else(|e| panic!("{name}: defaults refused: {e}"));
+    let mut keys = Vec::new();
+    numeric_keys(
+        &toml::Value::Table(toml::Table::try_from(cfg).unwrap()),
+        "",
+        &mut keys,
+    );
+    let mut refused_count = 0;
+    for key in &keys {
+        let range = s2v_learn::toml_config::range_of(key).unwrap_or_else(|| {
+            panic!("{name}: key {key} has no range in toml_config::RANGES (declare one, or Any)")
+        });
+        let Some(bad) = range.violation() else {
+            continue;
+        };
+        // An array entry is set through its array.
+        let assignment = match key.strip_suffix("[0]") {
+            Some(array) => format!("{array}=[{bad}]"),
+            None => format!("{key}={bad}"),
+        };
+        let shown = key.strip_suffix("[0]").unwrap_or(key);
+        refused(cfg, &assignment, shown);
+        refused_count += 1;
+    }
+    refused_count
+}
+
+#[test]
+fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refused() {
+    let spec = spec();
+    let mut sac = SacConfig::defaults("dmc/cartpole-balance");
+    sac.sac.target_entropy = Some(-1.0);
+    let dagger = DaggerConfig::defaults(&spec);
+    let aac = AacConfig::defaults(&spec);
+    let pick = s2v_envs::make("maniskill/pick-cube-v1")
+        .unwrap()
+        .spec()
+        .clone();
+    let mut ppo = ppo_config(&pick.id);
+    // The optional keys too.
+    ppo.ppo.target_kl = Some(0.02);
+    ppo.ppo.anneal_env_steps = Some(ppo.run.total_env_steps);
+    ppo.env.time_limit = Some(50);
+    ppo.env.goal_max_height = Some(0.3);
+    ppo.env.grasp_min_force = Some(0.5);
+    let counts = [
+        walk_every_key("sac", &sac),
+        walk_every_key("dagger", &dagger),
+        walk_every_key("aac", &aac),
+        walk_every_key("ppo", &ppo),
+    ];
+    // Not vacuous: each config has ranged keys, and the two bugs of issue 28/32 are among them.
+    assert!(counts.iter().all(|&n| n >= 10), "{counts:?}");
+    refused(&aac, "sac.actor_update_every=0", "sac.actor_update_every");
+    refused(&aac, "sac.target_update_every=0", "sac.target_update_every");
+    refused(&sac, "network.actor.hidden=[0]", "network.actor.hidden");
+    refused(
+        &ppo,
+        "ppo.network.critic.hidden=[64, 0]",
+        "ppo.network.critic.hidden",
+    );
+    refused(&dagger, "student.head.hidden=[0]", "student.head.hidden");
+}
+
+/// A PPO config on `task` with every field set (the presets live in s2v-exp).
+fn ppo_config(task: &str) -> s2v_learn::ppo_teacher::PpoConfig {
+    use s2v_learn::nets::{Activation, MlpConfig};
+    use s2v_learn::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
+    let run = SacConfig::defaults(task).run;
+    let mlp = MlpConfig {
+        hidden: vec![64, 64],
+        activation: Activation::Tanh,
+        layer_norm: false,
+    };
+    s2v_learn::ppo_teacher::PpoConfig {
+        task: task.into(),
+        run: s2v_learn::config::RunConfig {
+            checkpoint_every: 0,
+            ..run
+        },
+        env: s2v_learn::ppo_teacher::PpoEnvConfig {
+            action_repeat: 1,
+            ..Default::default()
+        },
+        ppo: PpoParams {
+            num_envs: 4,
+            rollout_steps: 8,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            update_epochs: 2,
+            num_minibatches: 2,
+            lr: 3e-4,
+            anneal_lr: true,
+            anneal_env_steps: None,
+            norm_adv: true,
+            norm_obs: true,
+            norm_reward: true,
+            target_kl: None,
+            bootstrap_at_done: BootstrapAtDone::Truncated,
+            network: PpoNetwork {
+                actor: mlp.clone(),
+                critic: mlp,
+                init_log_std: 0.0,
+                actor_out_scale: 0.01,
+            },
+        },
+        eval: s2v_learn::config::EvalConfig {
+            every: 0,
+            episodes: 2,
+            seed_offset: 1_000_000,
+        },
+    }
+}
+
+#[test]
+fn sac_init_alpha_zero_is_refused_with_autotune_and_allowed_without() {
+    let sac = SacConfig::defaults("dmc/cartpole-balance");
+    assert!(sac.sac.autotune);
+    refused(&sac, "sac.init_alpha=0", "sac.init_alpha");
+    let aac = AacConfig::defaults(&spec());
+    refused(&aac, "sac.init_alpha=0.0", "sac.init_alpha");
+    let off = sac.set("sac.autotune=false").unwrap();
+    off.set("sac.init_alpha=0").unwrap();
+}
+
+#[test]
+fn an_integer_too_large_for_toml_is_out_of_range_not_a_string() {
+    let sac = SacConfig::defaults("dmc/cartpole-balance");
+    let err = sac
+        .set("run.total_env_steps=99999999999999999999")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("out of range") && err.contains("9223372036854775807"),
+        "{err}"
+    );
+    assert!(!err.contains("invalid type"), "{err}");
+    // A string-valued key still takes plain words.
+    sac.set("run.device=cpu").unwrap();
+}
+
+#[test]
+fn ppo_anneal_horizon_must_cover_the_budget_and_needs_anneal_lr() {
+    let mut ppo = ppo_config("dmc/cartpole-balance");
+    let total = ppo.run.total_env_steps;
+    ppo.check().unwrap();
+    refused(
+        &ppo,
+        &format!("ppo.anneal_env_steps={}", total - 1),
+        "ppo.anneal_env_steps",
+    );
+    ppo.set(&format!("ppo.anneal_env_steps={total}")).unwrap();
+    ppo.ppo.anneal_lr = false;
+    refused(
+        &ppo,
+        &format!("ppo.anneal_env_steps={total}"),
+        "ppo.anneal_env_steps",
+    );
+}
