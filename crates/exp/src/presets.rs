@@ -1,6 +1,7 @@
-//! Per-benchmark SAC presets, chosen from the task id's suite prefix. Values come from the
-//! paper's tables and the released code (see each function); anything a preset does not set
-//! keeps [`SacConfig::defaults`] (the released Adroit code's SAC).
+//! Per-benchmark presets of every method (SAC and PPO teachers, DAgger students, AAC), chosen
+//! from the task id's suite prefix. Values come from the paper's tables and the released code
+//! (see each function); anything a preset does not set keeps the method's `defaults` (the
+//! released Adroit code's).
 
 use s2v_envs::maniskill::RewardMode;
 use s2v_envs::TaskSpec;
@@ -323,6 +324,7 @@ fn ppo_maniskill() -> PpoParams {
         num_minibatches: 8,
         lr: 3e-4,
         anneal_lr: false,
+        anneal_env_steps: None,
         norm_adv: true,
         norm_obs: false,
         norm_reward: false,
@@ -359,6 +361,7 @@ fn ppo_dmc() -> PpoParams {
         num_minibatches: 32,
         lr: 3e-4,
         anneal_lr: true,
+        anneal_env_steps: None,
         norm_adv: true,
         norm_obs: true,
         norm_reward: true,
@@ -395,6 +398,7 @@ fn ppo_adroit() -> PpoParams {
         num_minibatches: 16,
         lr: 3e-4,
         anneal_lr: false,
+        anneal_env_steps: None,
         norm_adv: true,
         norm_obs: true,
         norm_reward: true,

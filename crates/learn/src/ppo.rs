@@ -70,8 +70,14 @@ pub struct PpoParams {
     /// Minibatches per pass; must divide the rollout size.
     pub num_minibatches: usize,
     pub lr: f64,
-    /// Decay the learning rate linearly to 0 over the run ([`PpoAgent::anneal_lr`]).
+    /// Decay the learning rate linearly to 0 ([`PpoAgent::anneal_lr`]) over
+    /// `anneal_env_steps`.
     pub anneal_lr: bool,
+    /// The decay's own horizon in env steps, so that a run's curve does not depend on its
+    /// budget; absent = the run's `run.total_env_steps` (CleanRL's rule: then runs of
+    /// different budgets differ from their first update, and extending one is refused).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anneal_env_steps: Option<u64>,
     /// Normalise advantages per minibatch (mean 0, std 1).
     pub norm_adv: bool,
     /// Running observation normalisation ([`RunningMeanStd`]).

@@ -106,6 +106,13 @@ pub struct PpoConfig {
 }
 
 impl PpoConfig {
+    /// The env steps over which `ppo.anneal_lr` decays the learning rate to 0.
+    pub fn anneal_horizon(&self) -> u64 {
+        self.ppo
+            .anneal_env_steps
+            .unwrap_or(self.run.total_env_steps)
+    }
+
     /// Env steps in one rollout.
     pub fn rollout_env_steps(&self) -> u64 {
         (self.ppo.num_envs * self.ppo.rollout_steps * self.env.action_repeat) as u64
@@ -117,6 +124,28 @@ impl TomlConfig for PpoConfig {
         self.run.validate()?;
         self.eval.validate()?;
         self.ppo.validate()?;
+        match (self.ppo.anneal_lr, self.ppo.anneal_env_steps) {
+            (false, Some(h)) => {
+                return Err(ConfigError::Value {
+                    key: "ppo.anneal_env_steps".into(),
+                    message: format!(
+                        "{h} is set but ppo.anneal_lr is false, so it would do nothing"
+                    ),
+                })
+            }
+            (true, Some(h)) if h < self.run.total_env_steps => {
+                return Err(ConfigError::Value {
+                    key: "ppo.anneal_env_steps".into(),
+                    message: format!(
+                        "{h} is below run.total_env_steps = {}: the learning rate would be 0 \
+                         for the last {} env steps",
+                        self.run.total_env_steps,
+                        self.run.total_env_steps - h
+                    ),
+                })
+            }
+            _ => {}
+        }
         let maniskill = self.task.starts_with("maniskill/");
         for (key, set) in [
             ("env.control_mode", self.env.control_mode.is_some()),
@@ -170,6 +199,22 @@ impl TomlConfig for PpoConfig {
 impl TrainConfig for PpoConfig {
     const METHOD: Method = Method::Ppo;
     crate::config_accessors!();
+    fn check_budget_extension(&self, total_env_steps: u64) -> Result<(), String> {
+        if self.ppo.anneal_lr
+            && self.ppo.anneal_env_steps.is_none()
+            && total_env_steps != self.run.total_env_steps
+        {
+            return Err(format!(
+                "ppo.anneal_lr decays this run's learning rate over its budget \
+                 (run.total_env_steps = {}), so a new budget of {total_env_steps} would raise the \
+                 learning rate again mid-run; a PPO run that may be extended needs \
+                 ppo.anneal_env_steps (the decay's own horizon) set when it starts, or \
+                 ppo.anneal_lr = false",
+                self.run.total_env_steps
+            ));
+        }
+        Ok(())
+    }
     fn num_envs(&self) -> usize {
         self.ppo.num_envs
     }
@@ -256,7 +301,7 @@ impl Algorithm for PpoTeacher {
         }
         let rollout = std::mem::take(&mut self.rollout);
         let rollout = self.agent.finish(rollout, &self.states(&self.next_states));
-        let fraction = ctx.env_steps as f64 / self.cfg.run.total_env_steps.max(1) as f64;
+        let fraction = ctx.env_steps as f64 / self.cfg.anneal_horizon().max(1) as f64;
         self.agent.anneal_lr(fraction);
         let s = self.agent.update(&rollout);
         for (name, v) in [("policy loss", s.policy_loss), ("value loss", s.value_loss)] {
@@ -281,6 +326,10 @@ impl Algorithm for PpoTeacher {
     }
 
     fn fill_row(&mut self, row: &mut MetricsRow) {
+        // No losses before the first update: absent, not zeros that never happened.
+        if self.agent.updates == 0 {
+            return;
+        }
         let l = &self.last;
         row.policy_loss = Some(l.policy_loss);
         row.value_loss = Some(l.value_loss);

@@ -110,6 +110,11 @@ pub trait TrainConfig: TomlConfig + Clone {
     fn visual_preset(&self) -> Option<String> {
         None
     }
+    /// Whether the run may continue to a new `run.total_env_steps` on `--resume` (a config
+    /// whose schedule is tied to its budget refuses; the reason is the error).
+    fn check_budget_extension(&self, _total_env_steps: u64) -> Result<(), String> {
+        Ok(())
+    }
 }
 
 /// What an algorithm sees of the loop at each call.
@@ -416,19 +421,23 @@ where
         if resumed.is_none() {
             bail!("a budget extension applies only to --resume");
         }
-        let run = cfg.run_mut();
-        if total < run.total_env_steps {
+        if total < cfg.run().total_env_steps {
             bail!(
                 "--resume {}: run.total_env_steps can only grow (recorded {}, asked {total})",
                 opts.out_dir.display(),
-                run.total_env_steps
+                cfg.run().total_env_steps
             );
         }
+        cfg.check_budget_extension(total)
+            .map_err(|reason| anyhow::anyhow!("--resume {}: {reason}", opts.out_dir.display()))?;
+        let run = cfg.run_mut();
         extended = total != run.total_env_steps || wall != run.max_wall_s;
         run.total_env_steps = total;
         run.max_wall_s = wall;
     }
-    cfg.validate()?;
+    // The one validation path (ranges, then the config's own cross-field checks), whatever
+    // the config came from: a preset, a file, `--set`, or a checkpoint being resumed.
+    cfg.check()?;
     if cfg.run().total_env_steps == 0 {
         bail!("run.total_env_steps is 0: nothing to train");
     }

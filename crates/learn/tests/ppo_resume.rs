@@ -43,6 +43,7 @@ fn config() -> PpoConfig {
             num_minibatches: 4,
             lr: 3e-4,
             anneal_lr: true,
+            anneal_env_steps: None,
             norm_adv: true,
             norm_obs: true,
             norm_reward: true,

@@ -2,6 +2,8 @@
 
 #![allow(dead_code)]
 
+pub mod reach;
+
 use std::sync::Arc;
 
 use s2v_envs::{
