@@ -444,10 +444,10 @@ fn dagger(a: DaggerArgs) -> Result<()> {
         |o| {
             let (s, stats) = train_dagger(o)?;
             let extra = format!(
-                ", {} rounds ({:.1}% of the allowed updates used), final BC loss {:.4}",
+                ", {} rounds ({:.1}% of the allowed updates used), final BC loss {}",
                 stats.rounds,
                 100.0 * stats.mean_update_fraction(),
-                stats.last_bc_loss
+                stats.last_bc_loss_text()
             );
             Ok((s, extra))
         },

@@ -406,6 +406,16 @@ impl Loaded {
         Ok(t.shallow_clone())
     }
 
+    /// Copies the checkpoint's tensor of each of `params`' names (same shape) into it, on
+    /// the parameter's own device: the one weight-loading loop of every policy and resume.
+    pub fn copy_into(&self, params: &crate::nets::Params) -> Result<(), CheckpointError> {
+        for (name, t) in params.named() {
+            let src = self.get(name, &t.size()).map_err(|r| self.corrupt(r))?;
+            tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(t.device())));
+        }
+        Ok(())
+    }
+
     pub fn replay_tensors(&self) -> Result<Option<Vec<(String, Tensor)>>, CheckpointError> {
         let Some(file) = &self.sidecar.replay else {
             return Ok(None);
@@ -541,10 +551,7 @@ impl PolicyCheckpoint {
             &mut rng,
             device,
         );
-        for (name, t) in actor.params.named() {
-            let src = loaded.get(name, &t.size()).map_err(|r| loaded.corrupt(r))?;
-            tch::no_grad(|| t.shallow_clone().copy_(&src));
-        }
+        loaded.copy_into(&actor.params)?;
         Ok(Self {
             sidecar: loaded.sidecar.clone(),
             path: loaded.sidecar_path.clone(),

@@ -1,5 +1,6 @@
 //! Stage 2 of S2V: a visual student trained by off-policy DAgger from a state teacher
-//! (Algorithm 1 of the paper), top to bottom in one function, [`train_dagger`].
+//! (Algorithm 1 of the paper), as an [`Algorithm`] of the shared run loop ([`Dagger`];
+//! [`train_dagger`] runs it).
 //!
 //! Each round the student acts deterministically for `n_collect` env steps; the teacher labels
 //! every visited state with its deterministic action (tanh of the mean; the teacher is never
@@ -338,7 +339,8 @@ pub struct Dagger {
 pub struct DaggerStats {
     /// Rounds finished.
     pub rounds: u64,
-    pub last_bc_loss: f64,
+    /// The last trained round's final minibatch MSE; `None` until a round has trained.
+    pub last_bc_loss: Option<f64>,
     fraction_sum: f64,
     trained_rounds: u64,
     /// The sampling RNG's position.
@@ -348,6 +350,14 @@ pub struct DaggerStats {
 }
 
 impl DaggerStats {
+    /// The last BC loss for a summary line ("none" before any update, never a made-up 0).
+    pub fn last_bc_loss_text(&self) -> String {
+        match self.last_bc_loss {
+            Some(loss) => format!("{loss:.4}"),
+            None => "none (no update taken)".into(),
+        }
+    }
+
     /// Mean fraction of the allowed updates that the trained rounds used.
     pub fn mean_update_fraction(&self) -> f64 {
         if self.trained_rounds > 0 {
@@ -413,7 +423,7 @@ impl Dagger {
             }
         }
         let fraction = taken as f64 / max_updates as f64;
-        self.stats.last_bc_loss = loss_value;
+        self.stats.last_bc_loss = Some(loss_value);
         self.stats.fraction_sum += fraction;
         self.stats.trained_rounds += 1;
         self.since_log.0 += loss_value;
@@ -614,10 +624,7 @@ impl Algorithm for Dagger {
                 saved.stats.teacher_env_steps
             );
         }
-        for (name, t) in self.student.params.named() {
-            let src = loaded.get(name, &t.size()).map_err(|r| loaded.corrupt(r))?;
-            tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(t.device())));
-        }
+        loaded.copy_into(&self.student.params)?;
         self.opt
             .load_state("opt", &|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;

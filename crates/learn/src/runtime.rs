@@ -109,8 +109,8 @@ pub fn init_for_run(run: &crate::config::RunConfig) -> Result<(Runtime, usize), 
 }
 
 /// Selects the device and sets libtorch's intra-op thread count (`threads == 0`:
-/// [`DEFAULT_TORCH_THREADS`]). A CUDA request without a usable GPU falls back to the CPU and
-/// says why.
+/// [`DEFAULT_TORCH_THREADS`]). `cuda`/`cuda:N` without a usable GPU is an error saying why;
+/// only `auto` chooses the CPU then, and says so.
 pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
     let threads = if threads == 0 {
         DEFAULT_TORCH_THREADS

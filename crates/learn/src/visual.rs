@@ -425,10 +425,7 @@ impl VisualCheckpoint {
             device,
         )
         .map_err(|e| loaded.corrupt(e.to_string()))?;
-        for (name, t) in net.params.named() {
-            let src = loaded.get(name, &t.size()).map_err(|r| loaded.corrupt(r))?;
-            tch::no_grad(|| t.shallow_clone().copy_(&src.to_device(device)));
-        }
+        loaded.copy_into(&net.params)?;
         Ok(Self {
             sidecar: loaded.sidecar.clone(),
             path: loaded.sidecar_path.clone(),

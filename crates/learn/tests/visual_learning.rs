@@ -138,8 +138,8 @@ fn dagger_student_learns_to_copy_a_fixed_teacher() {
     ))
     .unwrap();
     assert!(
-        summary.1.last_bc_loss < 0.02,
-        "final BC loss {}",
+        summary.1.last_bc_loss.is_some_and(|l| l < 0.02),
+        "final BC loss {:?}",
         summary.1.last_bc_loss
     );
 

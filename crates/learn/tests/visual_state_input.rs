@@ -129,7 +129,7 @@ fn dagger_and_aac_train_with_state_input_and_their_checkpoints_keep_it() {
     let out = tmp.path().join("dagger");
     let (summary, stats) = train_dagger(RunOptions::new(d.clone(), out.clone())).unwrap();
     assert_eq!(summary.env_steps, 200);
-    assert!(summary.updates > 0 && stats.last_bc_loss.is_finite());
+    assert!(summary.updates > 0 && stats.last_bc_loss.is_some_and(f64::is_finite));
 
     let mut a = AacConfig::defaults(&spec);
     a.run.total_env_steps = 160;
