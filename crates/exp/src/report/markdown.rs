@@ -1,0 +1,294 @@
+//! `report.md` and the per-seed table `s2v demo` prints.
+
+use super::*;
+
+/// One task seed by seed, in Markdown: each student against its own teacher (the compare
+/// pairs them by seed) and each AAC seed at the wall-clock its S2V seed took, then the mean
+/// [95% Student-t CI] over seeds. This is the table `s2v demo` prints.
+pub fn seed_table(t: &TaskResult) -> String {
+    let teacher = t.method(Method::Sac).or(t.method(Method::Ppo));
+    let student = t.method(Method::Dagger);
+    let aac = t.method(Method::Aac);
+    let mut seeds: Vec<u64> = t
+        .methods
+        .iter()
+        .flat_map(|m| m.per_seed.iter().map(|s| s.seed))
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    fn of(m: Option<&MethodResult>, seed: u64) -> Option<&SeedResult> {
+        m.and_then(|m| m.per_seed.iter().find(|s| s.seed == seed))
+    }
+    let num = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.1}"));
+    let share = |x: Option<f64>| x.map_or("—".into(), |x| format!("{:.0}%", 100.0 * x));
+    let mut md = String::new();
+    let _ = writeln!(md, "| Seed | Teacher | S2V student | Student of its teacher | S2V wall-clock (stage 1 + 2) | AAC at that wall-clock (of the teachers' mean) | AAC final | AAC wall-clock |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    let mut ratios = Vec::new();
+    for &seed in &seeds {
+        let (te, st, ac) = (of(teacher, seed), of(student, seed), of(aac, seed));
+        let ratio = match (te, st) {
+            (Some(te), Some(st)) if te.asymptotic > 0.0 => Some(st.asymptotic / te.asymptotic),
+            _ => None,
+        };
+        ratios.extend(ratio);
+        let at_wall = t
+            .equal_wall_clock
+            .as_ref()
+            .and_then(|e| e.per_seed.iter().find(|s| s.seed == seed));
+        let _ = writeln!(
+            md,
+            "| {seed} | {} | {} | {} | {} | {} | {} | {} |",
+            num(te.map(|s| s.asymptotic)),
+            num(st.map(|s| s.asymptotic)),
+            share(ratio),
+            st.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+            at_wall.map_or("—".into(), |a| format!(
+                "{:.1} ({:.0}%)",
+                a.aac * t.baseline.value,
+                100.0 * a.aac
+            )),
+            num(ac.map(|s| s.asymptotic)),
+            ac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+        );
+    }
+    let interval = |m: Option<&MethodResult>| m.map_or("—".into(), |m| m.asymptotic.format(1));
+    let _ = writeln!(
+        md,
+        "| mean [95% CI] | {} | {} | {} | {} | {} | {} | {} |",
+        interval(teacher),
+        interval(student),
+        if ratios.is_empty() {
+            "—".into()
+        } else {
+            pct(&mean_ci95(&ratios))
+        },
+        student.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+        t.equal_wall_clock
+            .as_ref()
+            .map_or("—".into(), |e| pct(&e.aac)),
+        interval(aac),
+        aac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
+    );
+    md
+}
+
+pub(super) fn cell(r: Option<&MethodResult>) -> String {
+    r.map(|r| r.asymptotic.format(2) + if r.window_fallback { "†" } else { "" })
+        .unwrap_or_else(|| "—".into())
+}
+
+pub(super) fn of_cell(r: Option<&MethodResult>) -> String {
+    r.map(|r| pct(&r.of_baseline)).unwrap_or_else(|| "—".into())
+}
+
+pub(super) fn reach_cell(r: Option<&MethodResult>) -> String {
+    let Some(r) = r else { return "—".into() };
+    match &r.reach_wall_s {
+        Some(w) if r.reached == r.seeds => format!("{}/{}: {}", r.reached, r.seeds, secs(w)),
+        Some(w) => format!("{}/{} (those: {})", r.reached, r.seeds, secs(w)),
+        None => format!("0/{}: never", r.seeds),
+    }
+}
+
+/// Figures with their captions, in the order the report shows them.
+pub(super) fn figures(s: &ReportSummary) -> Vec<(String, String)> {
+    let mut out = vec![
+        (
+            "overview.svg".to_string(),
+            "Normalised final performance (success rate or DMC return / 1000) per benchmark and difficulty; \
+             one-task groups show the Student-t 95% CI over seeds, larger groups the stratified-bootstrap CI."
+                .to_string(),
+        ),
+        (
+            "performance_profile.svg".to_string(),
+            format!(
+                "Performance profile (rliable): fraction of runs whose normalised score exceeds τ, over the {} task(s) \
+                 run with both methods; shaded: 95% stratified-bootstrap band.",
+                s.aggregates.tasks.len()
+            ),
+        ),
+        (
+            "aggregates.svg".to_string(),
+            format!(
+                "Mean and interquartile mean (IQM, rliable) of the normalised scores of all runs of the {} task(s) \
+                 run with both methods; whiskers: 95% stratified-bootstrap CI.",
+                s.aggregates.tasks.len()
+            ),
+        ),
+        (
+            "wallclock_breakdown.svg".to_string(),
+            "Wall-clock by phase, mean over seeds; S2V's bar starts with its teacher's whole run (stage 1); \
+             dots: each seed's total, joined by its min–max range; phases that are zero everywhere are left out."
+                .to_string(),
+        ),
+    ];
+    for t in &s.tasks {
+        for axis in &CURVE_AXES {
+            out.push((
+                format!("curves_{}_{}.svg", axis.suffix, slug(&t.task)),
+                format!(
+                    "{}: evaluation {} against {} (mean over seeds, shaded 95% CI; S2V counts stage 1 + 2; \
+                     dashed grey: 90% of {}){}.",
+                    t.task,
+                    t.unit,
+                    axis.noun,
+                    t.baseline.phrase(),
+                    if axis.hold_final {
+                        "; a seed that finished earlier counts with its final value until the slowest ends"
+                    } else {
+                        ""
+                    }
+                ),
+            ));
+        }
+    }
+    out
+}
+
+pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# {}\n", opts.title);
+    if !opts.scale_note.is_empty() {
+        let _ = writeln!(md, "{}\n", opts.scale_note);
+    }
+    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
+    let _ = writeln!(md, "## Final performance\n");
+    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State teacher (SAC or PPO) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for t in &s.tasks {
+        let paper = paper_result(&t.task);
+        let fmt = |x: (f64, f64, f64)| format!("{:.2} [{:.2}, {:.2}]", x.0, x.1, x.2);
+        let _ = writeln!(
+            md,
+            "| {} | {:?} | {} | {} | {} | {} | {} | {} | {} |",
+            t.task,
+            t.difficulty,
+            cell(t.method(Method::Dagger)),
+            cell(t.method(Method::Aac)),
+            cell(t.method(Method::Sac).or(t.method(Method::Ppo))),
+            of_cell(t.method(Method::Dagger)),
+            of_cell(t.method(Method::Aac)),
+            paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
+            paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
+        );
+    }
+    let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. † = no evaluation point fell in the last 3% of steps; the last point was used. Tasks without teacher runs are normalised by the task's maximum (100% or return 1000).\n");
+
+    let _ = writeln!(md, "## Wall-clock to a common threshold\n");
+    let _ = writeln!(md, "The threshold is 90% of the teacher's final performance (of the task's maximum where no teacher ran), the same for both methods; S2V counts stage 1 + 2. Cells: seeds that reached it / seeds, then the mean time [95% CI] of those.\n");
+    let _ = writeln!(md, "| Task | Threshold | S2V DAgger | Visual RL (AAC) |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for t in &s.tasks {
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} ({}) | {} | {} |",
+            t.task,
+            t.threshold,
+            short_baseline(&t.baseline),
+            reach_cell(t.method(Method::Dagger)),
+            reach_cell(t.method(Method::Aac)),
+        );
+    }
+
+    if s.tasks.iter().any(|t| t.equal_wall_clock.is_some()) {
+        let _ = writeln!(md, "\n## At equal wall-clock\n");
+        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against AAC's at the same wall-clock of its own run (its evaluation curve interpolated; its final value where it ran shorter, marked ‡). Fractions of the teacher's final performance [95% CI].\n");
+        let _ = writeln!(md, "| Task | Wall-clock | S2V | AAC at that wall-clock |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        for t in &s.tasks {
+            if let Some(e) = &t.equal_wall_clock {
+                let mark = if e.aac_shorter > 0 {
+                    format!(" ‡ ({} seed(s) shorter)", e.aac_shorter)
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(
+                    md,
+                    "| {} | {:.0} s | {} | {}{mark} |",
+                    t.task,
+                    e.wall_s,
+                    pct(&e.s2v),
+                    pct(&e.aac)
+                );
+            }
+        }
+    }
+    let _ = writeln!(md, "\n## Recommendation per task\n");
+    let _ = writeln!(md, "A method is named only where the 95% CIs separate.\n");
+    for t in &s.tasks {
+        let _ = writeln!(
+            md,
+            "- **{}** ({:?}): {}",
+            t.task, t.difficulty, t.verdict.text
+        );
+    }
+
+    let a = &s.aggregates;
+    let _ = writeln!(md, "\n## Aggregates over tasks (rliable)\n");
+    if a.tasks.is_empty() {
+        let _ = writeln!(
+            md,
+            "No task has both S2V and AAC runs: nothing to aggregate.\n"
+        );
+    } else {
+        let _ = writeln!(md, "Over {} task(s) with both methods ({}), normalised scores (success rate or return / 1000), runs of all tasks pooled; 95% percentile CIs from {} stratified-bootstrap resamples (runs resampled within each task, seed {}). IQM = mean of the middle 50% of runs (scipy's `trim_mean(x, 0.25)`, as rliable: ⌊n/4⌋ runs dropped at each end). Following Agarwal et al., \"Deep RL at the Edge of the Statistical Precipice\", NeurIPS 2021.\n", a.tasks.len(), a.tasks.join(", "), a.bootstrap_reps, a.bootstrap_seed);
+        let _ = writeln!(md, "| Method | Runs | Mean | IQM |");
+        let _ = writeln!(md, "|---|---|---|---|");
+        let f = |c: &Option<BootstrapCi>| c.map(|c| c.format(3)).unwrap_or_else(|| "—".into());
+        for m in &a.methods {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} |",
+                m.method.label(),
+                m.runs,
+                f(&m.mean),
+                f(&m.iqm)
+            );
+        }
+        let _ = writeln!(md, "\nProbability of improvement P(S2V > AAC) = {} (per task over all pairs of seeds, ties ½, averaged over tasks; > 0.5 favours S2V).\n", f(&a.p_s2v_over_aac));
+    }
+
+    let _ = writeln!(md, "## Cost\n");
+    let _ = writeln!(md, "| Task | Method | Env steps | Wall-clock (s) | To threshold (steps) | To threshold (s) | collect / render / update / eval (s) |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for t in &s.tasks {
+        for m in &t.methods {
+            let p = |k: &str| m.phases.get(k).copied().unwrap_or(0.0);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {:.0} | {:.1} | {} | {} | {:.1} / {:.1} / {:.1} / {:.1} |",
+                t.task,
+                if m.scripted_teacher {
+                    format!(
+                        "{} (scripted teacher: stage 1 costs 0 env steps, 0 s)",
+                        m.method.label()
+                    )
+                } else {
+                    m.method.label().to_string()
+                },
+                m.env_steps,
+                m.wall_s,
+                m.reach_env_steps
+                    .filter(|_| m.reached == m.seeds)
+                    .map(|x| format!("{:.0}", x.mean))
+                    .unwrap_or_else(|| format!("{}/{} seeds", m.reached, m.seeds)),
+                m.reach_wall_s
+                    .filter(|_| m.reached == m.seeds)
+                    .map(|x| format!("{:.1}", x.mean))
+                    .unwrap_or_else(|| "—".into()),
+                p("collect"),
+                p("render"),
+                p("update"),
+                p("eval"),
+            );
+        }
+    }
+    let _ = writeln!(md, "\n## Figures\n");
+    let _ = writeln!(md, "Each figure is also written as PNG (2× resolution) and PDF beside the SVG; `runs.csv` holds every evaluation point (one row per task, method, seed and point) to redo them.\n");
+    for (i, (file, caption)) in figures(s).iter().enumerate() {
+        let _ = writeln!(md, "![Figure {}]({file})\n", i + 1);
+        let _ = writeln!(md, "*Figure {}: {caption}*\n", i + 1);
+    }
+    md
+}

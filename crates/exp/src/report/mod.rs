@@ -1,0 +1,370 @@
+//! `s2v report DIR`: a self-contained report (Markdown, SVG/PNG/PDF figures, an HTML page that
+//! embeds them, `summary.json` and a tidy `runs.csv`) from the run directories under `DIR`.
+//!
+//! The recommendation compares what a user cares about, and only claims what the seeds show:
+//! * **Final performance** is each run's asymptotic value divided by a *common* baseline: the
+//!   state teacher's (SAC or PPO run) mean asymptotic value on that task, or, without teacher runs, the
+//!   task's maximum (100% success, DMC return 1000).
+//! * **Wall-clock to a common threshold**: the first evaluation reaching 90% of that baseline,
+//!   S2V counting stage 1 + stage 2.
+//! * **At equal wall-clock**: S2V's final value against AAC read at the moment S2V finished
+//!   (stage 1 + 2), seed by seed.
+//! * The headline names the method ahead in final performance; failing that, the one ahead at
+//!   equal wall-clock; failing that, the one faster to the threshold ("if wall-clock matters").
+//! * A method is named better only when the two Student-t 95% CIs do not overlap; otherwise the
+//!   report says "no significant difference at n seeds".
+//!
+//! Across tasks it adds rliable's aggregates (see [`crate::stats`]): the IQM and mean with
+//! stratified-bootstrap CIs, performance profiles and P(S2V > AAC).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde::Serialize;
+
+use crate::metrics::{
+    asymptotic, difficulty, interpolate, mean_ci95, offset_curve, time_to_fraction, Difficulty,
+    EvalPoint, Interval, ASYMPTOTIC_WINDOW, EASY_THRESHOLD_STEPS, REACH_FRACTION,
+};
+use crate::paper::paper_result;
+use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, StackRow, PALETTE};
+use crate::runs::{find_runs, Method, RunRecord};
+use crate::stats::{self, BootstrapCi, BOOTSTRAP_REPS, BOOTSTRAP_SEED};
+
+mod analysis;
+mod csv;
+mod figures;
+mod html;
+mod markdown;
+mod verdict;
+
+pub use analysis::{aggregate, analyse, analyse_task};
+pub use csv::{csv_text, CSV_HEADER};
+pub use markdown::seed_table;
+pub use verdict::recommend;
+
+use csv::*;
+use figures::*;
+use html::*;
+use markdown::*;
+use verdict::*;
+
+/// What the report says about its own scale.
+#[derive(Clone, Debug, Default)]
+pub struct ReportOptions {
+    pub title: String,
+    /// One paragraph on the budget (steps, image size, encoder, machine) of the runs.
+    pub scale_note: String,
+}
+
+/// What a task's scores are divided by before methods are compared.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaselineSource {
+    /// The mean asymptotic performance of the task's state-SAC (teacher) runs.
+    Teacher,
+    /// 100% success or DMC return 1000 (no teacher runs, or a teacher that scored ≤ 0).
+    TaskMaximum,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Baseline {
+    pub source: BaselineSource,
+    /// In the task's unit.
+    pub value: f64,
+}
+
+impl Baseline {
+    fn phrase(&self) -> &'static str {
+        match self.source {
+            BaselineSource::Teacher => "the teacher's final performance",
+            BaselineSource::TaskMaximum => "the task's maximum",
+        }
+    }
+}
+
+/// One seed of one method on one task.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    /// Asymptotic performance in the task's unit.
+    pub asymptotic: f64,
+    /// Success rate or return / 1000.
+    pub normalised: f64,
+    /// `asymptotic / baseline`.
+    pub of_baseline: f64,
+    /// Env steps and wall-clock of the whole run, S2V counting stage 1 + 2.
+    pub env_steps: u64,
+    pub wall_s: f64,
+    /// First evaluation at ≥ 90% of the baseline (counted as above); `None` if never.
+    pub reach_env_steps: Option<u64>,
+    pub reach_wall_s: Option<f64>,
+    /// Seconds per phase summing to `wall_s` (S2V: `stage 1` is the teacher's whole run;
+    /// `other` is wall-clock no phase timer accounted for).
+    pub phases: BTreeMap<String, f64>,
+    /// True when no evaluation point fell in the last 3% of env steps (the last was used).
+    pub window_fallback: bool,
+}
+
+/// Per-method results of one task.
+#[derive(Clone, Debug, Serialize)]
+pub struct MethodResult {
+    pub method: Method,
+    pub seeds: usize,
+    /// Asymptotic performance across seeds, in the task's unit.
+    pub asymptotic: Interval,
+    /// Normalised (success rate or return / 1000).
+    pub normalised: Interval,
+    /// Asymptotic performance as a fraction of the task's baseline.
+    pub of_baseline: Interval,
+    /// Mean env steps and wall-clock, counting stage 1 for S2V.
+    pub env_steps: f64,
+    pub wall_s: f64,
+    /// Seeds that reached 90% of the baseline, and the times of those that did.
+    pub reached: usize,
+    pub reach_env_steps: Option<Interval>,
+    pub reach_wall_s: Option<Interval>,
+    /// Mean seconds per phase (see `SeedResult::phases`).
+    pub phases: BTreeMap<String, f64>,
+    /// True when some seed's asymptotic window held no evaluation point.
+    pub window_fallback: bool,
+    /// S2V learnt from the task's scripted solution (stage 1 costs zero).
+    pub scripted_teacher: bool,
+    pub per_seed: Vec<SeedResult>,
+}
+
+/// The recommendation for one task, as data (for tests and `summary.json`) and as a sentence.
+#[derive(Clone, Debug, Serialize)]
+pub struct Verdict {
+    /// The method whose final performance is higher with non-overlapping 95% CIs.
+    pub final_winner: Option<Method>,
+    /// The method that reaches the common threshold sooner in wall-clock, significantly (or
+    /// that reaches it in every seed while the other never does).
+    pub faster: Option<Method>,
+    /// The method ahead when AAC is read at S2V's wall-clock (stage 1 + 2), with separated
+    /// 95% CIs: what a user with S2V's compute budget gets from each.
+    pub at_equal_wall_clock: Option<Method>,
+    pub text: String,
+}
+
+/// Both methods at the same wall-clock: S2V when it finished (stage 1 + 2) against AAC at that
+/// moment of its own run, the comparison a user with a fixed compute budget cares about.
+#[derive(Clone, Debug, Serialize)]
+pub struct EqualWallClock {
+    /// S2V's mean total wall-clock (stage 1 + 2), seconds.
+    pub wall_s: f64,
+    /// S2V's final performance as a fraction of the baseline.
+    pub s2v: Interval,
+    /// AAC's performance at the S2V run's wall-clock, seed by seed (its evaluation curve
+    /// interpolated in wall-clock; its final value where it ran shorter), as a fraction of the
+    /// baseline.
+    pub aac: Interval,
+    /// AAC seeds that finished before their S2V seed did (their final value is used).
+    pub aac_shorter: usize,
+    pub per_seed: Vec<EqualWallSeed>,
+}
+
+/// One AAC seed at the wall-clock of the S2V run with the same seed.
+#[derive(Clone, Debug, Serialize)]
+pub struct EqualWallSeed {
+    pub seed: u64,
+    /// The S2V run's total wall-clock (stage 1 + 2), or S2V's mean without a run of this seed.
+    pub wall_s: f64,
+    /// That S2V run's final performance as a fraction of the baseline.
+    pub s2v: Option<f64>,
+    /// AAC's performance at `wall_s`, as a fraction of the baseline.
+    pub aac: f64,
+    pub aac_shorter: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TaskResult {
+    pub task: String,
+    pub benchmark: String,
+    pub unit: String,
+    /// The task's maximum score: 100 (success, in percent) or DMC return 1000.
+    pub maximum: f64,
+    pub difficulty: Difficulty,
+    pub baseline: Baseline,
+    /// 90% of the baseline, in the task's unit.
+    pub threshold: f64,
+    pub methods: Vec<MethodResult>,
+    /// `None` unless the task has both S2V and AAC runs.
+    pub equal_wall_clock: Option<EqualWallClock>,
+    pub verdict: Verdict,
+}
+
+impl TaskResult {
+    pub fn method(&self, m: Method) -> Option<&MethodResult> {
+        self.methods.iter().find(|r| r.method == m)
+    }
+}
+
+/// rliable-style aggregates of one method over the tasks both S2V and AAC were run on.
+#[derive(Clone, Debug, Serialize)]
+pub struct MethodAggregate {
+    pub method: Method,
+    pub runs: usize,
+    /// Over normalised scores (success rate or return / 1000), runs of all tasks pooled.
+    pub mean: Option<BootstrapCi>,
+    pub iqm: Option<BootstrapCi>,
+    /// Fraction of runs with normalised score > τ, at `Aggregates::taus`.
+    pub profile: Option<Vec<BootstrapCi>>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Aggregates {
+    /// Tasks with both S2V and AAC runs: the only ones aggregated.
+    pub tasks: Vec<String>,
+    pub methods: Vec<MethodAggregate>,
+    /// P(S2V > AAC): per task over all seed pairs, averaged over tasks.
+    pub p_s2v_over_aac: Option<BootstrapCi>,
+    pub taus: Vec<f64>,
+    pub bootstrap_reps: usize,
+    pub bootstrap_seed: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ReportSummary {
+    pub out_dir: PathBuf,
+    pub tasks: Vec<TaskResult>,
+    pub aggregates: Aggregates,
+    pub runs: usize,
+}
+
+fn benchmark_of(task: &str) -> String {
+    match task.split('/').next().unwrap_or("") {
+        "dmc" => "DMControl".into(),
+        "adroit" => "Adroit".into(),
+        "maniskill" => "ManiSkill".into(),
+        other => other.to_string(),
+    }
+}
+
+fn slug(task: &str) -> String {
+    task.replace(['/', ' '], "_")
+}
+
+/// The paper's cross-benchmark scale: 100 (success, in percent) or DMC return 1000.
+fn task_maximum(reports_success: bool) -> f64 {
+    if reports_success {
+        100.0
+    } else {
+        1000.0
+    }
+}
+
+fn short_name(m: Method) -> &'static str {
+    match m {
+        Method::Dagger => "S2V",
+        Method::Aac => "AAC",
+        Method::Sac | Method::Ppo => "teacher",
+    }
+}
+
+/// A run's curve as S2V counts it: stage-2 points shifted by the teacher's cost.
+fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
+    match (r.method, r.teacher_cost) {
+        (Method::Dagger, Some((steps, wall))) => offset_curve(&r.curve, steps, wall),
+        _ => r.curve.clone(),
+    }
+}
+
+fn counted_total(r: &RunRecord) -> (u64, f64) {
+    match (r.method, r.teacher_cost) {
+        (Method::Dagger, Some((s, w))) => (r.total_env_steps + s, r.wall_s + w),
+        _ => (r.total_env_steps, r.wall_s),
+    }
+}
+
+/// Stage 1 (for S2V), the run's phase timers, and the wall-clock they leave unaccounted.
+fn counted_phases(r: &RunRecord) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    if let (Method::Dagger, Some((_, w))) = (r.method, r.teacher_cost) {
+        out.insert(STAGE1.to_string(), w);
+    }
+    let mut timed = 0.0;
+    for (k, v) in &r.phases {
+        out.insert(k.clone(), *v);
+        timed += v;
+    }
+    out.insert(OTHER.to_string(), (r.wall_s - timed).max(0.0));
+    out
+}
+
+const STAGE1: &str = "stage 1 (teacher)";
+const OTHER: &str = "other";
+
+fn mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        0.0
+    } else {
+        xs.iter().sum::<f64>() / xs.len() as f64
+    }
+}
+
+/// Writes the report for the runs under `root` into `out` and returns what it found.
+pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
+    let runs = find_runs(root)?;
+    anyhow::ensure!(
+        !runs.is_empty(),
+        "no run directories (meta.json + metrics.jsonl) under {}",
+        root.display()
+    );
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let (tasks, aggregates) = analyse(&runs);
+    for t in &tasks {
+        let mut by_method: BTreeMap<Method, Vec<&RunRecord>> = BTreeMap::new();
+        for r in runs.iter().filter(|r| r.task == t.task) {
+            by_method.entry(r.method).or_default().push(r);
+        }
+        curve_figures(out, t, &by_method)?;
+    }
+    overview_figure(out, &tasks)?;
+    breakdown_figure(out, &tasks)?;
+    profile_figure(out, &aggregates)?;
+    aggregates_figure(out, &aggregates)?;
+    write_csv_rows(&out.join("runs.csv"), &runs, &tasks)?;
+    let summary = ReportSummary {
+        out_dir: out.to_path_buf(),
+        tasks,
+        aggregates,
+        runs: runs.len(),
+    };
+    let markdown = markdown(&summary, opts);
+    write_atomic(&out.join("report.md"), markdown.as_bytes())?;
+    write_atomic(
+        &out.join("index.html"),
+        html(&summary, opts, out).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok(summary)
+}
+
+/// The tidy export alone: one row per (task, method, seed, evaluation point) of the runs under
+/// `root`, written to `path`. Returns the number of data rows.
+pub fn write_csv(root: &Path, path: &Path) -> Result<usize> {
+    let runs = find_runs(root)?;
+    anyhow::ensure!(
+        !runs.is_empty(),
+        "no run directories (meta.json + metrics.jsonl) under {}",
+        root.display()
+    );
+    let (tasks, _) = analyse(&runs);
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    write_csv_rows(path, &runs, &tasks)
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("part");
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+}
+

@@ -1,0 +1,201 @@
+//! The recommendation: which method, if any, the seeds let the report name.
+
+use super::*;
+
+/// `Some(true)` if `a`'s 95% CI lies wholly above `b`'s, `Some(false)` if wholly below, `None`
+/// when they overlap or either has no CI (one seed).
+pub(super) fn separated(a: &Interval, b: &Interval) -> Option<bool> {
+    let (Some(alo), Some(ahi), Some(blo), Some(bhi)) = (a.lo, a.hi, b.lo, b.hi) else {
+        return None;
+    };
+    if alo > bhi {
+        Some(true)
+    } else if ahi < blo {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// The method whose CI lies wholly above the other's, S2V's interval first.
+pub(super) fn ahead(s2v: &Interval, aac: &Interval) -> Option<Method> {
+    separated(s2v, aac).map(|s2v_above| {
+        if s2v_above {
+            Method::Dagger
+        } else {
+            Method::Aac
+        }
+    })
+}
+
+pub(super) fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
+    let one = |n: usize| if n == 1 { "seed" } else { "seeds" };
+    if s.seeds == a.seeds {
+        format!("{} {}", s.seeds, one(s.seeds))
+    } else {
+        format!("{} (S2V) and {} (AAC) seeds", s.seeds, a.seeds)
+    }
+}
+
+pub(super) fn pct(i: &Interval) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * i.mean,
+            100.0 * lo,
+            100.0 * hi
+        ),
+        _ => format!("{:.0}% (n={}, no CI)", 100.0 * i.mean, i.n),
+    }
+}
+
+pub(super) fn secs(i: &Interval) -> String {
+    match (i.lo, i.hi) {
+        (Some(lo), Some(hi)) => format!("{:.0} s [{lo:.0}, {hi:.0}]", i.mean),
+        _ => format!("{:.0} s (n={}, no CI)", i.mean, i.n),
+    }
+}
+
+/// The decision rules (module doc) applied to one task's S2V and AAC results.
+pub fn recommend(
+    baseline: &Baseline,
+    s2v: Option<&MethodResult>,
+    aac: Option<&MethodResult>,
+    equal_wall: Option<&EqualWallClock>,
+) -> Verdict {
+    let (Some(s), Some(a)) = (s2v, aac) else {
+        return Verdict {
+            final_winner: None,
+            faster: None,
+            at_equal_wall_clock: None,
+            text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
+        };
+    };
+    if s.seeds == 0 || a.seeds == 0 {
+        return Verdict {
+            final_winner: None,
+            faster: None,
+            at_equal_wall_clock: None,
+            text: format!(
+                "not enough runs: {} S2V and {} AAC seeds have an evaluation point",
+                s.seeds, a.seeds
+            ),
+        };
+    }
+    let seeds = seeds_phrase(s, a);
+    let of = baseline.phrase();
+    let final_winner = ahead(&s.of_baseline, &a.of_baseline);
+    let final_nums = format!(
+        "S2V {} vs AAC {} of {of}",
+        pct(&s.of_baseline),
+        pct(&a.of_baseline)
+    );
+    let final_text = match final_winner {
+        Some(m) => format!(
+            "higher final performance ({final_nums}; 95% CIs separate at {seeds})",
+            final_nums = if m == Method::Dagger {
+                final_nums.clone()
+            } else {
+                format!(
+                    "AAC {} vs S2V {} of {of}",
+                    pct(&a.of_baseline),
+                    pct(&s.of_baseline)
+                )
+            }
+        ),
+        None => format!("no significant difference in final performance at {seeds} ({final_nums})"),
+    };
+
+    // Wall-clock to the common threshold.
+    let goal = format!("90% of {of}");
+    let all = |m: &MethodResult| m.seeds >= 2 && m.reached == m.seeds;
+    let none = |m: &MethodResult| m.seeds >= 2 && m.reached == 0;
+    let (faster, speed_text) = match (&s.reach_wall_s, &a.reach_wall_s) {
+        _ if s.reached == 0 && a.reached == 0 => {
+            (None, format!("neither method reaches {goal}"))
+        }
+        (Some(sw), Some(aw)) if s.reached == s.seeds && a.reached == a.seeds => {
+            match separated(aw, sw) {
+                Some(true) => (
+                    Some(Method::Dagger),
+                    format!("S2V reaches {goal} sooner: {} (stage 1 + 2) vs {} for AAC", secs(sw), secs(aw)),
+                ),
+                Some(false) => (
+                    Some(Method::Aac),
+                    format!("AAC reaches {goal} sooner: {} vs {} for S2V (stage 1 + 2)", secs(aw), secs(sw)),
+                ),
+                None => (
+                    None,
+                    format!(
+                        "no significant difference in wall-clock to {goal} at {seeds} (S2V {} with stage 1 + 2, AAC {})",
+                        secs(sw),
+                        secs(aw)
+                    ),
+                ),
+            }
+        }
+        (Some(sw), _) if all(s) && none(a) => (
+            Some(Method::Dagger),
+            format!(
+                "AAC never reaches {goal} (0/{} seeds) while S2V does in all {} ({} with stage 1 + 2)",
+                a.seeds,
+                s.seeds,
+                secs(sw)
+            ),
+        ),
+        (_, Some(aw)) if all(a) && none(s) => (
+            Some(Method::Aac),
+            format!(
+                "S2V never reaches {goal} (0/{} seeds) while AAC does in all {} ({})",
+                s.seeds,
+                a.seeds,
+                secs(aw)
+            ),
+        ),
+        _ => (
+            None,
+            format!(
+                "{goal} is reached by S2V in {}/{} seeds and by AAC in {}/{}: no wall-clock comparison at {seeds}",
+                s.reached, s.seeds, a.reached, a.seeds
+            ),
+        ),
+    };
+    let (at_equal_wall_clock, equal_text) = match equal_wall {
+        Some(e) => {
+            let winner = ahead(&e.s2v, &e.aac);
+            let verdict = match winner {
+                Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
+                Some(_) => "AAC ahead, 95% CIs separate".to_string(),
+                None => "no significant difference".to_string(),
+            };
+            let shorter = match e.aac_shorter {
+                0 => String::new(),
+                k => format!(
+                    "; AAC read at its final value in {k} seed(s) that ended sooner than S2V"
+                ),
+            };
+            (
+                winner,
+                format!(
+                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs AAC {} of {of} ({verdict}{shorter})",
+                    e.wall_s,
+                    pct(&e.s2v),
+                    pct(&e.aac)
+                ),
+            )
+        }
+        None => (None, "no equal-wall-clock reading".to_string()),
+    };
+    let head = match (final_winner, at_equal_wall_clock, faster) {
+        (Some(m), _, _) => format!("**{}**", m.label()),
+        (None, Some(m), _) => format!("**{} at equal wall-clock**", m.label()),
+        (None, None, Some(m)) => format!("**{} if wall-clock matters**", m.label()),
+        (None, None, None) => format!("**No significant difference at {seeds}**"),
+    };
+    Verdict {
+        final_winner,
+        faster,
+        at_equal_wall_clock,
+        text: format!("{head}: {final_text}; {equal_text}; {speed_text}."),
+    }
+}
