@@ -18,12 +18,24 @@
 //!   run-score distribution).
 //! * **Probability of improvement** P(X > Y): per task, the Mann-Whitney count over all pairs of
 //!   runs (1 if x > y, ½ if tied) divided by the number of pairs, then averaged over tasks.
+//!
+//! Intervals of one method on one task that must stay inside their range:
+//! * **Times** (wall-clock, env steps): [`bootstrap_mean_ci`], the percentile bootstrap of the
+//!   mean over seeds; every resampled mean lies between the smallest and largest seed, so the
+//!   interval cannot go below 0 (a Student-t interval of 293 s went to −681 s).
+//! * **Success rates**: [`success_rate_ci`], the hull of two 95% intervals, each inside
+//!   [0, 1]: the **Wilson score** interval ([`wilson`]) of the evaluation episodes pooled over
+//!   seeds (the binomial noise of a few episodes; 0/10 has the upper bound 27.8%, where a
+//!   Student-t interval over three seeds at 0% says [0, 0]), and the percentile bootstrap of
+//!   the mean over seeds (the spread between seeds, which pooled episodes alone would hide).
+//!   Wilson, not Clopper-Pearson: the exact interval is conservative (its 0/10 bound is
+//!   30.8%), Wilson's coverage is close to the nominal 95% even at 10 episodes.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-pub use crate::metrics::{mean_ci95, Interval};
+pub use crate::metrics::{mean_ci95, CiMethod, Interval};
 
 /// Bootstrap resamples used by the report (rliable's examples use 2000 to 50000).
 pub const BOOTSTRAP_REPS: usize = 10_000;
@@ -154,6 +166,76 @@ pub fn iqm_ci(tasks: &[Vec<f64>], reps: usize, seed: u64) -> Option<BootstrapCi>
 /// Mean of the pooled runs with its stratified-bootstrap CI.
 pub fn mean_ci(tasks: &[Vec<f64>], reps: usize, seed: u64) -> Option<BootstrapCi> {
     bootstrap_ci(tasks, pooled_mean, reps, seed)
+}
+
+/// The normal quantile of a two-sided 95% interval.
+pub const Z95: f64 = 1.959_963_984_540_054;
+
+/// The Wilson score 95% interval of `successes` out of `trials` (fractions in [0, 1]); `None`
+/// without trials. `successes` may be fractional (a mean rate times its trials).
+pub fn wilson(successes: f64, trials: f64) -> Option<(f64, f64)> {
+    if trials.is_nan() || trials <= 0.0 || !(0.0..=trials).contains(&successes) {
+        return None;
+    }
+    let (p, n, z2) = (successes / trials, trials, Z95 * Z95);
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z95 * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt() / (1.0 + z2 / n);
+    Some(((centre - half).max(0.0), (centre + half).min(1.0)))
+}
+
+/// The mean over seeds with its percentile bootstrap 95% interval (resampling the seeds,
+/// [`BOOTSTRAP_REPS`] times with [`BOOTSTRAP_SEED`]: the same data give the same interval).
+/// No interval with fewer than two seeds.
+pub fn bootstrap_mean_ci(samples: &[f64]) -> Interval {
+    let n = samples.len();
+    let mean = if n == 0 {
+        f64::NAN
+    } else {
+        samples.iter().sum::<f64>() / n as f64
+    };
+    let ci = (n >= 2)
+        .then(|| mean_ci(&[samples.to_vec()], BOOTSTRAP_REPS, BOOTSTRAP_SEED))
+        .flatten();
+    Interval {
+        mean,
+        lo: ci.map(|c| c.lo.min(mean)),
+        hi: ci.map(|c| c.hi.max(mean)),
+        n,
+        method: CiMethod::Bootstrap,
+    }
+}
+
+/// A success rate over seeds (see the module doc): `rates[i]` is seed i's rate in [0, 1],
+/// `episodes[i]` the evaluation episodes behind it where recorded. The Wilson part pools the
+/// episodes where every seed recorded them, and otherwise counts each seed as one trial (with
+/// two seeds or more; one seed without an episode count has no interval). The result is the
+/// hull of the Wilson and bootstrap intervals, inside [0, 1].
+pub fn success_rate_ci(rates: &[f64], episodes: &[Option<usize>]) -> Interval {
+    let n = rates.len();
+    let boot = bootstrap_mean_ci(rates);
+    let pooled: Option<Vec<usize>> = episodes.iter().copied().collect();
+    let wilson_ci = match pooled {
+        Some(e) if e.len() == n && n > 0 && e.iter().all(|&k| k > 0) => wilson(
+            rates.iter().zip(&e).map(|(r, &k)| r * k as f64).sum(),
+            e.iter().sum::<usize>() as f64,
+        ),
+        _ if n >= 2 => wilson(rates.iter().sum(), n as f64),
+        _ => None,
+    };
+    let (lo, hi) = match (wilson_ci, boot.lo.zip(boot.hi)) {
+        (Some((wl, wh)), Some((bl, bh))) => (Some(wl.min(bl)), Some(wh.max(bh))),
+        (Some((wl, wh)), None) => (Some(wl), Some(wh)),
+        (None, Some((bl, bh))) => (Some(bl), Some(bh)),
+        (None, None) => (None, None),
+    };
+    let inside = |x: f64| x.clamp(0.0, 1.0);
+    Interval {
+        mean: boot.mean,
+        lo: lo.map(|l| inside(l.min(boot.mean))),
+        hi: hi.map(|h| inside(h.max(boot.mean))),
+        n,
+        method: CiMethod::WilsonBootstrap,
+    }
 }
 
 /// `n` evenly spaced thresholds from `lo` to `hi` inclusive.
@@ -344,5 +426,76 @@ mod tests {
         assert_eq!((ci.estimate, ci.lo, ci.hi), (1.0, 1.0, 1.0));
         let ci = probability_of_improvement_ci(&x, &y, 1000, 9).unwrap();
         assert!(ci.lo < 0.3125 && 0.3125 < ci.hi, "{ci:?}");
+    }
+
+    #[test]
+    fn wilson_matches_hand_computed_bounds() {
+        // 0/10: the upper bound is z²/(n + z²) = 3.841459 / 13.841459 = 0.277533.
+        let (lo, hi) = wilson(0.0, 10.0).unwrap();
+        assert_eq!(lo, 0.0);
+        assert!((hi - 0.277_533).abs() < 1e-6, "{hi}");
+        // 5/10: centre 0.5, half = z·sqrt(0.025 + z²/400)/(1 + z²/10) = 0.2634 → [0.2366, 0.7634].
+        let (lo, hi) = wilson(5.0, 10.0).unwrap();
+        assert!(
+            (lo - 0.236_593).abs() < 1e-6 && (hi - 0.763_407).abs() < 1e-6,
+            "{lo} {hi}"
+        );
+        // 10/10 mirrors 0/10.
+        let (lo, hi) = wilson(10.0, 10.0).unwrap();
+        assert!(
+            (lo - 0.722_467).abs() < 1e-6 && (hi - 1.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson(0.0, 0.0), None);
+        assert_eq!(wilson(11.0, 10.0), None);
+    }
+
+    #[test]
+    fn success_rate_intervals_stay_inside_0_and_1() {
+        // Three seeds at 0% with 10 episodes each: 0/30 pooled, upper 3.8415/33.8415 = 0.1135;
+        // a Student-t interval says [0, 0].
+        let ci = success_rate_ci(&[0.0; 3], &[Some(10); 3]);
+        assert_eq!((ci.mean, ci.lo), (0.0, Some(0.0)));
+        assert!((ci.hi.unwrap() - 0.113_514).abs() < 1e-6, "{ci:?}");
+        assert_eq!(mean_ci95(&[0.0; 3]).hi, Some(0.0));
+        // One seed at 0/10 has its Wilson interval, the 27.8% of above.
+        let one = success_rate_ci(&[0.0], &[Some(10)]);
+        assert!((one.hi.unwrap() - 0.277_533).abs() < 1e-6, "{one:?}");
+        // The door teachers' spread (Student t: [-1.3, 74.6] in percent) stays inside [0, 1].
+        let rates = [0.0, 0.2, 0.9];
+        let t = mean_ci95(&rates);
+        assert!(t.lo.unwrap() < 0.0, "{t:?}");
+        let ci = success_rate_ci(&rates, &[Some(20); 3]);
+        let (lo, hi) = (ci.lo.unwrap(), ci.hi.unwrap());
+        assert!(
+            (0.0..=ci.mean).contains(&lo) && (ci.mean..=1.0).contains(&hi),
+            "{ci:?}"
+        );
+        // Seeds that differ widely: the bootstrap part (between seeds) is wider than 60
+        // pooled episodes' Wilson interval, and the hull keeps it.
+        let (wl, wh) = wilson(0.0 * 20.0 + 0.2 * 20.0 + 0.9 * 20.0, 60.0).unwrap();
+        assert!(lo < wl && hi > wh, "{ci:?} vs Wilson [{wl}, {wh}]");
+        // Without episode counts, seeds are the trials: 0 of 3 → upper 3.8415/6.8415 = 0.5615.
+        let ci = success_rate_ci(&[0.0; 3], &[None, Some(10), None]);
+        assert!((ci.hi.unwrap() - 0.561_497).abs() < 1e-6, "{ci:?}");
+        assert_eq!(success_rate_ci(&[0.5], &[None]).hi, None);
+        assert_eq!(ci.method, CiMethod::WilsonBootstrap);
+    }
+
+    #[test]
+    fn time_intervals_never_go_below_zero() {
+        // 20, 40, 900 s: Student t reaches far below 0; the bootstrap stays within the seeds.
+        let times = [20.0, 40.0, 900.0];
+        assert!(mean_ci95(&times).lo.unwrap() < 0.0);
+        let ci = bootstrap_mean_ci(&times);
+        let (lo, hi) = (ci.lo.unwrap(), ci.hi.unwrap());
+        assert!(
+            lo >= 20.0 && hi <= 900.0 && lo < ci.mean && ci.mean < hi,
+            "{ci:?}"
+        );
+        assert_eq!(ci.method, CiMethod::Bootstrap);
+        // Seeded: the same seeds give the same interval; one seed has none.
+        assert_eq!(bootstrap_mean_ci(&times), ci);
+        assert_eq!(bootstrap_mean_ci(&[5.0]).lo, None);
     }
 }

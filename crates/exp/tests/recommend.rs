@@ -1,28 +1,48 @@
 //! The recommendation's branches, the aggregates and the CSV on constructed runs.
 //!
-//! Every run below rises linearly: 21 evaluations at i/20 of 10 000 env steps and of its
-//! wall-clock, value `final × i/20`. Only the last point lies in the last 3% of steps, so a
-//! run's asymptotic performance is its `final`, and it first reaches a threshold `x` at the
-//! first i with `final × i/20 ≥ x`.
+//! Every run below has 21 evaluations at i/20 of 10 000 env steps and of its wall-clock. A
+//! converged run rises linearly over the first half and then holds: value
+//! `final × min(i, 10)/10`. Its asymptotic value (the last three points, as only the last lies
+//! in the last 3% of steps) is its `final`, it is not still rising, and it first reaches a
+//! threshold `x` at the first i with `final × i/10 ≥ x`. A rising run ([`rising`]) climbs to
+//! the end instead: `final × i/20`.
 
 use std::path::PathBuf;
 
 use s2v_exp::metrics::EvalPoint;
 use s2v_exp::report::{analyse, analyse_task, csv_text, BaselineSource, TaskResult, CSV_HEADER};
-use s2v_exp::runs::{Method, RunRecord};
+use s2v_exp::runs::{Method, RunRecord, RunStatus};
 
 const TASK: &str = "dmc/cartpole-swingup";
 const STEPS: u64 = 10_000;
 /// Every S2V run's teacher: 10 000 env steps, 200 s.
 const TEACHER: (u64, f64) = (10_000, 200.0);
 
-/// The one place a constructed run is built.
+/// The one place a constructed run is built: converged (see the module doc).
 fn run(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> RunRecord {
+    shaped(task, method, seed, wall, |i| {
+        final_value * i.min(10) as f64 / 10.0
+    })
+}
+
+/// A run still rising at its end: linear to `final_value` at its last evaluation.
+fn rising(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> RunRecord {
+    shaped(task, method, seed, wall, |i| final_value * i as f64 / 20.0)
+}
+
+fn shaped(
+    task: &str,
+    method: Method,
+    seed: u64,
+    wall: f64,
+    value: impl Fn(u64) -> f64,
+) -> RunRecord {
     let curve = (0..=20u64)
         .map(|i| EvalPoint {
             env_steps: STEPS * i / 20,
             wall_s: wall * i as f64 / 20.0,
-            value: final_value * i as f64 / 20.0,
+            value: value(i),
+            episodes: None,
         })
         .collect();
     RunRecord {
@@ -44,6 +64,7 @@ fn run(task: &str, method: Method, seed: u64, final_value: f64, wall: f64) -> Ru
         .collect(),
         teacher_cost: (method == Method::Dagger).then_some(TEACHER),
         scripted_teacher: false,
+        status: RunStatus::Finished,
     }
 }
 
@@ -74,10 +95,10 @@ fn s2v_wins_when_its_ci_lies_above() {
     let s = t.method(Method::Dagger).unwrap();
     // (780 + 790 + 800) / 3 / 800 = 0.9875 of the teacher.
     assert!((s.of_baseline.mean - 0.9875).abs() < 1e-12);
-    // Final 800 reaches 720 at i = 18: 200 s of teacher + 100 × 18/20 = 290 s.
+    // Final 800 reaches 720 at i = 9: 200 s of teacher + 100 × 9/20 = 245 s.
     let seed2 = s.per_seed.iter().find(|x| x.seed == 2).unwrap();
-    assert_eq!(seed2.reach_wall_s, Some(290.0));
-    assert_eq!(seed2.reach_env_steps, Some(10_000 + 9_000));
+    assert_eq!(seed2.reach_wall_s, Some(245.0));
+    assert_eq!(seed2.reach_env_steps, Some(10_000 + 4_500));
     assert_eq!(t.verdict.final_winner, Some(Method::Dagger));
     assert_eq!(t.verdict.faster, Some(Method::Dagger));
     let text = &t.verdict.text;
@@ -101,9 +122,10 @@ fn aac_wins_when_its_ci_lies_above() {
 
 #[test]
 fn overlapping_cis_are_no_significant_difference() {
-    // Finals 760/800/840 vs 750/800/850: CIs overlap. Times to 720: S2V 295, 290, 290 s
-    // (teacher included); AAC (300 s runs) 300, 270, 255 s: overlap too.
-    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
+    // Finals 760/800/840 vs 750/800/850: CIs overlap. Times to 720 (i = 10, 9, 9): S2V 250,
+    // 245, 245 s (teacher included); AAC (540 s runs) 270, 243, 243 s: the bootstrap
+    // intervals [245, 250] and [243, 270] overlap too.
+    let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 540.0);
     let s = t.method(Method::Dagger).unwrap();
     let a = t.method(Method::Aac).unwrap();
     let times = |m: &s2v_exp::report::MethodResult| {
@@ -112,8 +134,8 @@ fn overlapping_cis_are_no_significant_difference() {
             .map(|x| x.reach_wall_s.unwrap())
             .collect::<Vec<_>>()
     };
-    assert_eq!(times(s), vec![295.0, 290.0, 290.0]);
-    assert_eq!(times(a), vec![300.0, 270.0, 255.0]);
+    assert_eq!(times(s), vec![250.0, 245.0, 245.0]);
+    assert_eq!(times(a), vec![270.0, 243.0, 243.0]);
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, None);
     let text = &t.verdict.text;
@@ -126,7 +148,7 @@ fn overlapping_cis_are_no_significant_difference() {
 
 #[test]
 fn a_tie_in_final_performance_with_a_faster_s2v() {
-    // As above but AAC runs last 2000 s: it reaches 720 at 2000, 1800, 1700 s.
+    // As above but AAC runs last 2000 s: it reaches 720 at 1000, 900, 900 s.
     let (_, t) = task(
         &[760.0, 800.0, 840.0],
         100.0,
@@ -135,7 +157,7 @@ fn a_tie_in_final_performance_with_a_faster_s2v() {
     );
     assert_eq!(t.verdict.final_winner, None);
     assert_eq!(t.verdict.faster, Some(Method::Dagger));
-    // At S2V's 300 s, AAC is at 3/20 of its final: S2V is ahead there.
+    // At S2V's 300 s, AAC is at 3/10 of its final: S2V is ahead there.
     assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
     let text = &t.verdict.text;
     assert!(
@@ -146,7 +168,7 @@ fn a_tie_in_final_performance_with_a_faster_s2v() {
         text.contains("at S2V's wall-clock (300 s, stage 1 + 2) S2V 100% ["),
         "{text}"
     );
-    assert!(text.contains("vs AAC 15% ["), "{text}");
+    assert!(text.contains("vs AAC 30% ["), "{text}");
     assert!(text.contains("(S2V ahead, 95% CIs separate)"), "{text}");
     assert!(
         text.contains("no significant difference in final performance at 3 seeds"),
@@ -182,7 +204,7 @@ fn one_method_never_reaching_the_threshold() {
 fn aac_higher_in_the_end_but_behind_at_s2vs_wall_clock() {
     // S2V 600/620/640 (75-80% of the teacher, never 90%) in 300 s; AAC rises over 2000 s to
     // 750/800/850: final CIs [569.8, 669.7] vs [675.8, 924.2] separate for AAC, but at 300 s
-    // AAC is at 3/20 of that (112.5-127.5), far below S2V.
+    // AAC is at 3/10 of that (225-255), far below S2V.
     let (_, t) = task(
         &[600.0, 620.0, 640.0],
         100.0,
@@ -193,7 +215,7 @@ fn aac_higher_in_the_end_but_behind_at_s2vs_wall_clock() {
     assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
     let text = &t.verdict.text;
     assert!(text.starts_with("**Visual RL (AAC)**:"), "{text}");
-    assert!(text.contains("S2V 78% [71, 84] vs AAC 15% ["), "{text}");
+    assert!(text.contains("S2V 78% [71, 84] vs AAC 30% ["), "{text}");
     assert!(text.contains("(S2V ahead, 95% CIs separate)"), "{text}");
     // Equal finals and equal run lengths: no side at equal wall-clock either.
     let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
@@ -315,8 +337,8 @@ fn runs_without_evaluations_are_not_a_tie() {
 
 #[test]
 fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
-    // S2V finishes at 200 + 100 = 300 s. AAC runs 2000 s rising to 750/800/850: at 300 s it
-    // is at 3/20 of its final by linear interpolation (0.15 × 750 = 112.5, 120, 127.5).
+    // S2V finishes at 200 + 100 = 300 s. AAC runs 2000 s rising to 750/800/850 by 1000 s: at
+    // 300 s it is at 3/10 of its final (0.3 × 750 = 225, 240, 255).
     let (_, t) = task(
         &[760.0, 800.0, 840.0],
         100.0,
@@ -326,10 +348,10 @@ fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
     let e = t.equal_wall_clock.as_ref().expect("both methods ran");
     assert!((e.wall_s - 300.0).abs() < 1e-9, "{}", e.wall_s);
     let got: Vec<f64> = e.per_seed.iter().map(|s| s.aac * 800.0).collect();
-    for (g, want) in got.iter().zip([112.5, 120.0, 127.5]) {
+    for (g, want) in got.iter().zip([225.0, 240.0, 255.0]) {
         assert!((g - want).abs() < 1e-9, "{got:?}");
     }
-    assert!((e.aac.mean - 120.0 / 800.0).abs() < 1e-12);
+    assert!((e.aac.mean - 240.0 / 800.0).abs() < 1e-12);
     assert!(
         (e.s2v.mean - 1.0).abs() < 1e-12,
         "S2V at 800/800 of its teacher"
@@ -339,7 +361,7 @@ fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
     // and prints AAC at that wall-clock in the task's unit and as a share of the teacher.
     let table = s2v_exp::report::seed_table(&t);
     assert!(
-        table.contains("| 0 | 790.0 | 760.0 | 96% | 300 s | 112.5 (14%) | 750.0 | 2000 s |"),
+        table.contains("| 0 | 790.0 | 760.0 | 96% | 300 s | 225.0 (28%) | 750.0 | 2000 s |"),
         "{table}"
     );
     assert!(table.contains("| 2 | 810.0 | 840.0 | 104% |"), "{table}");
@@ -351,9 +373,102 @@ fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
             .starts_with("| mean [95% CI] | 800.0 ["),
         "{table}"
     );
-    // An AAC shorter than S2V is read at its final value and counted.
+    // An AAC shorter than S2V is read at its final value, counted and marked.
     let (_, short) = task(&[800.0, 800.0], 100.0, &[400.0, 500.0], 50.0);
-    let e = short.equal_wall_clock.unwrap();
+    let e = short.equal_wall_clock.as_ref().unwrap();
     assert_eq!(e.aac_shorter, 2);
     assert!((e.aac.mean - 450.0 / 800.0).abs() < 1e-12);
+    let table = s2v_exp::report::seed_table(&short);
+    assert!(
+        table.contains("| 0 | 790.0 | 800.0 | 101% | 300 s | 400.0 (50%) ‡ |"),
+        "{table}"
+    );
+}
+
+#[test]
+fn no_equal_wall_clock_verdict_where_aac_ran_shorter_than_s2v() {
+    // S2V 780/800/820 in 200 + 100 = 300 s; AAC 300/320/340 in 250 s, 290 s and (seed 2) 400 s.
+    // Read at its final value, AAC is far behind, which the old report called "S2V ahead at
+    // equal wall-clock"; but seeds 0 and 1 never ran to S2V's 300 s.
+    let mut runs = Vec::new();
+    for (seed, v) in [790.0, 800.0, 810.0].iter().enumerate() {
+        runs.push(run(TASK, Method::Sac, seed as u64, *v, 200.0));
+    }
+    for (seed, (s, (a, w))) in [780.0, 800.0, 820.0]
+        .iter()
+        .zip([(300.0, 250.0), (320.0, 290.0), (340.0, 400.0)])
+        .enumerate()
+    {
+        runs.push(run(TASK, Method::Dagger, seed as u64, *s, 100.0));
+        runs.push(run(TASK, Method::Aac, seed as u64, a, w));
+    }
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    let e = t.equal_wall_clock.as_ref().unwrap();
+    assert_eq!(e.aac_shorter, 2);
+    assert_eq!(t.verdict.at_equal_wall_clock, None);
+    let why = t.verdict.equal_wall_clock_refused.as_deref().unwrap();
+    assert!(
+        why.contains("AAC seed 0 ran 250 s, less than its S2V seed (300 s, stage 1 + 2)"),
+        "{why}"
+    );
+    assert!(why.contains("AAC seed 1 ran 290 s"), "{why}");
+    assert!(!why.contains("seed 2"), "{why}");
+    let text = &t.verdict.text;
+    assert!(
+        text.contains("no verdict at equal wall-clock: AAC seed 0 ran 250 s"),
+        "{text}"
+    );
+    assert!(!text.contains("S2V ahead, 95% CIs separate"), "{text}");
+    // Final performance does not depend on equal time: S2V still wins there.
+    assert_eq!(t.verdict.final_winner, Some(Method::Dagger));
+    // With every AAC seed run at least as long, the same finals give the verdict.
+    let (_, long) = task(&[780.0, 800.0, 820.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
+    assert_eq!(long.verdict.at_equal_wall_clock, Some(Method::Dagger));
+    assert_eq!(long.verdict.equal_wall_clock_refused, None);
+}
+
+#[test]
+fn a_method_still_rising_gets_no_final_performance_ranking() {
+    // S2V converged at 780/790/800; AAC climbs to 300/320/340 at its last evaluation. The CIs
+    // separate (the old verdict: "S2V, higher final performance"), but AAC's last window
+    // (0.95 × final) is 0.125 × final above the stretch before it: still rising.
+    let mut runs = Vec::new();
+    for (seed, v) in [790.0, 800.0, 810.0].iter().enumerate() {
+        runs.push(run(TASK, Method::Sac, seed as u64, *v, 200.0));
+    }
+    for (seed, (s, a)) in [780.0, 790.0, 800.0]
+        .iter()
+        .zip([300.0, 320.0, 340.0])
+        .enumerate()
+    {
+        runs.push(run(TASK, Method::Dagger, seed as u64, *s, 100.0));
+        runs.push(rising(TASK, Method::Aac, seed as u64, a, 300.0));
+    }
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    let a = t.method(Method::Aac).unwrap();
+    assert!(a.still_rising);
+    assert_eq!(a.rising_seeds, vec![0, 1, 2]);
+    // The asymptote is the mean of the last three points: 0.95 × (300, 320, 340).
+    assert!(
+        (a.asymptotic.mean - 0.95 * 320.0).abs() < 1e-9,
+        "{:?}",
+        a.asymptotic
+    );
+    assert!(!t.method(Method::Dagger).unwrap().still_rising);
+    assert_eq!(t.verdict.final_winner, None);
+    assert_eq!(t.verdict.still_rising, vec![Method::Aac]);
+    let text = &t.verdict.text;
+    assert!(!text.contains("higher final performance"), "{text}");
+    assert!(
+        text.contains("no final-performance ranking: AAC is still rising at its budget's end"),
+        "{text}"
+    );
+    // At S2V's 300 s AAC has run its whole 300 s: S2V is ahead at equal wall-clock.
+    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
+    assert!(
+        text.starts_with("**S2V DAgger (stage 1 + 2) at equal wall-clock**"),
+        "{text}"
+    );
 }

@@ -6,21 +6,48 @@ pub(super) fn seed_result(r: &RunRecord, baseline: &Baseline) -> Option<SeedResu
     let a = asymptotic(&r.curve, r.total_env_steps, ASYMPTOTIC_WINDOW)?;
     let (env_steps, wall_s) = counted_total(r);
     let reach = time_to_fraction(&counted_curve(r), REACH_FRACTION, baseline.value);
+    let max = task_maximum(r.reports_success);
     Some(SeedResult {
         seed: r.seed,
         asymptotic: a.value,
-        normalised: a.value / task_maximum(r.reports_success),
+        normalised: a.value / max,
         of_baseline: a.value / baseline.value,
+        asymptote_points: a.points,
+        asymptote_from_env_steps: a.from_env_steps,
+        episodes: a.episodes,
+        rise: a.rise(),
+        range: a.range,
+        still_rising: a.still_rising(max),
         env_steps,
         wall_s,
         reach_env_steps: reach.map(|x| x.0),
         reach_wall_s: reach.map(|x| x.1),
         phases: counted_phases(r),
-        window_fallback: a.points_in_window == 0,
+        unfinished: !r.status.is_finished(),
     })
 }
 
-pub(super) fn method_result(method: Method, runs: &[&RunRecord], baseline: &Baseline) -> MethodResult {
+/// The interval of a method's per-seed values in the task's unit: Wilson + bootstrap for a
+/// success rate (percent), Student t for a return (see `stats`).
+pub(super) fn unit_interval(
+    reports_success: bool,
+    values: &[f64],
+    episodes: &[Option<usize>],
+) -> Interval {
+    if reports_success {
+        let rates: Vec<f64> = values.iter().map(|v| v / 100.0).collect();
+        stats::success_rate_ci(&rates, episodes).scaled(100.0)
+    } else {
+        mean_ci95(values)
+    }
+}
+
+pub(super) fn method_result(
+    method: Method,
+    runs: &[&RunRecord],
+    baseline: &Baseline,
+    reports_success: bool,
+) -> MethodResult {
     let per_seed: Vec<SeedResult> = runs
         .iter()
         .filter_map(|r| seed_result(r, baseline))
@@ -37,19 +64,32 @@ pub(super) fn method_result(method: Method, runs: &[&RunRecord], baseline: &Base
             *phases.entry(k.clone()).or_default() += v / per_seed.len() as f64;
         }
     }
+    let episodes: Vec<Option<usize>> = per_seed.iter().map(|s| s.episodes).collect();
+    let asym = unit_interval(reports_success, &col(|s| s.asymptotic), &episodes);
+    let max = task_maximum(reports_success);
+    let rises: Vec<f64> = per_seed.iter().filter_map(|s| s.rise).collect();
+    let rise = (!rises.is_empty()).then(|| mean(&rises));
+    let range = mean(&col(|s| s.range));
+    let seeds_where = |f: fn(&SeedResult) -> bool| -> Vec<u64> {
+        per_seed.iter().filter(|s| f(s)).map(|s| s.seed).collect()
+    };
     MethodResult {
         method,
         seeds: per_seed.len(),
-        asymptotic: mean_ci95(&col(|s| s.asymptotic)),
-        normalised: mean_ci95(&col(|s| s.normalised)),
-        of_baseline: mean_ci95(&col(|s| s.of_baseline)),
+        asymptotic: asym,
+        normalised: asym.scaled(1.0 / max),
+        of_baseline: asym.scaled(1.0 / baseline.value),
         env_steps: mean(&col(|s| s.env_steps as f64)),
         wall_s: mean(&col(|s| s.wall_s)),
         reached: reach_wall.len(),
-        reach_env_steps: (!reach_steps.is_empty()).then(|| mean_ci95(&reach_steps)),
-        reach_wall_s: (!reach_wall.is_empty()).then(|| mean_ci95(&reach_wall)),
+        reach_env_steps: (!reach_steps.is_empty()).then(|| stats::bootstrap_mean_ci(&reach_steps)),
+        reach_wall_s: (!reach_wall.is_empty()).then(|| stats::bootstrap_mean_ci(&reach_wall)),
         phases,
-        window_fallback: per_seed.iter().any(|s| s.window_fallback),
+        few_points_seeds: seeds_where(|s| s.asymptote_points < MIN_ASYMPTOTIC_POINTS),
+        rise,
+        still_rising: rise.is_some_and(|r| is_rising(r, range, max)),
+        rising_seeds: seeds_where(|s| s.still_rising),
+        unfinished_seeds: seeds_where(|s| s.unfinished),
         scripted_teacher: runs.iter().any(|r| r.scripted_teacher),
         per_seed,
     }
@@ -94,10 +134,12 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
     };
     let methods: Vec<MethodResult> = by_method
         .iter()
-        .map(|(m, rs)| method_result(*m, rs, &baseline))
+        .map(|(m, rs)| method_result(*m, rs, &baseline, reports_success))
         .collect();
-    let diff = teachers
+    // The paper's rule: does state RL (the teacher runs) converge within the budget?
+    let teacher_convergence: Vec<(u64, Convergence)> = teachers
         .iter()
+        .filter(|t| !t.curve.is_empty())
         .map(|t| {
             let scale = task_maximum(t.reports_success);
             let norm: Vec<EvalPoint> = t
@@ -108,17 +150,13 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
                     ..*p
                 })
                 .collect();
-            difficulty(&norm, t.total_env_steps, EASY_THRESHOLD_STEPS)
+            (t.seed, convergence(&norm, t.total_env_steps))
         })
-        .max_by_key(|d| match d {
-            Difficulty::Hard => 2,
-            Difficulty::Easy => 1,
-            Difficulty::Undetermined => 0,
-        })
-        .unwrap_or(Difficulty::Undetermined);
+        .collect();
+    let (diff, difficulty_reason) = difficulty(&teacher_convergence, EASY_THRESHOLD_STEPS);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
     let equal_wall_clock = match (find(Method::Dagger), by_method.get(&Method::Aac)) {
-        (Some(s), Some(aac)) if s.seeds > 0 => equal_wall_clock(s, aac, &baseline),
+        (Some(s), Some(aac)) if s.seeds > 0 => equal_wall_clock(s, aac, &baseline, reports_success),
         _ => None,
     };
     let verdict = recommend(
@@ -133,6 +171,8 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         unit,
         maximum: task_maximum(reports_success),
         difficulty: diff,
+        difficulty_reason,
+        teacher_convergence,
         baseline,
         threshold: REACH_FRACTION * baseline.value,
         methods,
@@ -148,6 +188,7 @@ pub(super) fn equal_wall_clock(
     s2v: &MethodResult,
     aac: &[&RunRecord],
     baseline: &Baseline,
+    reports_success: bool,
 ) -> Option<EqualWallClock> {
     let per_seed: Vec<EqualWallSeed> = aac
         .iter()
@@ -160,21 +201,35 @@ pub(super) fn equal_wall_clock(
                 wall_s,
                 s2v: own.map(|s| s.of_baseline),
                 aac: at / baseline.value,
+                aac_wall_s: r.wall_s,
                 aac_shorter: r.wall_s < wall_s,
+                episodes: episodes_at(&r.curve, wall_s),
             })
         })
         .collect();
     if per_seed.is_empty() {
         return None;
     }
-    let aac_values: Vec<f64> = per_seed.iter().map(|s| s.aac).collect();
+    let in_unit: Vec<f64> = per_seed.iter().map(|s| s.aac * baseline.value).collect();
+    let episodes: Vec<Option<usize>> = per_seed.iter().map(|s| s.episodes).collect();
     Some(EqualWallClock {
         wall_s: s2v.wall_s,
         s2v: s2v.of_baseline,
-        aac: mean_ci95(&aac_values),
+        aac: unit_interval(reports_success, &in_unit, &episodes).scaled(1.0 / baseline.value),
         aac_shorter: per_seed.iter().filter(|s| s.aac_shorter).count(),
         per_seed,
     })
+}
+
+/// The episodes of the evaluation a reading at `wall_s` rests on: the first at or after it
+/// (the last, past the curve's end).
+fn episodes_at(curve: &[EvalPoint], wall_s: f64) -> Option<usize> {
+    curve
+        .iter()
+        .filter(|p| p.wall_s >= wall_s)
+        .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s))
+        .or_else(|| curve.iter().max_by(|a, b| a.wall_s.total_cmp(&b.wall_s)))
+        .and_then(|p| p.episodes)
 }
 
 /// rliable's aggregates over the tasks with both S2V and AAC results.

@@ -67,7 +67,11 @@ pub fn csv_text(runs: &[RunRecord], tasks: &[TaskResult]) -> (String, usize) {
     (out, rows)
 }
 
-pub(super) fn write_csv_rows(path: &Path, runs: &[RunRecord], tasks: &[TaskResult]) -> Result<usize> {
+pub(super) fn write_csv_rows(
+    path: &Path,
+    runs: &[RunRecord],
+    tasks: &[TaskResult],
+) -> Result<usize> {
     let (text, rows) = csv_text(runs, tasks);
     write_atomic(path, text.as_bytes())?;
     Ok(rows)

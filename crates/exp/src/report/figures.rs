@@ -39,7 +39,11 @@ pub(super) const CURVE_AXES: [CurveAxis; 2] = [
 /// Mean and 95% CI per grid point over seeds. Every curve counts at every point: the caller's
 /// grid starts where all seeds have data, and past a curve's last point [`interpolate`] holds
 /// its final value.
-pub(super) fn banded(curves: &[Vec<EvalPoint>], grid: &[f64], key: fn(&EvalPoint) -> f64) -> (Line, Band) {
+pub(super) fn banded(
+    curves: &[Vec<EvalPoint>],
+    grid: &[f64],
+    key: fn(&EvalPoint) -> f64,
+) -> (Line, Band) {
     let mut line = Vec::new();
     let mut band = Vec::new();
     for &x in grid {
@@ -200,8 +204,9 @@ pub(super) fn overview_groups(tasks: &[TaskResult]) -> Vec<(String, Vec<&TaskRes
     groups
 }
 
-/// A bar of the overview: one task → mean over seeds with the Student-t CI (as in the
-/// tables); several tasks → pooled mean with the stratified-bootstrap CI.
+/// A bar of the overview: one task → mean over seeds with the CI of the tables (Student t for
+/// returns, Wilson + bootstrap for success rates); several tasks → pooled mean with the
+/// stratified-bootstrap CI.
 /// A method gets a bar only where it has results on every task of the group (a mean over a
 /// different set of tasks would not compare).
 pub(super) fn overview_bar(ts: &[&TaskResult], m: Method) -> Option<plots::Bar> {
@@ -225,7 +230,7 @@ pub(super) fn overview_bar(ts: &[&TaskResult], m: Method) -> Option<plots::Bar> 
     match scores.len() {
         0 => None,
         1 => {
-            let ci = mean_ci95(&scores[0]);
+            let ci = ts[0].method(m)?.normalised;
             Some((ci.mean, ci.lo.zip(ci.hi)))
         }
         _ => {
@@ -262,7 +267,8 @@ pub(super) fn overview_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
     plots::save(out, "overview", &Figure::Bars(chart))
 }
 
-pub(super) const PHASE_ORDER: [&str; 6] = [STAGE1, "collect", "render", "update", "eval", "checkpoint"];
+pub(super) const PHASE_ORDER: [&str; 6] =
+    [STAGE1, "collect", "render", "update", "eval", "checkpoint"];
 
 pub(super) fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
     let mut phases: Vec<String> = PHASE_ORDER.iter().map(|s| s.to_string()).collect();
@@ -395,6 +401,7 @@ mod tests {
             env_steps: (wall_s * 10.0) as u64,
             wall_s,
             value,
+            episodes: None,
         }
     }
 

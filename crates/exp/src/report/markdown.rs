@@ -4,7 +4,9 @@ use super::*;
 
 /// One task seed by seed, in Markdown: each student against its own teacher (the compare
 /// pairs them by seed) and each AAC seed at the wall-clock its S2V seed took, then the mean
-/// [95% Student-t CI] over seeds. This is the table `s2v demo` prints.
+/// [95% CI] over seeds. This is the table `s2v demo` prints. Marks: ↑ still rising at its
+/// budget's end, † fewer than 3 evaluation points, ‡ the AAC seed ran shorter than its S2V
+/// seed (the value is its final one), * unfinished.
 pub fn seed_table(t: &TaskResult) -> String {
     let teacher = t.method(Method::Sac).or(t.method(Method::Ppo));
     let student = t.method(Method::Dagger);
@@ -19,7 +21,9 @@ pub fn seed_table(t: &TaskResult) -> String {
     fn of(m: Option<&MethodResult>, seed: u64) -> Option<&SeedResult> {
         m.and_then(|m| m.per_seed.iter().find(|s| s.seed == seed))
     }
-    let num = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.1}"));
+    let num = |x: Option<&SeedResult>| {
+        x.map_or("—".into(), |s| format!("{:.1}{}", s.asymptotic, marks(s)))
+    };
     let share = |x: Option<f64>| x.map_or("—".into(), |x| format!("{:.0}%", 100.0 * x));
     let mut md = String::new();
     let _ = writeln!(md, "| Seed | Teacher | S2V student | Student of its teacher | S2V wall-clock (stage 1 + 2) | AAC at that wall-clock (of the teachers' mean) | AAC final | AAC wall-clock |");
@@ -39,16 +43,17 @@ pub fn seed_table(t: &TaskResult) -> String {
         let _ = writeln!(
             md,
             "| {seed} | {} | {} | {} | {} | {} | {} | {} |",
-            num(te.map(|s| s.asymptotic)),
-            num(st.map(|s| s.asymptotic)),
+            num(te),
+            num(st),
             share(ratio),
             st.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
             at_wall.map_or("—".into(), |a| format!(
-                "{:.1} ({:.0}%)",
+                "{:.1} ({:.0}%){}",
                 a.aac * t.baseline.value,
-                100.0 * a.aac
+                100.0 * a.aac,
+                if a.aac_shorter { " ‡" } else { "" }
             )),
-            num(ac.map(|s| s.asymptotic)),
+            num(ac),
             ac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
         );
     }
@@ -61,7 +66,8 @@ pub fn seed_table(t: &TaskResult) -> String {
         if ratios.is_empty() {
             "—".into()
         } else {
-            pct(&mean_ci95(&ratios))
+            // A ratio of non-negative scores: the bootstrap keeps its interval ≥ 0.
+            pct(&stats::bootstrap_mean_ci(&ratios))
         },
         student.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
         t.equal_wall_clock
@@ -73,9 +79,46 @@ pub fn seed_table(t: &TaskResult) -> String {
     md
 }
 
+/// The marks of one seed's final value (see [`seed_table`]).
+fn marks(s: &SeedResult) -> String {
+    let mut m = String::new();
+    if s.still_rising {
+        m.push('↑');
+    }
+    if s.asymptote_points < MIN_ASYMPTOTIC_POINTS {
+        m.push('†');
+    }
+    if s.unfinished {
+        m.push('*');
+    }
+    m
+}
+
+/// A method's final value [95% CI] with its marks: ↑ still rising (the seeds' mean), † some
+/// seed has fewer than 3 evaluation points, * some seed is unfinished.
 pub(super) fn cell(r: Option<&MethodResult>) -> String {
-    r.map(|r| r.asymptotic.format(2) + if r.window_fallback { "†" } else { "" })
-        .unwrap_or_else(|| "—".into())
+    r.map(|r| {
+        let mut m = r.asymptotic.format(2);
+        if r.still_rising {
+            m.push('↑');
+        }
+        if !r.few_points_seeds.is_empty() {
+            m.push('†');
+        }
+        if !r.unfinished_seeds.is_empty() {
+            m.push('*');
+        }
+        m
+    })
+    .unwrap_or_else(|| "—".into())
+}
+
+fn seed_list(seeds: &[u64]) -> String {
+    seeds
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 pub(super) fn of_cell(r: Option<&MethodResult>) -> String {
@@ -146,13 +189,53 @@ pub(super) fn figures(s: &ReportSummary) -> Vec<(String, String)> {
     out
 }
 
+/// The runs outside the tables, and the unfinished ones inside them.
+fn runs_notes(md: &mut String, s: &ReportSummary) {
+    let note = |r: &RunNote| {
+        format!(
+            "- {} {} seed {} ({}): {}",
+            r.task,
+            r.method.label(),
+            r.seed,
+            r.path.display(),
+            r.why
+        )
+    };
+    if !s.included_unfinished.is_empty() {
+        let _ = writeln!(md, "**Included although unfinished** (asked for; marked * in the tables): their final values are where they stopped, not where their budget ends.\n");
+        for r in &s.included_unfinished {
+            let _ = writeln!(md, "{}", note(r));
+        }
+        let _ = writeln!(md);
+    }
+    if !s.left_out.is_empty() {
+        let _ = writeln!(md, "**Left out** of every table and figure (unfinished runs are reported only when asked for):\n");
+        for r in &s.left_out {
+            let _ = writeln!(md, "{}", note(r));
+        }
+        let _ = writeln!(md);
+    }
+    if !s.set_aside.is_empty() {
+        let _ = writeln!(
+            md,
+            "Set aside by `compare` (earlier attempts, not read): {}.\n",
+            s.set_aside
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+}
+
 pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# {}\n", opts.title);
     if !opts.scale_note.is_empty() {
         let _ = writeln!(md, "{}\n", opts.scale_note);
     }
-    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance = mean of the evaluation points in the last 3% of env steps; mean over seeds [95% Student-t CI]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran).\n", s.runs, s.tasks.len());
+    let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance of a run = mean of its evaluation points in the last 3% of env steps, and at least of its last {MIN_ASYMPTOTIC_POINTS}; mean over seeds [95% CI: Student t for returns; for success rates the hull of the Wilson score interval of the pooled evaluation episodes and the seeds' percentile bootstrap, inside [0, 100]; for times the percentile bootstrap, never below 0]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran). A method is *still rising* (↑) where its seeds' final window averages more than {:.0}% of their curves' range (and {:.0}% of the task's maximum) above the stretch of env steps of the same length before it; no final-performance ranking is made for it.\n", s.runs, s.tasks.len(), 100.0 * crate::metrics::RISING_TOLERANCE, 100.0 * crate::metrics::RISING_FLOOR);
+    runs_notes(&mut md, s);
     let _ = writeln!(md, "## Final performance\n");
     let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State teacher (SAC or PPO) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
@@ -173,7 +256,41 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
         );
     }
-    let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. † = no evaluation point fell in the last 3% of steps; the last point was used. Tasks without teacher runs are normalised by the task's maximum (100% or return 1000).\n");
+    let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. ↑ = still rising at its budget's end; † = some seed has fewer than {MIN_ASYMPTOTIC_POINTS} evaluation points in all, and its final value averages only those; * = includes unfinished runs. Tasks without teacher runs are normalised by the task's maximum (100% or return 1000).\n");
+    for t in &s.tasks {
+        for m in &t.methods {
+            if !m.few_points_seeds.is_empty() {
+                let _ = writeln!(
+                    md,
+                    "- {} {}: seed(s) {} have fewer than {MIN_ASYMPTOTIC_POINTS} evaluation points; their final value is the mean of {}.",
+                    t.task,
+                    m.method.label(),
+                    seed_list(&m.few_points_seeds),
+                    m.per_seed
+                        .iter()
+                        .filter(|x| m.few_points_seeds.contains(&x.seed))
+                        .map(|x| format!("{} point(s) (seed {})", x.asymptote_points, x.seed))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
+    }
+
+    let _ = writeln!(
+        md,
+        "## Difficulty
+"
+    );
+    let _ = writeln!(md, "The paper's rule: a task is easy where state RL (the teacher runs) converges within the budget, i.e. learns (final normalised score ≥ {}) and is not still rising at its budget's end, by {} env steps at the latest; hard where some teacher run is still rising, never learns, or converges later; undetermined without teacher runs.\n", crate::metrics::LEARNED_SCORE, EASY_THRESHOLD_STEPS);
+    for t in &s.tasks {
+        let _ = writeln!(
+            md,
+            "- **{}**: {:?}: {}.",
+            t.task, t.difficulty, t.difficulty_reason
+        );
+    }
+    let _ = writeln!(md);
 
     let _ = writeln!(md, "## Wall-clock to a common threshold\n");
     let _ = writeln!(md, "The threshold is 90% of the teacher's final performance (of the task's maximum where no teacher ran), the same for both methods; S2V counts stage 1 + 2. Cells: seeds that reached it / seeds, then the mean time [95% CI] of those.\n");
@@ -193,13 +310,16 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
 
     if s.tasks.iter().any(|t| t.equal_wall_clock.is_some()) {
         let _ = writeln!(md, "\n## At equal wall-clock\n");
-        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against AAC's at the same wall-clock of its own run (its evaluation curve interpolated; its final value where it ran shorter, marked ‡). Fractions of the teacher's final performance [95% CI].\n");
+        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against AAC's at the same wall-clock of its own run (its evaluation curve interpolated). Where an AAC seed ran for less wall-clock than its S2V seed, its value is its final one (marked ‡) and no verdict at equal wall-clock is given. Fractions of the teacher's final performance [95% CI].\n");
         let _ = writeln!(md, "| Task | Wall-clock | S2V | AAC at that wall-clock |");
         let _ = writeln!(md, "|---|---|---|---|");
         for t in &s.tasks {
             if let Some(e) = &t.equal_wall_clock {
                 let mark = if e.aac_shorter > 0 {
-                    format!(" ‡ ({} seed(s) shorter)", e.aac_shorter)
+                    format!(
+                        " ‡ ({} seed(s) shorter: no verdict at equal wall-clock)",
+                        e.aac_shorter
+                    )
                 } else {
                     String::new()
                 };
@@ -215,7 +335,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         }
     }
     let _ = writeln!(md, "\n## Recommendation per task\n");
-    let _ = writeln!(md, "A method is named only where the 95% CIs separate.\n");
+    let _ = writeln!(md, "A method is named only where the 95% CIs separate, at two seeds or more; a final-performance ranking only where neither method is still rising; a verdict at equal wall-clock only where every AAC seed ran at least as long as its S2V seed.\n");
     for t in &s.tasks {
         let _ = writeln!(
             md,

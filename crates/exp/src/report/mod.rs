@@ -11,8 +11,18 @@
 //!   (stage 1 + 2), seed by seed.
 //! * The headline names the method ahead in final performance; failing that, the one ahead at
 //!   equal wall-clock; failing that, the one faster to the threshold ("if wall-clock matters").
-//! * A method is named better only when the two Student-t 95% CIs do not overlap; otherwise the
-//!   report says "no significant difference at n seeds".
+//! * A method is named better only when the two 95% CIs do not overlap (and each method has
+//!   at least two seeds); otherwise the report says "no significant difference at n seeds".
+//!   Returns have Student-t intervals, success rates Wilson + bootstrap ones and times bootstrap
+//!   ones, which stay inside their range (see [`crate::stats`]).
+//! * **Final means converged**: a "higher final performance" verdict is refused where either
+//!   method is still rising at its budget's end (see [`crate::metrics`]); the verdict says
+//!   which method is still rising instead of ranking final values.
+//! * **Equal wall-clock needs equal time**: the verdict "at equal wall-clock" is refused where
+//!   an AAC seed ran for less wall-clock than its S2V seed (stage 1 + 2); the verdict names the
+//!   seed and both times instead of reading AAC's final value as its value at S2V's time.
+//! * **Finished runs only**: unfinished runs are kept out unless asked for, and named (see
+//!   [`crate::runs`]); the report lists the runs left out and those included unfinished.
 //!
 //! Across tasks it adds rliable's aggregates (see [`crate::stats`]): the IQM and mean with
 //! stratified-bootstrap CIs, performance profiles and P(S2V > AAC).
@@ -25,12 +35,13 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 
 use crate::metrics::{
-    asymptotic, difficulty, interpolate, mean_ci95, offset_curve, time_to_fraction, Difficulty,
-    EvalPoint, Interval, ASYMPTOTIC_WINDOW, EASY_THRESHOLD_STEPS, REACH_FRACTION,
+    asymptotic, convergence, difficulty, interpolate, is_rising, mean_ci95, offset_curve,
+    time_to_fraction, Convergence, Difficulty, EvalPoint, Interval, ASYMPTOTIC_WINDOW,
+    EASY_THRESHOLD_STEPS, MIN_ASYMPTOTIC_POINTS, REACH_FRACTION,
 };
 use crate::paper::paper_result;
 use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, StackRow, PALETTE};
-use crate::runs::{find_runs, Method, RunRecord};
+use crate::runs::{load_runs, warn_left_out, LoadOptions, Method, RunRecord, RunSet, RunStatus};
 use crate::stats::{self, BootstrapCi, BOOTSTRAP_REPS, BOOTSTRAP_SEED};
 
 mod analysis;
@@ -104,8 +115,19 @@ pub struct SeedResult {
     /// Seconds per phase summing to `wall_s` (S2V: `stage 1` is the teacher's whole run;
     /// `other` is wall-clock no phase timer accounted for).
     pub phases: BTreeMap<String, f64>,
-    /// True when no evaluation point fell in the last 3% of env steps (the last was used).
-    pub window_fallback: bool,
+    /// Evaluation points the asymptotic value averages (fewer than 3 only where the run has
+    /// fewer), and the env steps (the run's own) of the first of them.
+    pub asymptote_points: usize,
+    pub asymptote_from_env_steps: u64,
+    /// Evaluation episodes behind the asymptotic value, where recorded.
+    pub episodes: Option<usize>,
+    /// The asymptotic window's mean minus the stretch before it, and the curve's range (task
+    /// unit); see `metrics`.
+    pub rise: Option<f64>,
+    pub range: f64,
+    pub still_rising: bool,
+    /// Reported although unfinished (at the user's request).
+    pub unfinished: bool,
 }
 
 /// Per-method results of one task.
@@ -128,8 +150,16 @@ pub struct MethodResult {
     pub reach_wall_s: Option<Interval>,
     /// Mean seconds per phase (see `SeedResult::phases`).
     pub phases: BTreeMap<String, f64>,
-    /// True when some seed's asymptotic window held no evaluation point.
-    pub window_fallback: bool,
+    /// Seeds whose asymptotic value averages fewer than 3 evaluation points (all they have).
+    pub few_points_seeds: Vec<u64>,
+    /// The seeds' mean rise over the stretch before their asymptotic window (task unit).
+    pub rise: Option<f64>,
+    /// Still rising at its budget's end: `rise` above the tolerance (see `metrics`).
+    pub still_rising: bool,
+    /// Seeds that are still rising on their own.
+    pub rising_seeds: Vec<u64>,
+    /// Seeds reported although unfinished.
+    pub unfinished_seeds: Vec<u64>,
     /// S2V learnt from the task's scripted solution (stage 1 costs zero).
     pub scripted_teacher: bool,
     pub per_seed: Vec<SeedResult>,
@@ -146,6 +176,11 @@ pub struct Verdict {
     /// The method ahead when AAC is read at S2V's wall-clock (stage 1 + 2), with separated
     /// 95% CIs: what a user with S2V's compute budget gets from each.
     pub at_equal_wall_clock: Option<Method>,
+    /// Methods still rising at their budget's end: no final-performance ranking.
+    pub still_rising: Vec<Method>,
+    /// Why no equal-wall-clock verdict is given, where one is refused (an AAC seed ran
+    /// shorter than its S2V seed).
+    pub equal_wall_clock_refused: Option<String>,
     pub text: String,
 }
 
@@ -176,7 +211,12 @@ pub struct EqualWallSeed {
     pub s2v: Option<f64>,
     /// AAC's performance at `wall_s`, as a fraction of the baseline.
     pub aac: f64,
+    /// The AAC run's own wall-clock.
+    pub aac_wall_s: f64,
+    /// It ended before `wall_s`: `aac` is its final value, not its value at S2V's time.
     pub aac_shorter: bool,
+    /// Episodes of the evaluation that reading rests on, where recorded.
+    pub episodes: Option<usize>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -187,6 +227,10 @@ pub struct TaskResult {
     /// The task's maximum score: 100 (success, in percent) or DMC return 1000.
     pub maximum: f64,
     pub difficulty: Difficulty,
+    /// Why, in words (which teacher seeds converged, are still rising or never learned).
+    pub difficulty_reason: String,
+    /// Each teacher seed's convergence, from which `difficulty` follows.
+    pub teacher_convergence: Vec<(u64, Convergence)>,
     pub baseline: Baseline,
     /// 90% of the baseline, in the task's unit.
     pub threshold: f64,
@@ -231,7 +275,36 @@ pub struct ReportSummary {
     pub out_dir: PathBuf,
     pub tasks: Vec<TaskResult>,
     pub aggregates: Aggregates,
+    /// Runs reported.
     pub runs: usize,
+    /// Runs reported although unfinished (`LoadOptions::include_unfinished`).
+    pub included_unfinished: Vec<RunNote>,
+    /// Runs kept out of every table: unfinished, or without an evaluation point.
+    pub left_out: Vec<RunNote>,
+    /// `compare`'s moved-aside earlier attempts (`<dir>.interrupted-<n>`), not read.
+    pub set_aside: Vec<PathBuf>,
+}
+
+/// A run the report names outside its tables, and why.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunNote {
+    pub path: PathBuf,
+    pub task: String,
+    pub method: Method,
+    pub seed: u64,
+    pub why: String,
+}
+
+impl RunNote {
+    fn of(r: &RunRecord, why: String) -> Self {
+        RunNote {
+            path: r.path.clone(),
+            task: r.task.clone(),
+            method: r.method,
+            seed: r.seed,
+            why,
+        }
+    }
 }
 
 fn benchmark_of(task: &str) -> String {
@@ -305,16 +378,48 @@ fn mean(xs: &[f64]) -> f64 {
     }
 }
 
-/// Writes the report for the runs under `root` into `out` and returns what it found.
+/// Writes the report for the finished runs under `root` into `out` and returns what it found
+/// ([`write_report_with`] with the default [`LoadOptions`]).
 pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
-    let runs = find_runs(root)?;
-    anyhow::ensure!(
-        !runs.is_empty(),
-        "no run directories (meta.json + metrics.jsonl) under {}",
-        root.display()
-    );
+    write_report_with(root, out, opts, &LoadOptions::default())
+}
+
+/// The runs under `root` that `load` selects; an error when none is left to report.
+fn reportable(root: &Path, load: &LoadOptions) -> Result<RunSet> {
+    let set = load_runs(root, load)?;
+    warn_left_out(&set);
+    if set.runs.is_empty() {
+        let unfinished = set
+            .left_out
+            .iter()
+            .filter(|r| !r.status.is_finished() && !r.curve.is_empty())
+            .count();
+        anyhow::ensure!(
+            unfinished == 0,
+            "no finished runs under {}: {unfinished} unfinished run(s) with evaluations were left \
+             out (see the warnings above); let them finish, or report them as unfinished \
+             (LoadOptions::include_unfinished)",
+            root.display()
+        );
+        anyhow::bail!(
+            "no run directories (meta.json + metrics.jsonl) with an evaluation under {}",
+            root.display()
+        );
+    }
+    Ok(set)
+}
+
+/// Writes the report for the runs under `root` that `load` selects into `out`.
+pub fn write_report_with(
+    root: &Path,
+    out: &Path,
+    opts: &ReportOptions,
+    load: &LoadOptions,
+) -> Result<ReportSummary> {
+    let set = reportable(root, load)?;
+    let runs = &set.runs;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let (tasks, aggregates) = analyse(&runs);
+    let (tasks, aggregates) = analyse(runs);
     for t in &tasks {
         let mut by_method: BTreeMap<Method, Vec<&RunRecord>> = BTreeMap::new();
         for r in runs.iter().filter(|r| r.task == t.task) {
@@ -326,12 +431,25 @@ pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<Rep
     breakdown_figure(out, &tasks)?;
     profile_figure(out, &aggregates)?;
     aggregates_figure(out, &aggregates)?;
-    write_csv_rows(&out.join("runs.csv"), &runs, &tasks)?;
+    write_csv_rows(&out.join("runs.csv"), runs, &tasks)?;
     let summary = ReportSummary {
         out_dir: out.to_path_buf(),
         tasks,
         aggregates,
         runs: runs.len(),
+        included_unfinished: set
+            .included_unfinished()
+            .map(|r| match &r.status {
+                RunStatus::Unfinished { why } => RunNote::of(r, why.clone()),
+                _ => RunNote::of(r, String::new()),
+            })
+            .collect(),
+        left_out: set
+            .left_out
+            .iter()
+            .map(|r| RunNote::of(r, crate::runs::left_out_reason(r)))
+            .collect(),
+        set_aside: set.set_aside.clone(),
     };
     let markdown = markdown(&summary, opts);
     write_atomic(&out.join("report.md"), markdown.as_bytes())?;
@@ -346,20 +464,20 @@ pub fn write_report(root: &Path, out: &Path, opts: &ReportOptions) -> Result<Rep
     Ok(summary)
 }
 
-/// The tidy export alone: one row per (task, method, seed, evaluation point) of the runs under
-/// `root`, written to `path`. Returns the number of data rows.
+/// The tidy export alone: one row per (task, method, seed, evaluation point) of the finished
+/// runs under `root`, written to `path`. Returns the number of data rows.
 pub fn write_csv(root: &Path, path: &Path) -> Result<usize> {
-    let runs = find_runs(root)?;
-    anyhow::ensure!(
-        !runs.is_empty(),
-        "no run directories (meta.json + metrics.jsonl) under {}",
-        root.display()
-    );
-    let (tasks, _) = analyse(&runs);
+    write_csv_with(root, path, &LoadOptions::default())
+}
+
+/// [`write_csv`] of the runs that `load` selects.
+pub fn write_csv_with(root: &Path, path: &Path, load: &LoadOptions) -> Result<usize> {
+    let set = reportable(root, load)?;
+    let (tasks, _) = analyse(&set.runs);
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    write_csv_rows(path, &runs, &tasks)
+    write_csv_rows(path, &set.runs, &tasks)
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -367,4 +485,3 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
 }
-

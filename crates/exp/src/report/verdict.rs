@@ -3,11 +3,15 @@
 use super::*;
 
 /// `Some(true)` if `a`'s 95% CI lies wholly above `b`'s, `Some(false)` if wholly below, `None`
-/// when they overlap or either has no CI (one seed).
+/// when they overlap, either has no CI, or either rests on one seed (a success rate's Wilson
+/// interval exists for one seed, but says nothing of how seeds differ).
 pub(super) fn separated(a: &Interval, b: &Interval) -> Option<bool> {
     let (Some(alo), Some(ahi), Some(blo), Some(bhi)) = (a.lo, a.hi, b.lo, b.hi) else {
         return None;
     };
+    if a.n < 2 || b.n < 2 {
+        return None;
+    }
     if alo > bhi {
         Some(true)
     } else if ahi < blo {
@@ -56,6 +60,59 @@ pub(super) fn secs(i: &Interval) -> String {
     }
 }
 
+/// The sentence on a method still rising at its budget's end (`metrics`' rule).
+fn rising_phrase(m: &MethodResult, unit_scale: f64, of: &str) -> String {
+    let seeds = if m.rising_seeds.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; seed(s) {} on their own",
+            m.rising_seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    format!(
+        "{} is still rising at its budget's end (its final evaluations average {:.0}% of {of}, \
+         {:.0} points above the stretch before them{seeds})",
+        short_name(m.method),
+        100.0 * m.of_baseline.mean,
+        100.0 * m.rise.unwrap_or(0.0) / unit_scale
+    )
+}
+
+/// Why an equal-wall-clock verdict is refused: the AAC seeds that ran for less wall-clock than
+/// their S2V seed, each with both times. `None` when every AAC seed ran at least as long.
+pub(super) fn shorter_aac(e: &EqualWallClock) -> Option<String> {
+    let short: Vec<String> = e
+        .per_seed
+        .iter()
+        .filter(|s| s.aac_shorter)
+        .map(|s| {
+            format!(
+                "AAC seed {} ran {:.0} s, less than {} ({:.0} s, stage 1 + 2)",
+                s.seed,
+                s.aac_wall_s,
+                if s.s2v.is_some() {
+                    "its S2V seed"
+                } else {
+                    "S2V's mean"
+                },
+                s.wall_s
+            )
+        })
+        .collect();
+    (!short.is_empty()).then(|| {
+        format!(
+            "no verdict at equal wall-clock: {}; its final value is not its value at S2V's \
+             wall-clock",
+            short.join("; ")
+        )
+    })
+}
+
 /// The decision rules (module doc) applied to one task's S2V and AAC results.
 pub fn recommend(
     baseline: &Baseline,
@@ -68,6 +125,8 @@ pub fn recommend(
             final_winner: None,
             faster: None,
             at_equal_wall_clock: None,
+            still_rising: vec![],
+            equal_wall_clock_refused: None,
             text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
         };
     };
@@ -76,6 +135,8 @@ pub fn recommend(
             final_winner: None,
             faster: None,
             at_equal_wall_clock: None,
+            still_rising: vec![],
+            equal_wall_clock_refused: None,
             text: format!(
                 "not enough runs: {} S2V and {} AAC seeds have an evaluation point",
                 s.seeds, a.seeds
@@ -84,13 +145,28 @@ pub fn recommend(
     }
     let seeds = seeds_phrase(s, a);
     let of = baseline.phrase();
-    let final_winner = ahead(&s.of_baseline, &a.of_baseline);
     let final_nums = format!(
         "S2V {} vs AAC {} of {of}",
         pct(&s.of_baseline),
         pct(&a.of_baseline)
     );
+    // A final-performance ranking needs both methods at their asymptote.
+    let rising: Vec<&MethodResult> = [s, a].into_iter().filter(|m| m.still_rising).collect();
+    let still_rising: Vec<Method> = rising.iter().map(|m| m.method).collect();
+    let final_winner = if rising.is_empty() {
+        ahead(&s.of_baseline, &a.of_baseline)
+    } else {
+        None
+    };
     let final_text = match final_winner {
+        _ if !rising.is_empty() => format!(
+            "no final-performance ranking: {} ({final_nums})",
+            rising
+                .iter()
+                .map(|m| rising_phrase(m, baseline.value, of))
+                .collect::<Vec<_>>()
+                .join(", and ")
+        ),
         Some(m) => format!(
             "higher final performance ({final_nums}; 95% CIs separate at {seeds})",
             final_nums = if m == Method::Dagger {
@@ -160,42 +236,55 @@ pub fn recommend(
             ),
         ),
     };
-    let (at_equal_wall_clock, equal_text) = match equal_wall {
-        Some(e) => {
+    let refused = equal_wall.and_then(shorter_aac);
+    let (at_equal_wall_clock, equal_text) = match (equal_wall, &refused) {
+        (Some(e), Some(why)) => (
+            None,
+            format!(
+                "{why} (S2V {} vs AAC {} of {of}, AAC's read at its end)",
+                pct(&e.s2v),
+                pct(&e.aac)
+            ),
+        ),
+        (Some(e), None) => {
             let winner = ahead(&e.s2v, &e.aac);
             let verdict = match winner {
                 Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
                 Some(_) => "AAC ahead, 95% CIs separate".to_string(),
                 None => "no significant difference".to_string(),
             };
-            let shorter = match e.aac_shorter {
-                0 => String::new(),
-                k => format!(
-                    "; AAC read at its final value in {k} seed(s) that ended sooner than S2V"
-                ),
-            };
             (
                 winner,
                 format!(
-                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs AAC {} of {of} ({verdict}{shorter})",
+                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs AAC {} of {of} ({verdict})",
                     e.wall_s,
                     pct(&e.s2v),
                     pct(&e.aac)
                 ),
             )
         }
-        None => (None, "no equal-wall-clock reading".to_string()),
+        (None, _) => (None, "no equal-wall-clock reading".to_string()),
     };
     let head = match (final_winner, at_equal_wall_clock, faster) {
         (Some(m), _, _) => format!("**{}**", m.label()),
         (None, Some(m), _) => format!("**{} at equal wall-clock**", m.label()),
         (None, None, Some(m)) => format!("**{} if wall-clock matters**", m.label()),
+        (None, None, None) if !still_rising.is_empty() => format!(
+            "**No verdict: {} still rising at the budget's end**",
+            still_rising
+                .iter()
+                .map(|m| short_name(*m))
+                .collect::<Vec<_>>()
+                .join(" and ")
+        ),
         (None, None, None) => format!("**No significant difference at {seeds}**"),
     };
     Verdict {
         final_winner,
         faster,
         at_equal_wall_clock,
+        still_rising,
+        equal_wall_clock_refused: refused,
         text: format!("{head}: {final_text}; {equal_text}; {speed_text}."),
     }
 }
