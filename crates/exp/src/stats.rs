@@ -206,10 +206,14 @@ pub fn bootstrap_mean_ci(samples: &[f64]) -> Interval {
 }
 
 /// A success rate over seeds (see the module doc): `rates[i]` is seed i's rate in [0, 1],
-/// `episodes[i]` the evaluation episodes behind it where recorded. The Wilson part pools the
-/// episodes where every seed recorded them, and otherwise counts each seed as one trial (with
-/// two seeds or more; one seed without an episode count has no interval). The result is the
-/// hull of the Wilson and bootstrap intervals, inside [0, 1].
+/// `episodes[i]` the evaluation episodes behind it where recorded (the trainers record them
+/// with every evaluation). The Wilson part pools the episodes where every seed recorded them.
+/// The result is the hull of the Wilson and bootstrap intervals, inside [0, 1]. Without
+/// episode counts there is no Wilson part, and where the seeds also all agree (the bootstrap
+/// collapses to one point) there is no interval: nothing then bounds the binomial noise, and
+/// [0, 0] would claim a certainty the data do not have. (Counting each seed as one trial was
+/// considered and left out: a seed's rate over many episodes is not one Bernoulli draw, and
+/// the interval it gives is far too wide.)
 pub fn success_rate_ci(rates: &[f64], episodes: &[Option<usize>]) -> Interval {
     let n = rates.len();
     let boot = bootstrap_mean_ci(rates);
@@ -219,14 +223,13 @@ pub fn success_rate_ci(rates: &[f64], episodes: &[Option<usize>]) -> Interval {
             rates.iter().zip(&e).map(|(r, &k)| r * k as f64).sum(),
             e.iter().sum::<usize>() as f64,
         ),
-        _ if n >= 2 => wilson(rates.iter().sum(), n as f64),
         _ => None,
     };
     let (lo, hi) = match (wilson_ci, boot.lo.zip(boot.hi)) {
         (Some((wl, wh)), Some((bl, bh))) => (Some(wl.min(bl)), Some(wh.max(bh))),
         (Some((wl, wh)), None) => (Some(wl), Some(wh)),
-        (None, Some((bl, bh))) => (Some(bl), Some(bh)),
-        (None, None) => (None, None),
+        (None, Some((bl, bh))) if bl < bh => (Some(bl), Some(bh)),
+        (None, _) => (None, None),
     };
     let inside = |x: f64| x.clamp(0.0, 1.0);
     Interval {
@@ -475,9 +478,16 @@ mod tests {
         // pooled episodes' Wilson interval, and the hull keeps it.
         let (wl, wh) = wilson(0.0 * 20.0 + 0.2 * 20.0 + 0.9 * 20.0, 60.0).unwrap();
         assert!(lo < wl && hi > wh, "{ci:?} vs Wilson [{wl}, {wh}]");
-        // Without episode counts, seeds are the trials: 0 of 3 → upper 3.8415/6.8415 = 0.5615.
+        // Without every episode count: the seeds' bootstrap alone, and no interval where it
+        // collapses (three seeds at 0% do not bound the rate at 0).
         let ci = success_rate_ci(&[0.0; 3], &[None, Some(10), None]);
-        assert!((ci.hi.unwrap() - 0.561_497).abs() < 1e-6, "{ci:?}");
+        assert_eq!((ci.mean, ci.lo, ci.hi), (0.0, None, None));
+        let ci = success_rate_ci(&[0.9, 0.91, 0.92], &[None; 3]);
+        let (lo, hi) = (ci.lo.unwrap(), ci.hi.unwrap());
+        assert!(
+            (0.9..0.91).contains(&lo) && (0.91..0.921).contains(&hi),
+            "{ci:?}"
+        );
         assert_eq!(success_rate_ci(&[0.5], &[None]).hi, None);
         assert_eq!(ci.method, CiMethod::WilsonBootstrap);
     }
