@@ -95,3 +95,66 @@ def test_bad_input_is_a_clear_error():
     envs.reset()
     with pytest.raises(ValueError):
         envs.step(np.zeros((3, 6)))
+
+
+def test_vector_step_names_the_shape_given_and_expected():
+    envs = s2v.make_vec("dmc/walker-run", 2, seed=0)
+    envs.reset()
+    # (3, 6) has as many numbers as (2, 9); it used to be reported as the latter.
+    with pytest.raises(ValueError, match=r"actions of shape \(3, 6\), expected \(2, 6\)"):
+        envs.step(np.zeros((3, 6)))
+    with pytest.raises(ValueError, match=r"actions of shape \(12,\), expected \(2, 6\)"):
+        envs.step(np.zeros(12))
+    envs.step(np.zeros((2, 6)))
+
+
+def test_an_env_used_from_another_thread_raises_runtime_error():
+    import threading
+
+    env = s2v.make("dmc/walker-run", seed=0)
+    env.reset(seed=0)
+    envs = s2v.make_vec("dmc/walker-run", 2, seed=0)
+    envs.reset()
+    caught: list[BaseException] = []
+
+    def use_elsewhere():
+        for call in (lambda: env.step(np.zeros(6)), lambda: envs.step(np.zeros((2, 6)))):
+            try:
+                call()
+            except BaseException as e:  # noqa: BLE001 - the point is which kind arrives
+                caught.append(e)
+
+    t = threading.Thread(target=use_elsewhere, name="worker")
+    t.start()
+    t.join()
+    assert len(caught) == 2
+    for e in caught:
+        assert isinstance(e, RuntimeError), repr(e)
+        assert "thread that created it" in str(e) and "'worker'" in str(e)
+    # The owner thread still steps both.
+    env.step(np.zeros(6))
+    envs.step(np.zeros((2, 6)))
+
+
+def test_use_after_close_and_bad_seeds_name_what_is_wrong():
+    env = s2v.make("dmc/walker-run", seed=0)
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match=r"step\(\) after close\(\)"):
+        env.step(np.zeros(6))
+    with pytest.raises(RuntimeError, match=r"reset\(\) after close\(\)"):
+        env.reset()
+    envs = s2v.make_vec("dmc/walker-run", 2, seed=0)
+    envs.close()
+    with pytest.raises(RuntimeError, match=r"step\(\) after close\(\)"):
+        envs.step(np.zeros((2, 6)))
+    env = s2v.make("dmc/walker-run", seed=0)
+    for bad in (2**64, -1):
+        with pytest.raises(ValueError, match=r"seed must be in \[0, 2\*\*64 - 1\], got"):
+            env.reset(seed=bad)
+    env.reset(seed=2**64 - 1)
+    with pytest.raises(ValueError, match=r"seed must be in \[0, 2\*\*64 - 1\]"):
+        s2v.make_vec("dmc/walker-run", 2, seed=2**64)
+    envs = s2v.make_vec("dmc/walker-run", 2, seed=0)
+    with pytest.raises(ValueError, match=r"seed must be in \[0, 2\*\*64 - 1\]"):
+        envs.reset(seed=2**64)

@@ -75,6 +75,15 @@ def test_load_policy_refuses_what_it_cannot_load(tmp_path, sac_run):
     (bad / sidecar["weights"]).write_bytes(bytes(data))
     with pytest.raises(ValueError, match="'actor.0.weight' holds NaN"):
         s2v.load_policy(bad)
+    # A truncated weights file is refused naming the file, not by numpy's buffer arithmetic.
+    weights = ckpt / sidecar["weights"]
+    full = weights.read_bytes()
+    (bad / sidecar["weights"]).write_bytes(full[: len(full) - 7])
+    with pytest.raises(ValueError, match=r"checkpoint .*\.safetensors is corrupt \(truncated\?\)"):
+        s2v.load_policy(bad)
+    (bad / sidecar["weights"]).write_bytes(full[:12])
+    with pytest.raises(ValueError, match=r"is corrupt \(truncated\?\): its header claims"):
+        s2v.load_policy(bad)
 
 
 def test_load_policy_without_torch_says_so(monkeypatch, sac_run):

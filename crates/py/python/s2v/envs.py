@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -57,6 +58,39 @@ def _base_spec(task: str) -> dict:
 
 def _random_seed() -> int:
     return int.from_bytes(os.urandom(8), "little") >> 1
+
+
+_SEED_MAX = 2**64 - 1
+
+
+def _check_seed(seed: Any, what: str = "seed") -> int:
+    """A seed as the native side takes it: one int in [0, 2**64 - 1], or a ValueError naming it."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{what} must be an int in [0, 2**64 - 1], got {seed!r}")
+    if not 0 <= int(seed) <= _SEED_MAX:
+        raise ValueError(f"{what} must be in [0, 2**64 - 1], got {int(seed)}")
+    return int(seed)
+
+
+class _OwnerThread:
+    """The thread an env was made on. The native env (its MuJoCo data and, with pixels, the EGL
+    context that is current on that thread only) cannot move to another thread, so every call
+    from another thread is refused with a RuntimeError (not the native layer's panic, a
+    BaseException that `except Exception` would not catch)."""
+
+    def __init__(self, task: str):
+        self.task = task
+        self.ident = threading.get_ident()
+        self.name = threading.current_thread().name
+
+    def check(self, what: str) -> None:
+        if threading.get_ident() != self.ident:
+            raise RuntimeError(
+                f"task {self.task}: {what}() called from thread "
+                f"{threading.current_thread().name!r}, but this env was made on thread "
+                f"{self.name!r}; an s2v env must be used on the thread that created it (its "
+                "MuJoCo renderer's EGL context is bound to that thread). Make one env per thread."
+            )
 
 
 class _Layout:
@@ -179,39 +213,53 @@ class S2VEnv(gym.Env):
                 f"render_mode {render_mode!r}: s2v envs render as observations; use obs_mode='rgb'"
             )
         self._layout = _Layout(task, obs_mode, size, cameras, frame_stack, action_repeat, preset)
+        self._owner = _OwnerThread(self._layout.task)
         self._native = _native.NativeEnv(self._layout.task, self._layout.options_json)
         self._layout.finish(json.loads(self._native.spec_json()))
         self.observation_space = self._layout.observation_space
         self.action_space = self._layout.action_space
         self.spec_s2v = self._layout.spec
         self.task = self._layout.task
-        self._base_seed = _random_seed() if seed is None else int(seed)
+        self._base_seed = _random_seed() if seed is None else _check_seed(seed)
+        if isinstance(env_index, bool) or not isinstance(env_index, (int, np.integer)) or env_index < 0:
+            raise ValueError(f"env_index must be an int >= 0, got {env_index!r}")
         self._env_index = int(env_index)
         self._episode = 0
         self._ended = False
         self._running = False
 
+    def _live(self, what: str):
+        """The native env, after checking the env is open and on its own thread."""
+        if self._native is None:
+            raise RuntimeError(f"task {self.task}: {what}() after close(); make a new env")
+        self._owner.check(what)
+        return self._native
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        native = self._live("reset")
+        if seed is not None:
+            seed = _check_seed(seed)
         super().reset(seed=seed)
         if options:
             raise ValueError(f"task {self.task}: reset options are not supported, got {options!r}")
         if seed is not None:
-            self._base_seed, self._episode = int(seed), 0
+            self._base_seed, self._episode = seed, 0
         elif self._ended:
             self._episode += 1
         episode_seed = _native.episode_seed(self._base_seed, self._env_index, self._episode)
-        state, rgb, depth = self._native.reset(episode_seed)
+        state, rgb, depth = native.reset(episode_seed)
         self._ended, self._running = False, True
         info = {"episode_seed": episode_seed}
         return self._layout.compose(state, rgb, depth), info
 
     def step(self, action):
+        native = self._live("step")
         if not self._running:
             raise RuntimeError(
                 f"task {self.task}: step() after the episode ended (or before reset()); call reset()"
             )
         action = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
-        (state, rgb, depth), reward, terminated, truncated, success = self._native.step(action)
+        (state, rgb, depth), reward, terminated, truncated, success = native.step(action)
         info = {}
         if success >= 0:
             info["success"] = bool(success)
@@ -221,11 +269,11 @@ class S2VEnv(gym.Env):
 
     def physics_state(self) -> dict:
         """time, qpos, qvel, act after the last reset/step (what `s2v rollout` traces)."""
-        return json.loads(self._native.physics_state_json())
+        return json.loads(self._live("physics_state").physics_state_json())
 
     def task_state(self) -> Any:
         """What the task randomised at reset."""
-        return json.loads(self._native.task_state_json())
+        return json.loads(self._live("task_state").task_state_json())
 
     def close(self):
         self._native = None
@@ -261,7 +309,9 @@ class S2VVectorEnv(VectorEnv):
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads!r}")
         self._threads = int(threads)
-        self._base_seed = _random_seed() if seed is None else int(seed)
+        self._base_seed = _random_seed() if seed is None else _check_seed(seed)
+        self._owner = _OwnerThread(self.task)
+        self._closed = False
         self._native = self._build()
         self._fresh = True
         self._layout.finish(json.loads(self._native.spec_json()))
@@ -278,20 +328,29 @@ class S2VVectorEnv(VectorEnv):
             self._layout.task, self._layout.options_json, self.num_envs, self._threads, self._base_seed
         )
 
+    def _live(self, what: str):
+        """The native vector env, after checking it is open and on its own thread."""
+        if self._closed or self._native is None:
+            raise RuntimeError(f"task {self.task}: {what}() after close(); make a new vector env")
+        self._owner.check(what)
+        return self._native
+
     @property
     def threads(self) -> int:
-        return self._native.threads()
+        return self._live("threads").threads()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._live("reset")
         if options:
             raise ValueError(f"task {self.task}: reset options are not supported, got {options!r}")
         if seed is not None:
-            if not isinstance(seed, (int, np.integer)):
+            if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
                 raise ValueError(
                     f"seed must be one int (env i then runs episode e from episode_seed(seed, i, e)), got {seed!r}"
                 )
-            if int(seed) != self._base_seed or not self._fresh:
-                self._base_seed = int(seed)
+            seed = _check_seed(seed)
+            if seed != self._base_seed or not self._fresh:
+                self._base_seed = seed
                 self._native = None  # its threads stop before the new set starts
                 self._native = self._build()
         self._fresh = False
@@ -300,10 +359,15 @@ class S2VVectorEnv(VectorEnv):
         return self._layout.compose(state, rgb, depth), {}
 
     def step(self, actions):
+        native = self._live("step")
         if self._needs_reset:
             raise RuntimeError(f"task {self.task}: step() before reset()")
-        actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        obs, rewards, terminated, truncated, success, finals, episodes = self._native.step(actions)
+        given = np.shape(actions)
+        expected = self.action_space.shape
+        if given != expected:
+            raise ValueError(f"task {self.task}: actions of shape {given}, expected {expected}")
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
+        obs, rewards, terminated, truncated, success, finals, episodes = native.step(actions)
         n = self.num_envs
         info: dict[str, Any] = {}
         if self._reports_success:
@@ -323,6 +387,7 @@ class S2VVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs):
         self._native = None
+        self._closed = True
 
 
 def make(task: str, **kwargs) -> S2VEnv:

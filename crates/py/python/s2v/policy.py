@@ -63,6 +63,11 @@ def read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]
     if len(data) < 8:
         raise ValueError(f"checkpoint {path} is corrupt: shorter than a safetensors header")
     (n,) = struct.unpack("<Q", data[:8])
+    if 8 + n > len(data):
+        raise ValueError(
+            f"checkpoint {path} is corrupt (truncated?): its header claims {n} bytes, "
+            f"the file has {len(data)}"
+        )
     try:
         header = json.loads(data[8 : 8 + n])
     except ValueError as e:
@@ -78,6 +83,13 @@ def read_safetensors(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]
             unreadable[name] = info["dtype"]
             continue
         start, end = info["data_offsets"]
+        want = int(np.prod(info["shape"], dtype=np.int64)) * np.dtype(dtype).itemsize
+        if not (0 <= start <= end and end - start == want and base + end <= len(data)):
+            raise ValueError(
+                f"checkpoint {path} is corrupt (truncated?): tensor {name!r} of shape "
+                f"{tuple(info['shape'])} needs bytes {base + start}..{base + start + want} "
+                f"(offsets {start}..{end}), the file has {len(data)} bytes"
+            )
         arr = np.frombuffer(data[base + start : base + end], dtype=dtype).reshape(info["shape"])
         out[name] = arr
     return out, unreadable
