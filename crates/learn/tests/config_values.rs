@@ -5,6 +5,8 @@ use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
 use s2v_learn::toml_config::TomlConfig;
 
+mod common;
+
 fn spec() -> s2v_envs::TaskSpec {
     s2v_envs::make("dmc/cartpole-balance")
         .unwrap()
@@ -194,57 +196,9 @@ fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refu
 
 /// A PPO config on `task` with every field set (the presets live in s2v-exp).
 fn ppo_config(task: &str) -> s2v_learn::ppo_teacher::PpoConfig {
-    use s2v_learn::nets::{Activation, MlpConfig};
-    use s2v_learn::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
-    let run = SacConfig::defaults(task).run;
-    let mlp = MlpConfig {
-        hidden: vec![64, 64],
-        activation: Activation::Tanh,
-        layer_norm: false,
-    };
-    s2v_learn::ppo_teacher::PpoConfig {
-        task: task.into(),
-        run: s2v_learn::config::RunConfig {
-            checkpoint_every: 0,
-            ..run
-        },
-        env: s2v_learn::ppo_teacher::PpoEnvConfig {
-            action_repeat: 1,
-            ..Default::default()
-        },
-        ppo: PpoParams {
-            num_envs: 4,
-            rollout_steps: 8,
-            gamma: 0.99,
-            gae_lambda: 0.95,
-            clip_coef: 0.2,
-            clip_vloss: true,
-            ent_coef: 0.0,
-            vf_coef: 0.5,
-            max_grad_norm: 0.5,
-            update_epochs: 2,
-            num_minibatches: 2,
-            lr: 3e-4,
-            anneal_lr: true,
-            anneal_env_steps: None,
-            norm_adv: true,
-            norm_obs: true,
-            norm_reward: true,
-            target_kl: None,
-            bootstrap_at_done: BootstrapAtDone::Truncated,
-            network: PpoNetwork {
-                actor: mlp.clone(),
-                critic: mlp,
-                init_log_std: 0.0,
-                actor_out_scale: 0.01,
-            },
-        },
-        eval: s2v_learn::config::EvalConfig {
-            every: 0,
-            episodes: 2,
-            seed_offset: 1_000_000,
-        },
-    }
+    let mut cfg = common::reach::toy_config(SacConfig::defaults(task).run.total_env_steps);
+    cfg.task = task.into();
+    cfg
 }
 
 #[test]
