@@ -8,8 +8,11 @@ use s2v_learn::run_loop::{self, RunOptions};
 mod common;
 use common::reach::{reach_factory, toy_config, train};
 
-/// The losses and eval of each metrics row (timings aside).
-fn curve(dir: &std::path::Path) -> Vec<(u64, Option<f64>, Option<f64>, Option<f64>)> {
+/// A metrics row's env steps and losses (policy, value, approx KL).
+type CurvePoint = (u64, Option<f64>, Option<f64>, Option<f64>);
+
+/// The env steps and losses of each metrics row (timings aside).
+fn curve(dir: &std::path::Path) -> Vec<CurvePoint> {
     let (rows, _) = s2v_learn::record::read_metrics(dir).unwrap();
     rows.iter()
         .map(|r| (r.env_steps, r.policy_loss, r.value_loss, r.approx_kl))
