@@ -1,11 +1,12 @@
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2v_envs::{episode_seed, EnvOptions, PixelConfig};
+use s2v_learn::run_dir::{DirLock, LOCK_FILE, MARKER};
 use s2v_sim::VisualPreset;
 use serde_json::json;
 
@@ -29,8 +30,88 @@ pub struct Args {
     size: Option<usize>,
     #[arg(long, default_value = "fast")]
     preset: VisualPreset,
+    /// Output folder: a new one, an empty one, or one s2v created that holds nothing yet; a
+    /// folder with an earlier rollout (or anything else) in it is refused, never overwritten.
     #[arg(long, default_value = "out/rollout")]
     out: PathBuf,
+}
+
+/// Takes `out` for a rollout, by the rules `s2v train` follows for a run directory
+/// (crates/learn/src/run_dir.rs): it must not exist yet, be empty, or hold only s2v's own
+/// marker (a folder s2v created where nothing was written yet). Anything else, an earlier
+/// rollout's `trace.jsonl`, frames or GIF included, is refused before a byte is written, so
+/// a second rollout never overwrites the first. The returned lock is held while writing, so
+/// two rollouts into one folder cannot interleave.
+///
+/// `run_dir::RunDir::create` is not used: it opens a `metrics.jsonl` (a rollout has none),
+/// counts only metrics and checkpoints as a started run (so it would take a folder with a
+/// finished rollout in it) and its refusals point to `--resume`, which rollout does not have.
+fn claim_out_dir(out: &Path) -> Result<DirLock> {
+    match std::fs::metadata(out) {
+        Ok(m) if !m.is_dir() => bail!(
+            "--out {} exists and is not a directory; choose a new --out (a path that does not \
+             exist yet)",
+            out.display()
+        ),
+        Ok(_) => {}
+        Err(_) => std::fs::create_dir_all(out).with_context(|| {
+            format!("creating --out {} (choose a writable --out)", out.display())
+        })?,
+    }
+    let held = |out: &Path| -> Result<Vec<String>> {
+        let mut names: Vec<String> = std::fs::read_dir(out)
+            .with_context(|| format!("listing --out {}", out.display()))?
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != LOCK_FILE && n != MARKER)
+            .collect();
+        names.sort();
+        Ok(names)
+    };
+    let refuse = |names: &[String]| -> anyhow::Error {
+        let what = if names.iter().any(|n| n.starts_with("trace.jsonl")) {
+            "already holds a rollout"
+        } else if out.join(MARKER).is_file() {
+            "already holds s2v output"
+        } else {
+            "is not empty and was not created by s2v"
+        };
+        let shown: Vec<&str> = names.iter().take(5).map(String::as_str).collect();
+        anyhow::anyhow!(
+            "--out {} {what} ({}{}); refusing to write into it, nothing there was changed; \
+             choose a new --out",
+            out.display(),
+            shown.join(", "),
+            if names.len() > shown.len() {
+                ", ..."
+            } else {
+                ""
+            }
+        )
+    };
+    let names = held(out)?;
+    if !names.is_empty() {
+        return Err(refuse(&names));
+    }
+    let lock = DirLock::acquire(out)?;
+    // Again under the lock: another rollout may have written in between.
+    let names = held(out)?;
+    if !names.is_empty() {
+        return Err(refuse(&names));
+    }
+    let marker = json!({
+        "written_by": "s2v rollout",
+        "note": "this folder is s2v output; s2v refuses to write into a folder without this file",
+        "pid": std::process::id(),
+    });
+    s2v_learn::fsutil::atomic_write(&out.join(MARKER), marker.to_string().as_bytes())
+        .with_context(|| {
+            format!(
+                "writing in --out {} (choose a writable --out)",
+                out.display()
+            )
+        })?;
+    Ok(lock)
 }
 
 /// Random actions, uniform in the task's bounds, from their own seeded stream.
@@ -66,8 +147,7 @@ fn rollout(args: &Args) -> Result<String> {
         },
     )?;
     let spec = env.spec().clone();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let _lock = claim_out_dir(&args.out)?;
     let frames_dir = args.out.join("frames");
     if args.pixels {
         std::fs::create_dir_all(&frames_dir)?;

@@ -353,3 +353,62 @@ fn a_runs_curve_does_not_depend_on_its_budget() {
     );
     assert_eq!(x, y);
 }
+
+/// Issue 32, item 8: `s2v rollout --out DIR` over an earlier rollout used to overwrite its
+/// `trace.jsonl` (and frames, GIF). It follows `train`'s run-directory rules now: a new, an
+/// empty or an s2v-created, still empty folder is taken; anything else is refused with the
+/// path, and nothing in it changes.
+#[test]
+fn a_rollout_never_overwrites_an_earlier_one_or_a_users_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rollout = |out: &Path, seed: &str| {
+        let mut c = s2v();
+        c.args([
+            "rollout", "--task", TASK, "--steps", "5", "--seed", seed, "--out",
+        ])
+        .arg(out);
+        c.output().unwrap()
+    };
+    let out = tmp.path().join("first");
+    let o = rollout(&out, "0");
+    assert!(o.status.success(), "{}", text(&o));
+    let trace = std::fs::read(out.join("trace.jsonl")).unwrap();
+    // A second rollout into it, with another seed: refused, the first trace kept.
+    let o = rollout(&out, "1");
+    let msg = text(&o);
+    assert!(!o.status.success(), "overwrote the first rollout: {msg}");
+    assert!(
+        msg.contains(&out.display().to_string()) && msg.contains("--out"),
+        "{msg}"
+    );
+    assert!(msg.contains("trace.jsonl"), "{msg}");
+    assert_eq!(std::fs::read(out.join("trace.jsonl")).unwrap(), trace);
+    assert!(!out.join("trace.jsonl.part").exists());
+    // A user's folder (here one with only a GIF in it) is not written to either.
+    let mine = tmp.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("rollout.gif"), "my gif").unwrap();
+    let o = rollout(&mine, "0");
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains(&mine.display().to_string()),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(std::fs::read_dir(&mine).unwrap().count(), 1);
+    assert_eq!(std::fs::read(mine.join("rollout.gif")).unwrap(), b"my gif");
+    // An empty folder is taken; a file where the folder should be is refused.
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = rollout(&empty, "0");
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(std::fs::read(empty.join("trace.jsonl")).unwrap(), trace);
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let o = rollout(&file, "0");
+    assert!(
+        !o.status.success() && text(&o).contains("not a directory"),
+        "{}",
+        text(&o)
+    );
+}
