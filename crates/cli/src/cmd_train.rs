@@ -101,8 +101,19 @@ fn task_of<C: TomlConfig>(cfg: &C) -> String {
         .unwrap_or_default()
 }
 
+/// The value at a dotted key of a config's TOML tree (`run.seed`), if there is one.
+fn value_at<C: TomlConfig>(cfg: &C, key: &str) -> Option<toml::Value> {
+    let mut node = toml::Value::Table(toml::Table::try_from(cfg).ok()?);
+    for part in key.split('.') {
+        node = node.as_table_mut()?.remove(part)?;
+    }
+    Some(node)
+}
+
 /// The file over the preset, then the seed, then the `--set`s; a task named by the file or
-/// by `--set task=...` must be `--task`'s (the preset was chosen for it).
+/// by `--set task=...` must be `--task`'s (the preset was chosen for it), and a `--set` may
+/// not change the seed `--seed` gave: `--seed 0 --set run.seed=5` used to train seed 5 (and
+/// write it where seed 0's run belongs); now it is an error naming both.
 pub fn layer<C: TomlConfig>(
     mut cfg: C,
     task: &str,
@@ -127,6 +138,16 @@ pub fn layer<C: TomlConfig>(
     }
     for s in sets {
         cfg = cfg.set(s)?;
+        if let Some(flag) = seed {
+            let now = value_at(&cfg, "run.seed");
+            if now != Some(toml::Value::Integer(flag as i64)) {
+                bail!(
+                    "--set {s} sets run.seed = {} but --seed is {flag}; give the seed once (with \
+                     --seed, or with --set run.seed=N and no --seed)",
+                    now.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
+                );
+            }
+        }
         let set_task = task_of(&cfg);
         if set_task != task {
             s2v_envs::make(&set_task).with_context(|| format!("--set {s}"))?;
@@ -272,6 +293,7 @@ fn options<C>(
     a: &SacArgs,
     kind: &str,
     preset: impl FnOnce(&'static str) -> Result<C>,
+    check: impl FnOnce(&C) -> Result<()>,
 ) -> Result<Option<RunOptions<C>>>
 where
     C: TrainConfig,
@@ -295,6 +317,7 @@ where
         &a.set,
         |c: &mut C, s| c.run_mut().seed = s,
     )?;
+    check(&cfg)?;
     if a.print_config {
         print!("{}", cfg.to_toml());
         return Ok(None);
@@ -311,14 +334,17 @@ where
 
 /// Resolves the run, announces it, trains it with `train` (which returns the summary and any
 /// extra text for the closing line) and prints that line.
+/// `check` sees the resolved config of a fresh run (not of a resumed one, which
+/// `resume_config` checks) before anything is printed or written.
 fn train_cmd<C: TrainConfig>(
     a: &SacArgs,
     kind: &str,
     what: &str,
     preset: impl FnOnce(&'static str) -> Result<C>,
+    check: impl FnOnce(&C) -> Result<()>,
     train: impl FnOnce(RunOptions<C>) -> Result<(RunSummary, String)>,
 ) -> Result<()> {
-    let Some(o) = options(a, kind, preset)? else {
+    let Some(o) = options(a, kind, preset, check)? else {
         return Ok(());
     };
     announce(what, &o);
@@ -392,6 +418,37 @@ fn teacher_sidecar(path: &Path) -> Result<PathBuf> {
         .with_context(|| format!("--teacher {}", path.display()))
 }
 
+/// The teacher a fresh DAgger run resolved to must be `--teacher`'s: a `--set teacher=B` or a
+/// `--config` file's `teacher = "B"` used to replace `--teacher A` without a word. The same
+/// teacher named another way (its run directory, sidecar or weights file) is not a conflict.
+fn check_teacher(a: &DaggerArgs, cfg: &DaggerConfig) -> Result<()> {
+    let Some(flag) = &a.teacher else {
+        return Ok(());
+    };
+    let asked = teacher_sidecar(flag)?;
+    let got = Path::new(&cfg.teacher);
+    if got == asked || teacher_sidecar(got).is_ok_and(|g| g == asked) {
+        return Ok(());
+    }
+    let is_teacher_key = |s: &String| {
+        s.split_once('=')
+            .is_some_and(|(k, _)| k.trim() == "teacher")
+    };
+    let source = match a.common.set.iter().rev().find(|s| is_teacher_key(s)) {
+        Some(s) => format!("--set {s}"),
+        None => match &a.common.config {
+            Some(f) => format!("--config {}", f.display()),
+            None => "the config".to_string(),
+        },
+    };
+    bail!(
+        "{source} sets teacher = \"{}\" but --teacher is {}; name the teacher once, with \
+         --teacher (drop the other)",
+        cfg.teacher,
+        flag.display()
+    )
+}
+
 fn dagger(a: DaggerArgs) -> Result<()> {
     let common = &a.common;
     let is_dagger_run = |dir: &Path| {
@@ -441,6 +498,7 @@ fn dagger(a: DaggerArgs) -> Result<()> {
             preset.teacher = teacher.display().to_string();
             Ok(preset)
         },
+        |cfg| check_teacher(&a, cfg),
         |o| {
             let (s, stats) = train_dagger(o)?;
             let extra = format!(
@@ -460,6 +518,7 @@ fn aac(a: SacArgs) -> Result<()> {
         "aac",
         "AAC",
         |task| s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg),
+        |_| Ok(()),
         |o| Ok((train_aac(o)?.0, String::new())),
     )
 }
@@ -470,6 +529,7 @@ fn ppo(a: SacArgs) -> Result<()> {
         "ppo",
         "PPO",
         |task| s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg),
+        |_| Ok(()),
         |o| Ok((s2v_learn::ppo_teacher::train_ppo(o)?, String::new())),
     )
 }
@@ -480,6 +540,7 @@ fn sac(a: SacArgs) -> Result<()> {
         "sac",
         "SAC",
         |task| s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg),
+        |_| Ok(()),
         |o| Ok((train(o)?, String::new())),
     )
 }

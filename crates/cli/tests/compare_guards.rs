@@ -220,3 +220,82 @@ fn a_rerun_with_another_budget_does_not_report_the_old_runs() {
     assert!(!out.join("dmc_cartpole-balance/aac").exists());
     assert!(!out.join("report").exists());
 }
+
+/// `s2v train sac --print-config` with `args` (tiny settings as in `compare_args`).
+fn print_config(method: &str, args: &[&str]) -> std::process::Output {
+    let mut c = s2v();
+    c.args(["train", method, "--task", TASK]).args(args);
+    c.arg("--print-config").output().unwrap()
+}
+
+/// A finished, tiny state SAC teacher (a real checkpoint) for the DAgger tests.
+fn tiny_teacher(dir: &Path) {
+    let mut c = s2v();
+    c.args(["train", "sac", "--task", TASK, "--seed", "0", "--out"])
+        .arg(dir);
+    for s in [
+        "run.total_env_steps=200",
+        "run.threads=1",
+        "run.progress=false",
+        "run.checkpoint_every=0",
+        "run.log_every=100000000",
+        "eval.every=0",
+        "eval.episodes=1",
+        "sac.buffer_size=5000",
+        "sac.learning_starts=100",
+        "network.actor.hidden=[16]",
+        "network.critic.hidden=[16]",
+    ] {
+        c.args(["--set", s]);
+    }
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+/// Issue 32, item 1, the root: a trainer's `--set` that contradicts a flag of the same
+/// command (`--seed 0 --set run.seed=5` trained seed 5; `--teacher A --set teacher=B`
+/// learnt from B) is refused, naming both; agreeing values are not a conflict.
+#[test]
+fn a_trainers_set_that_contradicts_its_own_flag_is_refused_naming_both() {
+    for method in ["sac", "aac", "ppo"] {
+        let o = print_config(method, &["--seed", "0", "--set", "run.seed=5"]);
+        let msg = text(&o);
+        assert!(!o.status.success(), "{method}: accepted: {msg}");
+        assert!(
+            msg.contains("--set run.seed=5") && msg.contains("--seed is 0"),
+            "{method}: {msg}"
+        );
+        let o = print_config(method, &["--seed", "3", "--set", "run.seed=3"]);
+        assert!(o.status.success(), "{method}: {}", text(&o));
+        // Without --seed, the --set is the one source of the seed.
+        let o = print_config(method, &["--set", "run.seed=4"]);
+        assert!(text(&o).contains("seed = 4"), "{method}: {}", text(&o));
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let teacher = tmp.path().join("teacher");
+    tiny_teacher(&teacher);
+    let t = teacher.display().to_string();
+    let other = tmp.path().join("other-teacher");
+    tiny_teacher(&other);
+    let b = other.display().to_string();
+    let set_b = format!("teacher={b}");
+    let o = print_config("dagger", &["--teacher", &t, "--set", &set_b]);
+    let msg = text(&o);
+    assert!(!o.status.success(), "--set teacher= accepted: {msg}");
+    assert!(
+        msg.contains(&format!("--set {set_b}")) && msg.contains(&format!("--teacher is {t}")),
+        "{msg}"
+    );
+    // A config file's teacher line is no quieter.
+    let file = tmp.path().join("student.toml");
+    std::fs::write(&file, format!("task = \"{TASK}\"\nteacher = \"{b}\"\n")).unwrap();
+    let f = file.display().to_string();
+    let o = print_config("dagger", &["--teacher", &t, "--config", &f]);
+    let msg = text(&o);
+    assert!(!o.status.success(), "--config teacher accepted: {msg}");
+    assert!(msg.contains(&format!("--config {f}")), "{msg}");
+    // The same teacher, named by its run directory, is not a conflict.
+    let same = format!("teacher={t}");
+    let o = print_config("dagger", &["--teacher", &t, "--set", &same]);
+    assert!(o.status.success(), "{}", text(&o));
+}
