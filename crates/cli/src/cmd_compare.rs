@@ -290,6 +290,12 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     } else {
         args.out.clone()
     };
+    if slurm {
+        // Paths go into the sbatch scripts: refused before anything is created or planned.
+        s2v_exp::launch::check_script_path("--out", &out)?;
+        let exe = std::env::current_exe().context("locating the s2v executable")?;
+        s2v_exp::launch::check_script_path("the s2v executable", &exe)?;
+    }
     let mut tasks = args.tasks.clone();
     if let Some(s) = &args.suite {
         tasks.extend(compare::suite(s)?);

@@ -238,7 +238,7 @@ fn slurm_dry_run(
         text += &format!(
             "\n--- {} ---\n{}",
             submission.join(format!("{name}.sbatch")).display(),
-            launch::sbatch_script(a, jobs, name, dep.as_deref(), &ctx)
+            launch::sbatch_script(a, jobs, name, dep.as_deref(), &ctx)?
         );
     }
     Ok(text)
@@ -323,7 +323,7 @@ pub fn submit(l: &LaunchArgs, out: &Path, jobs: &[Job], on_gpu: &[bool]) -> Resu
         write_new(&jobs_file, &serde_json::to_vec_pretty(&entries)?)?;
         write_new(
             &script,
-            launch::sbatch_script(a, jobs, name, dep.as_deref(), &ctx).as_bytes(),
+            launch::sbatch_script(a, jobs, name, dep.as_deref(), &ctx)?.as_bytes(),
         )?;
         let id = launch::sbatch(&script)?;
         if a.method.is_teacher() && a.dependency == Dependency::None {

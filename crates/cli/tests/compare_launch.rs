@@ -141,3 +141,36 @@ fn dry_run_lists_every_run_and_status_follows_the_runs() {
         text(&o)
     );
 }
+
+/// Issue 32, item 2: a newline in `--out` used to put a shell line of its own into the sbatch
+/// script (`touch /tmp/PWNED` in the issue) and end the `#SBATCH` header. Every control
+/// character in a path bound for a script is refused, naming the option and the path.
+#[test]
+fn a_control_character_in_a_slurm_path_is_refused_naming_the_option() {
+    let tmp = tempfile::tempdir().unwrap();
+    let marker = tmp.path().join("PWNED");
+    for bad in [
+        format!("x\ntouch {}\n#", marker.display()),
+        "x\ry".into(),
+        "x\ty".into(),
+        "x\u{1b}y".into(),
+        "x\u{7f}y".into(),
+    ] {
+        let out = tmp.path().join(&bad);
+        let o = s2v()
+            .args(tiny(&out, "1"))
+            .args(["--launcher", "slurm", "--dry-run"])
+            .output()
+            .unwrap();
+        let t = text(&o);
+        assert!(!o.status.success(), "{bad:?} accepted:\n{t}");
+        assert!(
+            t.contains(&format!("--out {:?}", out.display().to_string())),
+            "{bad:?}: {t}"
+        );
+        assert!(t.contains("control") || t.contains("newline"), "{t}");
+        assert!(!t.contains("#SBATCH --"), "a script was printed: {t}");
+        assert!(!out.exists());
+    }
+    assert!(!marker.exists());
+}

@@ -288,9 +288,9 @@ impl SlurmOptions {
             bail!("cpus_per_task = 0: need at least 1");
         }
         for (name, v) in [("partition", &self.partition)] {
-            if v.as_deref()
-                .is_some_and(|p| p.is_empty() || p.contains(char::is_whitespace))
-            {
+            if v.as_deref().is_some_and(|p| {
+                p.is_empty() || p.contains(|c: char| c.is_whitespace() || c.is_control())
+            }) {
                 bail!(
                     "{name} = '{}': empty or contains spaces",
                     v.as_deref().unwrap()
@@ -298,7 +298,7 @@ impl SlurmOptions {
             }
         }
         for line in &self.extra {
-            if !line.trim_start().starts_with('-') || line.contains('\n') {
+            if !line.trim_start().starts_with('-') || line.contains(char::is_control) {
                 bail!(
                     "extra line '{line}': each is one sbatch option such as \"--account=abc\" \
                      (written after #SBATCH)"
@@ -695,31 +695,98 @@ pub struct ScriptContext<'a> {
     pub uses_gpu: &'a dyn Fn(&Job) -> bool,
 }
 
-/// The `sbatch` script of one array; `dependency` is the `--dependency` value, if any.
+/// The first control character in `text` (newline, CR, tab, any other C0 or C1 control, DEL),
+/// named for an error message.
+fn control_char(text: &str) -> Option<String> {
+    text.chars().find(|c| c.is_control()).map(|c| match c {
+        '\n' => "a newline".to_string(),
+        '\r' => "a carriage return".to_string(),
+        '\t' => "a tab".to_string(),
+        c => format!("the control character U+{:04X}", c as u32),
+    })
+}
+
+/// Refuses a path that cannot be written into a generated Slurm script as it is: one with a
+/// control character or one that is not UTF-8. A newline in `--out` used to end the
+/// `#SBATCH` line and put the rest of the path in the script as a shell line of its own (and
+/// sbatch stops reading `#SBATCH` lines at the first line that is not a comment, so every
+/// option after it was dropped); no quoting makes a newline safe on an `#SBATCH` line, so
+/// such a path is an error naming `option` and the path (shown with escapes).
+pub fn check_script_path(option: &str, path: &Path) -> Result<()> {
+    let Some(text) = path.to_str() else {
+        bail!(
+            "{option} {path:?} is not valid UTF-8; a path written into a Slurm script must be \
+             (choose another path)"
+        );
+    };
+    if let Some(what) = control_char(text) {
+        bail!(
+            "{option} {text:?} contains {what}; a path written into a Slurm script cannot \
+             (it would end the #SBATCH line and become a line of its own); choose a path \
+             without control characters"
+        );
+    }
+    Ok(())
+}
+
+/// A value for an `#SBATCH` line. sbatch (not bash) reads these lines: it splits them at
+/// unquoted spaces, takes `"..."` or `'...'` as one word, removes a backslash before any
+/// character and ends the line at an unquoted `#` (src/sbatch/opt.c, `_get_argument`; older
+/// versions end it at any unescaped `#`, even quoted). So the value is put in double quotes
+/// with `\`, `"`, `'` and `#` escaped: a path with spaces or quotes arrives as one word,
+/// unchanged. Control characters are refused before ([`check_script_path`]).
+fn sbatch_quote(value: &str) -> String {
+    let mut q = String::with_capacity(value.len() + 2);
+    q.push('"');
+    for c in value.chars() {
+        if matches!(c, '\\' | '"' | '\'' | '#') {
+            q.push('\\');
+        }
+        q.push(c);
+    }
+    q.push('"');
+    q
+}
+
+/// The `sbatch` script of one array; `dependency` is the `--dependency` value, if any. Every
+/// path in it is checked ([`check_script_path`]) and quoted for the line that holds it: for
+/// sbatch on `#SBATCH` lines, for bash on the command line, and as a shell word in the
+/// comment.
 pub fn sbatch_script(
     array: &ArrayPlan,
     jobs: &[Job],
     name: &str,
     dependency: Option<&str>,
     ctx: &ScriptContext,
-) -> String {
+) -> Result<String> {
+    check_script_path("--out", ctx.out)?;
+    check_script_path("--out", ctx.submission_dir)?;
+    check_script_path("the s2v executable", ctx.exe)?;
     let o = ctx.options;
     let jobs_file = ctx.submission_dir.join(format!("{name}.jobs.json"));
+    // `%` starts a filename pattern in --output (`%A`, `%a` below); `%%` is a literal one.
+    let logs = ctx
+        .submission_dir
+        .join("logs")
+        .display()
+        .to_string()
+        .replace('%', "%%");
     let mut s = format!(
         "#!/bin/bash\n\
-         # Written by `s2v compare --launcher slurm`: the {method} runs of {out}.\n\
+         # Written by `s2v compare --launcher slurm`: the {method} runs of {out_word}.\n\
          # Each array task runs one run directory (resumed if it has a checkpoint, skipped if\n\
          # finished); its trainer's output is DIR/train.log, this file's below.\n\
          #SBATCH --job-name=s2v-{method}\n\
          #SBATCH --array={array}\n\
          #SBATCH --requeue\n\
          #SBATCH --open-mode=append\n\
-         #SBATCH --output={logs}/{name}-%A_%a.out\n\
-         #SBATCH --chdir={out}\n",
+         #SBATCH --output={output}\n\
+         #SBATCH --chdir={chdir}\n",
         method = array.method.as_str(),
-        out = ctx.out.display(),
+        out_word = quote(&ctx.out.display().to_string()),
         array = array_spec(&array.tasks),
-        logs = ctx.submission_dir.join("logs").display(),
+        output = sbatch_quote(&format!("{logs}/{name}-%A_%a.out")),
+        chdir = sbatch_quote(&ctx.out.display().to_string()),
     );
     if let Some(d) = dependency {
         s += &format!("#SBATCH --dependency={d}\n");
@@ -752,7 +819,7 @@ pub fn sbatch_script(
         quote(&ctx.exe.display().to_string()),
         quote(&jobs_file.display().to_string())
     );
-    s
+    Ok(s)
 }
 
 /// The jobs file of one array.
@@ -1196,8 +1263,8 @@ mod tests {
             options: &opts,
             uses_gpu: &gpu_if_visual,
         };
-        let sac = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx);
-        let dagger = sbatch_script(&arrays[2], &jobs, "dagger", Some("aftercorr:7"), &ctx);
+        let sac = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx).unwrap();
+        let dagger = sbatch_script(&arrays[2], &jobs, "dagger", Some("aftercorr:7"), &ctx).unwrap();
         for line in [
             "#SBATCH --array=0",
             "#SBATCH --requeue",
@@ -1219,5 +1286,112 @@ mod tests {
         );
         let entries = jobs_file_entries(&arrays[2], &jobs);
         assert_eq!(entries[0].teacher.as_ref(), Some(&jobs[0].dir));
+    }
+
+    /// sbatch's reading of one `#SBATCH` value (src/sbatch/opt.c, `_get_argument`, Slurm
+    /// 20.02 and later): a backslash takes the next character as it is, `"` or `'` quote up to
+    /// the same character, an unquoted space ends the word and an unquoted `#` the line.
+    fn sbatch_word(value: &str) -> String {
+        let (mut word, mut quote, mut escaped) = (String::new(), None, false);
+        for c in value.chars() {
+            if escaped {
+                escaped = false;
+            } else if c == '\\' {
+                escaped = true;
+                continue;
+            } else if let Some(q) = quote {
+                if c == q {
+                    quote = None;
+                    continue;
+                }
+            } else if c == '"' || c == '\'' {
+                quote = Some(c);
+                continue;
+            } else if c == '#' || c.is_whitespace() {
+                break;
+            }
+            word.push(c);
+        }
+        assert!(quote.is_none(), "unmatched quote in {value}");
+        word
+    }
+
+    #[test]
+    fn script_paths_are_quoted_for_sbatch_and_control_characters_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("my runs/it's a \"test\" #1 \\ 50%");
+        let jobs = plan(
+            &out,
+            &["dmc/cartpole-balance".into()],
+            &[0],
+            &MethodSets::default(),
+        );
+        let (_, arrays) = slurm_plan(&jobs, &BTreeMap::new(), &BTreeMap::new());
+        let opts = SlurmOptions::default();
+        let submission = out.join("slurm/submission-1");
+        let ctx = ScriptContext {
+            exe: Path::new("/opt/my s2v/bin/s2v"),
+            out: &out,
+            submission_dir: &submission,
+            options: &opts,
+            uses_gpu: &|_| false,
+        };
+        let script = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx).unwrap();
+        let value = |option: &str| {
+            let line = script
+                .lines()
+                .find_map(|l| l.strip_prefix(&format!("#SBATCH --{option}=")))
+                .unwrap_or_else(|| panic!("no --{option} line:\n{script}"));
+            sbatch_word(line)
+        };
+        assert_eq!(value("chdir"), out.display().to_string(), "{script}");
+        assert_eq!(
+            value("output"),
+            format!(
+                "{}/sac-%A_%a.out",
+                submission
+                    .join("logs")
+                    .display()
+                    .to_string()
+                    .replace('%', "%%")
+            ),
+            "{script}"
+        );
+        // The header is one block of comments and #SBATCH lines, then the command.
+        let body: Vec<&str> = script.lines().skip(1).collect();
+        let first_command = body.iter().position(|l| !l.starts_with('#')).unwrap();
+        assert_eq!(first_command, body.len() - 1, "{script}");
+        assert!(body[first_command].starts_with("exec '/opt/my s2v/bin/s2v' slurm-job"));
+
+        for bad in [
+            "x\ntouch /tmp/PWNED\n#",
+            "x\ry",
+            "x\ty",
+            "x\u{1}y",
+            "x\u{7f}y",
+        ] {
+            let out = tmp.path().join(bad);
+            let ctx = ScriptContext { out: &out, ..ctx };
+            let err = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx)
+                .unwrap_err()
+                .to_string();
+            assert!(err.starts_with("--out "), "{err}");
+            assert!(
+                err.contains(&format!("{:?}", out.display().to_string())),
+                "{err}"
+            );
+        }
+        for bad in ["gpu\u{1}", "a\rb"] {
+            let o = SlurmOptions {
+                partition: Some(bad.into()),
+                ..Default::default()
+            };
+            assert!(o.validate().is_err(), "{bad:?}");
+        }
+        let o = SlurmOptions {
+            extra: vec!["--account=abc\r--qos=x".into()],
+            ..Default::default()
+        };
+        assert!(o.validate().is_err());
     }
 }
