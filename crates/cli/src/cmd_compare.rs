@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
-use s2v_exp::compare::{self, plan_with_teacher, Job, MethodSets, Outcome, TeacherChoice};
+use s2v_exp::compare::{
+    self, plan_with_teacher, AacBudget, Job, MethodSets, Outcome, TeacherChoice,
+};
 use s2v_exp::report::{write_report, ReportOptions};
 use s2v_exp::runs::Method;
 use s2v_learn::aac::AacConfig;
@@ -75,6 +77,105 @@ pub struct Args {
     /// Overrides for every PPO stage-1 run, e.g. --set-ppo ppo.num_envs=32 (repeatable).
     #[arg(long = "set-ppo", value_name = "KEY=VALUE")]
     set_ppo: Vec<String>,
+    /// How AAC is budgeted. `matched` (the fair protocol): each AAC run starts after its
+    /// seed's S2V student and gets at least that seed's measured S2V wall-clock (stage 1 + 2)
+    /// as `run.max_wall_s`, and at least S2V's env steps (`--budget-aac`, or the preset's, is
+    /// raised to them); if a small `--budget-aac` runs out first, compare says so. `steps`:
+    /// only the env-step budget, independent of S2V (reproducible in length).
+    #[arg(long, default_value = "matched", value_name = "matched|steps")]
+    aac_budget: AacBudget,
+}
+
+/// A compare option that applies to one kind of stage-1 teacher only.
+fn teacher_options(args: &Args) -> [(&'static str, bool, TeacherChoice); 4] {
+    [
+        (
+            "--budget-sac",
+            args.budget_sac.is_some(),
+            TeacherChoice::Sac,
+        ),
+        ("--set-sac", !args.set_sac.is_empty(), TeacherChoice::Sac),
+        (
+            "--budget-ppo",
+            args.budget_ppo.is_some(),
+            TeacherChoice::Ppo,
+        ),
+        ("--set-ppo", !args.set_ppo.is_empty(), TeacherChoice::Ppo),
+    ]
+}
+
+/// Refuses what compare would otherwise drop or let a `--set-*` override in silence
+/// (issue 32, item 1): options of a stage-1 teacher this compare does not train
+/// (`--teacher ppo --budget-sac 1000` ignored the budget), and `--set-*` keys that compare
+/// sets itself for each run: the task, the seed, a student's teacher, a budget given by
+/// `--budget-*`, the threads given by `--threads`, and a matched AAC run's wall-clock.
+/// `--set-sac run.seed=5` used to train seed 5 as "seed 0", and a rerun took it as finished.
+fn check_options(args: &Args) -> Result<()> {
+    for (option, given, applies_to) in teacher_options(args) {
+        if given && args.teacher != applies_to {
+            let instead = match args.teacher {
+                TeacherChoice::Sac => "use --budget-sac / --set-sac for its SAC teachers",
+                TeacherChoice::Ppo => "use --budget-ppo / --set-ppo for its PPO teachers",
+                TeacherChoice::Scripted => "it has no stage-1 run to set",
+            };
+            bail!(
+                "{option} applies to a {} teacher (--teacher {}), but this compare's teacher is \
+                 {}: {instead}; drop {option}",
+                applies_to.as_str(),
+                applies_to.as_str(),
+                args.teacher.as_str()
+            );
+        }
+    }
+    let mut common: Vec<(&str, String)> = vec![
+        ("task", "from --task / --suite".into()),
+        ("run.seed", "from --seeds".into()),
+    ];
+    if args.threads.is_some() {
+        common.push(("run.threads", "from --threads".into()));
+    }
+    let lists: [(&str, &[String], Option<u64>, &str); 4] = [
+        ("--set-sac", &args.set_sac, args.budget_sac, "--budget-sac"),
+        ("--set-ppo", &args.set_ppo, args.budget_ppo, "--budget-ppo"),
+        (
+            "--set-dagger",
+            &args.set_dagger,
+            args.budget_dagger,
+            "--budget-dagger",
+        ),
+        ("--set-aac", &args.set_aac, args.budget_aac, "--budget-aac"),
+    ];
+    for (option, sets, budget, budget_flag) in lists {
+        let mut pinned = common.clone();
+        if budget.is_some() {
+            pinned.push(("run.total_env_steps", format!("from {budget_flag}")));
+        }
+        if option == "--set-dagger" {
+            pinned.push(("teacher", "its own seed's teacher run".into()));
+        }
+        if option == "--set-aac" && args.aac_budget == AacBudget::Matched {
+            pinned.push((
+                "run.max_wall_s",
+                "from its S2V seed's measured wall-clock (--aac-budget matched; \
+                 --aac-budget steps leaves it to you)"
+                    .into(),
+            ));
+        }
+        for set in sets {
+            let key = set.split_once('=').map_or(set.as_str(), |(k, _)| k).trim();
+            // A key names a value or a whole section (`run={...}` holds run.seed).
+            if let Some((p, why)) = pinned
+                .iter()
+                .find(|(p, _)| *p == key || p.starts_with(&format!("{key}.")))
+            {
+                bail!(
+                    "{option} {set}: compare sets {p} itself for each run ({why}); drop this \
+                     --set (nothing was started)"
+                );
+            }
+        }
+    }
+    Ok(())
 }
 
 fn budget(sets: &mut Vec<String>, steps: Option<u64>) {
@@ -173,7 +274,8 @@ fn requested(task: &str, sets: &MethodSets, teacher: TeacherChoice) -> Result<Re
 /// The device a job's method runs on, as resolved for its task.
 fn device(r: &Requested, m: Method) -> &str {
     match m {
-        Method::Sac | Method::Ppo => &r.sac.run.device,
+        Method::Sac => &r.sac.run.device,
+        Method::Ppo => r.ppo.as_ref().map_or(&r.sac.run.device, |p| &p.run.device),
         Method::Dagger => &r.dagger.run.device,
         Method::Aac => &r.aac.run.device,
     }
@@ -187,14 +289,43 @@ fn job_index(jobs: &[Job], job: &Job) -> usize {
 
 /// Keys that may differ between a recorded run and this call: how many threads a run got
 /// and whether it drew a progress bar do not change what it trains.
-/// A DAgger run's `teacher` is the path of its own teacher run, set when it starts.
-const IGNORED_KEYS: [&str; 5] = [
-    "run.seed",
-    "run.threads",
-    "run.env_threads",
-    "run.progress",
-    "teacher",
-];
+/// A DAgger run's `teacher` is the path of its own teacher run's checkpoint, set when it
+/// starts; it is checked on its own ([`teacher_mismatch`]). The seed is compared (the asked
+/// tree holds each job's seed): a run recorded with another seed than its folder's is not
+/// taken as finished.
+const IGNORED_KEYS: [&str; 4] = ["run.threads", "run.env_threads", "run.progress", "teacher"];
+
+/// Where a recorded DAgger run learnt from another teacher than its seed's: the checkpoint
+/// it records must lie in its own teacher run's folder (or be `scripted` for a scripted
+/// teacher). `--set-dagger teacher=...` is refused now, but a folder from before may hold
+/// such a run.
+fn teacher_mismatch(job: &Job, jobs: &[Job]) -> Option<String> {
+    if job.method != Method::Dagger {
+        return None;
+    }
+    let text = std::fs::read_to_string(job.dir.join("config.toml")).ok()?;
+    let recorded: toml::Table = toml::from_str(&text).ok()?;
+    let teacher = recorded.get("teacher")?.as_str()?.to_string();
+    let ok = match job.after {
+        Some(t) => {
+            let own = jobs[t].dir.canonicalize().unwrap_or(jobs[t].dir.clone());
+            let rec = Path::new(&teacher);
+            rec.canonicalize()
+                .unwrap_or(rec.to_path_buf())
+                .starts_with(&own)
+        }
+        None => teacher == s2v_learn::dagger::SCRIPTED_TEACHER,
+    };
+    (!ok).then(|| {
+        format!(
+            "{}: teacher recorded {teacher}, asked {}",
+            job.dir.display(),
+            job.after
+                .map(|t| format!("a checkpoint of {}", jobs[t].dir.display()))
+                .unwrap_or_else(|| "scripted".into())
+        )
+    })
+}
 
 /// Where a run already in `job.dir` (finished or resumable) was recorded with other settings
 /// than asked now: one line per differing key. A rerun must never report old runs as if
@@ -283,6 +414,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     );
     anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
     args.launch.check(args.jobs)?;
+    check_options(args)?;
     let slurm = args.launch.launcher == crate::cmd_launch::Launcher::Slurm;
     // Slurm jobs start elsewhere (another cwd, another node): their paths are absolute.
     let out = if slurm {
@@ -328,12 +460,18 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             list.insert(k, s);
         }
     }
-    let jobs = plan_with_teacher(&out, &tasks, &seeds, &sets, args.teacher);
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
     for task in &tasks {
         asked.insert(task.clone(), requested(task, &sets, args.teacher)?);
     }
+    // AAC's own env-step budget per task, for wall-clock-matched runs (compare::Matched).
+    let aac_steps: std::collections::BTreeMap<String, u64> = asked
+        .iter()
+        .map(|(t, r)| (t.clone(), r.aac.run.total_env_steps))
+        .collect();
+    let matched = (args.aac_budget == AacBudget::Matched).then_some(&aac_steps);
+    let jobs = plan_with_teacher(&out, &tasks, &seeds, &sets, args.teacher, matched);
     // Which runs use a GPU (their run.device is not cpu): GPU spreading and Slurm's --gres.
     let on_gpu: Vec<bool> = jobs
         .iter()
@@ -368,8 +506,25 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             };
             if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
                 run.insert("seed".into(), toml::Value::Integer(j.seed as i64));
+                if let Some(m) = &j.matched {
+                    // A matched AAC run records the budget measured from its S2V seed.
+                    let (steps, wall) = match m.budget() {
+                        Ok((steps, wall)) => {
+                            (toml::Value::Integer(steps as i64), toml::Value::Float(wall))
+                        }
+                        Err(_) => (
+                            toml::Value::String("(its S2V seed has not finished)".into()),
+                            toml::Value::String("(its S2V seed's wall-clock)".into()),
+                        ),
+                    };
+                    run.insert("total_env_steps".into(), steps);
+                    run.insert("max_wall_s".into(), wall);
+                }
             }
-            recorded_mismatch(j, &t)
+            match (recorded_mismatch(j, &t), teacher_mismatch(j, &jobs)) {
+                (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+                (a, b) => a.or(b),
+            }
         })
         .collect();
     if !mismatched.is_empty() {
@@ -454,8 +609,15 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
                 j.dir.with_extension("log").display()
             )),
             Outcome::Blocked => Some(format!(
-                "{} seed {} {:?}: not run, its teacher failed",
-                j.task, j.seed, j.method
+                "{} seed {} {:?}: not run, {} failed",
+                j.task,
+                j.seed,
+                j.method,
+                if j.matched.is_some() {
+                    "its S2V seed (whose wall-clock sets its budget)"
+                } else {
+                    "its teacher"
+                }
             )),
             _ => None,
         })
@@ -481,6 +643,14 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     );
     for f in &failed {
         eprintln!("failed: {f}");
+    }
+    // A matched AAC run whose env-step budget ran out before its S2V seed's wall-clock.
+    for (j, o) in jobs.iter().zip(&outcomes) {
+        if matches!(o, Outcome::Ran | Outcome::Skipped) {
+            if let Some(w) = compare::matched_shortfall(j) {
+                eprintln!("note: {w}");
+            }
+        }
     }
     let report = report?;
     if !failed.is_empty() {
@@ -614,10 +784,6 @@ pub struct DemoArgs {
 /// (docs/benchmarks.md, the demo, session 6).
 const DEMO_SAC_STEPS: u64 = 20_000;
 const DEMO_DAGGER_STEPS: u64 = 24_000;
-/// AAC's budget: S2V's env steps, or this many seconds of wall-clock, whichever comes first;
-/// set above what S2V's stages 1 + 2 take on a 2-core machine, so that the "at equal
-/// wall-clock" table reads AAC inside its own run (a ‡ marks a seed where it ran shorter).
-const DEMO_AAC_WALL_S: u64 = 280;
 /// Frames of 48x48 pixels rendered with multisampling: at 32x32 the pole is one pixel wide and
 /// a student cannot see the small angles balancing needs (docs/benchmarks.md, the demo entry).
 const DEMO_IMAGE: usize = 48;
@@ -680,7 +846,6 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "run.log_every=1000",
         "run.checkpoint_every=0",
     ]);
-    set_aac.push(format!("run.max_wall_s={DEMO_AAC_WALL_S}"));
     set_aac.extend(img.iter().cloned());
     let set_sac = sets(&[
         "env.action_repeat=4",
@@ -697,7 +862,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     let note = format!(
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run, {jobs} run(s) at once: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \
-         AAC {aac} env steps (the same total as S2V) or {DEMO_AAC_WALL_S} s of wall-clock, whichever comes first; \
+         AAC at least S2V's env steps ({aac}) and at least its seed's measured S2V wall-clock (stage 1 + 2; it starts after that seed's student), whichever it reaches first; \
          visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 of {camera_phrase} (`fast-aa` rendering) through the 2-layer `tiny` CNN \
          and a 256x256 head, action repeat 4. The paper-scale presets (84x84 or 128x128 images, the paper's encoders, \
          millions of env steps) need a GPU: `s2v compare --suite paper --set-... run.device=cuda`.",

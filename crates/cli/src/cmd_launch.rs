@@ -202,19 +202,24 @@ fn slurm_dry_run(
             };
             text += &format!(
                 "    command: {}\n",
-                launch::shell_line(exe, &compare::invocation(job, &state))
+                launch::shell_line(exe, &compare::shown_args(job, &state))
             );
         }
+        let why = launch::waits_why(job);
         let waits = match job.after {
             None => "nothing".to_string(),
             Some(t) => match &actions[t] {
-                SlurmAction::Finished => "nothing (its teacher has finished)".into(),
-                SlurmAction::Queued(id) => format!("its teacher {id} (afterok, via aftercorr)"),
+                SlurmAction::Finished => format!("nothing ({why} has finished)"),
+                SlurmAction::Queued(id) => format!("{why}: {id} (afterok, via aftercorr)"),
                 SlurmAction::Submit { .. } => format!(
-                    "[{}] its teacher {} seed {} (afterok, via aftercorr on the sac array)",
+                    "[{}] {why}: {} seed {} (afterok, via aftercorr on the {} array)",
                     t + 1,
                     jobs[t].method.as_str(),
-                    jobs[t].seed
+                    jobs[t].seed,
+                    array_of
+                        .get(&t)
+                        .map(|(name, _)| *name)
+                        .unwrap_or(jobs[t].method.as_str())
                 ),
             },
         };
@@ -234,7 +239,7 @@ fn slurm_dry_run(
         uses_gpu: &uses_gpu,
     };
     for (a, name) in arrays.iter().zip(&names) {
-        let dep = launch::dependency_value(&a.dependency, None);
+        let dep = launch::dependency_value(&a.dependency, &[], &names);
         text += &format!(
             "\n--- {} ---\n{}",
             submission.join(format!("{name}.sbatch")).display(),
@@ -309,14 +314,17 @@ pub fn submit(l: &LaunchArgs, out: &Path, jobs: &[Job], on_gpu: &[bool]) -> Resu
         uses_gpu: &uses_gpu,
     };
     let names = launch::array_names(&arrays);
-    let mut stage1: Option<String> = None;
+    // The job id of each array submitted so far, in the plan's order.
+    let mut ids: Vec<String> = Vec::new();
     let mut recorded: Vec<ArrayRecord> = Vec::new();
     let mut submitted = 0;
     for (a, name) in arrays.iter().zip(&names) {
-        if a.dependency == Dependency::ThisSubmission && stage1.is_none() {
-            bail!("internal: the students' array came before their teachers'");
+        if let Dependency::ThisSubmission(k) = a.dependency {
+            if k >= ids.len() {
+                bail!("internal: array {name} came before the array it waits for");
+            }
         }
-        let dep = launch::dependency_value(&a.dependency, stage1.as_deref());
+        let dep = launch::dependency_value(&a.dependency, &ids, &names);
         let script = submission.join(format!("{name}.sbatch"));
         let jobs_file = submission.join(format!("{name}.jobs.json"));
         let entries = launch::jobs_file_entries(a, jobs);
@@ -326,9 +334,7 @@ pub fn submit(l: &LaunchArgs, out: &Path, jobs: &[Job], on_gpu: &[bool]) -> Resu
             launch::sbatch_script(a, jobs, name, dep.as_deref(), &ctx)?.as_bytes(),
         )?;
         let id = launch::sbatch(&script)?;
-        if a.method.is_teacher() && a.dependency == Dependency::None {
-            stage1 = Some(id.clone());
-        }
+        ids.push(id.clone());
         eprintln!(
             "compare: submitted {name}: job array {id}, {} run(s){}",
             a.tasks.len(),
@@ -411,6 +417,17 @@ pub fn slurm_job(a: JobArgs) -> Result<()> {
             );
         }
     }
+    if let Some(m) = &job.matched {
+        if !m.student.join(DONE_MARKER).is_file() {
+            bail!(
+                "{}: its S2V seed {} has not finished (no {DONE_MARKER}), and its wall-clock \
+                 sets this run's budget; submit it with `s2v compare --launcher slurm`, which \
+                 makes it wait for that run",
+                job.dir.display(),
+                m.student.display()
+            );
+        }
+    }
     let state = compare::prepare(&job)?;
     if state == JobState::Finished {
         eprintln!(
@@ -423,7 +440,7 @@ pub fn slurm_job(a: JobArgs) -> Result<()> {
         // An s2v-owned folder with no run in it yet, so the log can live inside.
         drop(s2v_learn::run_dir::RunDir::create(&job.dir)?);
     }
-    let argv = compare::invocation(&job, &state);
+    let argv = compare::start_args(&job, &state)?;
     let log_path = job.dir.join("train.log");
     let mut log = std::fs::OpenOptions::new()
         .create(true)
@@ -468,7 +485,13 @@ pub fn slurm_job(a: JobArgs) -> Result<()> {
     };
     let result = crate::cmd_train::run(train).and_then(|()| compare::mark_done(&job));
     let line = match &result {
-        Ok(()) => format!("s2v slurm-job {id}: finished {}\n", job.dir.display()),
+        Ok(()) => format!(
+            "s2v slurm-job {id}: finished {}{}\n",
+            job.dir.display(),
+            compare::matched_shortfall(&job)
+                .map(|w| format!("; note: {w}"))
+                .unwrap_or_default()
+        ),
         Err(e) => format!(
             "s2v slurm-job {id}: failed: {e:#}; log {}\n",
             log_path.display()

@@ -299,3 +299,183 @@ fn a_trainers_set_that_contradicts_its_own_flag_is_refused_naming_both() {
     let o = print_config("dagger", &["--teacher", &t, "--set", &same]);
     assert!(o.status.success(), "{}", text(&o));
 }
+
+/// Issue 32, item 1: compare's `--set-*` may not override what compare sets for each run,
+/// and options of a teacher this compare does not train are refused (they were ignored).
+#[test]
+fn compare_refuses_sets_of_its_own_keys_and_options_of_another_teacher() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    for (extra, expect) in [
+        (
+            vec!["--set-sac", "run.seed=5"],
+            vec!["--set-sac run.seed=5", "run.seed", "--seeds"],
+        ),
+        (
+            vec!["--set-dagger", "teacher=/some/run"],
+            vec!["--set-dagger teacher=/some/run", "teacher"],
+        ),
+        (
+            vec!["--set-aac", "task=dmc/cartpole-balance"],
+            vec!["--set-aac task=dmc/cartpole-balance", "task"],
+        ),
+        (
+            vec![
+                "--budget-dagger",
+                "2000",
+                "--set-dagger",
+                "run.total_env_steps=800",
+            ],
+            vec!["--set-dagger run.total_env_steps=800", "--budget-dagger"],
+        ),
+        (
+            vec!["--set-sac", "run={seed=5}"],
+            vec!["--set-sac run={seed=5}", "run.seed"],
+        ),
+        (
+            vec!["--set-aac", "run.threads=4"],
+            vec!["--set-aac run.threads=4", "--threads"],
+        ),
+        (
+            vec!["--set-aac", "run.max_wall_s=100"],
+            vec!["--set-aac run.max_wall_s=100", "--aac-budget"],
+        ),
+        (
+            vec!["--teacher", "ppo"],
+            vec!["--budget-sac", "--teacher sac", "ppo"],
+        ),
+        (
+            vec!["--teacher", "scripted"],
+            vec!["--budget-sac", "no stage-1 run"],
+        ),
+        (vec!["--budget-ppo", "1000"], vec!["--budget-ppo", "ppo"]),
+        (
+            vec!["--set-ppo", "ppo.num_envs=4"],
+            vec!["--set-ppo", "this compare's teacher is sac"],
+        ),
+    ] {
+        let o = s2v()
+            .args(compare_args(&out, 200, &extra))
+            .arg("--dry-run")
+            .output()
+            .unwrap();
+        let msg = text(&o);
+        assert!(!o.status.success(), "{extra:?} accepted: {msg}");
+        for e in &expect {
+            assert!(msg.contains(e), "{extra:?}: '{e}' missing: {msg}");
+        }
+    }
+    // The wall-clock is yours with --aac-budget steps.
+    let o = s2v()
+        .args(compare_args(
+            &out,
+            200,
+            &["--aac-budget", "steps", "--set-aac", "run.max_wall_s=100"],
+        ))
+        .arg("--dry-run")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!out.exists());
+}
+
+/// Issue 32, item 1: a rerun used to take such runs as finished. A run recorded with
+/// another seed than its folder's, or a student recorded with another teacher than its
+/// seed's, is named as made with other settings, and nothing starts.
+#[test]
+fn a_rerun_refuses_runs_recorded_with_another_seed_or_teacher() {
+    let tmp = tempfile::tempdir().unwrap();
+    let tiny = [
+        "--set",
+        "run.total_env_steps=200",
+        "--set",
+        "run.threads=1",
+        "--set",
+        "run.progress=false",
+        "--set",
+        "run.checkpoint_every=0",
+        "--set",
+        "run.log_every=100000000",
+        "--set",
+        "eval.every=0",
+        "--set",
+        "eval.episodes=1",
+        "--set",
+        "sac.buffer_size=5000",
+    ];
+    let finished = |dir: &Path, config: &[u8]| {
+        std::fs::create_dir_all(dir).unwrap();
+        std::fs::write(dir.join("config.toml"), config).unwrap();
+        std::fs::write(dir.join(".s2v-run"), "{}").unwrap();
+        std::fs::write(dir.join("done.json"), "{}").unwrap();
+    };
+    // "seed 0" that trained seed 5 (what `--set-sac run.seed=5` used to leave).
+    let out = tmp.path().join("seed");
+    let mut a = vec!["--seed", "5"];
+    a.extend(tiny);
+    let o = print_config("sac", &a);
+    assert!(o.status.success(), "{}", text(&o));
+    let dir = out.join("dmc_cartpole-balance/sac/seed0");
+    finished(&dir, &o.stdout);
+    let o = s2v().args(compare_args(&out, 200, &[])).output().unwrap();
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(msg.contains("run.seed recorded 5, asked 0"), "{msg}");
+    assert!(msg.contains(&dir.display().to_string()), "{msg}");
+    assert!(!out.join("dmc_cartpole-balance/dagger").exists());
+
+    // A student of seed 0 that learnt from a teacher outside its compare.
+    let out = tmp.path().join("teacher");
+    let stranger = tmp.path().join("stranger");
+    tiny_teacher(&stranger);
+    let mut a = vec!["--seed", "0"];
+    a.extend(tiny);
+    let o = print_config("sac", &a);
+    assert!(o.status.success(), "{}", text(&o));
+    finished(&out.join("dmc_cartpole-balance/sac/seed0"), &o.stdout);
+    let stranger_arg = stranger.display().to_string();
+    let o = print_config(
+        "dagger",
+        &[
+            "--seed",
+            "0",
+            "--teacher",
+            &stranger_arg,
+            "--set",
+            "run.threads=1",
+        ],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let student = out.join("dmc_cartpole-balance/dagger/seed0");
+    finished(&student, &o.stdout);
+    // Tiny AAC settings: the old code took both runs as finished and went on to train it.
+    let mut extra = vec!["--budget-aac", "64"];
+    for s in [
+        "run.progress=false",
+        "run.checkpoint_every=0",
+        "eval.every=0",
+        "eval.episodes=1",
+        "env.num_envs=2",
+        "env.pixels.width=16",
+        "env.pixels.height=16",
+        "env.pixels.frame_stack=1",
+        "actor.encoder=tiny",
+        "sac.batch_size=16",
+        "sac.learning_starts=32",
+        "sac.buffer_size=1000",
+    ] {
+        extra.extend(["--set-aac", s]);
+    }
+    let o = s2v()
+        .args(compare_args(&out, 200, &extra))
+        .output()
+        .unwrap();
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(
+        msg.contains(&student.display().to_string()) && msg.contains("teacher recorded"),
+        "{msg}"
+    );
+    assert!(!out.join("dmc_cartpole-balance/aac").exists());
+    assert!(!out.join("report").exists());
+}

@@ -116,6 +116,25 @@ fn dry_run_lists_every_run_and_status_follows_the_runs() {
     assert!(!o.status.success(), "'4,' is not a seed list: {}", text(&o));
     let o = s2v().args(tiny(&out, "4..5")).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    // Issue 30, "Budgets": AAC ran after its seed's student, with S2V's measured wall-clock
+    // (rounded up) and at least S2V's env steps as its budget.
+    let (s2v_steps, s2v_wall) =
+        s2v_exp::compare::s2v_totals(&out.join("dmc_cartpole-balance/dagger/seed4")).unwrap();
+    let aac = out.join("dmc_cartpole-balance/aac/seed4");
+    let cfg: toml::Table =
+        toml::from_str(&std::fs::read_to_string(aac.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(cfg["run"]["max_wall_s"].as_float(), Some(s2v_wall.ceil()));
+    assert_eq!(
+        cfg["run"]["total_env_steps"].as_integer(),
+        Some(s2v_steps.max(64) as i64)
+    );
+    let (rows, _) = s2v_learn::record::read_metrics(&aac).unwrap();
+    let aac_wall = rows.last().unwrap().wall_s;
+    assert!(
+        aac_wall >= s2v_wall || text(&o).contains("ran shorter (raise --budget-aac)"),
+        "AAC had {aac_wall} s against S2V's {s2v_wall} s, and nothing said so: {}",
+        text(&o)
+    );
     let st = s2v()
         .arg("compare")
         .arg("--status")
@@ -173,4 +192,77 @@ fn a_control_character_in_a_slurm_path_is_refused_naming_the_option() {
         assert!(!out.exists());
     }
     assert!(!marker.exists());
+}
+
+/// Issue 30, "Budgets": each AAC run waits for its own seed's S2V student, whose measured
+/// wall-clock and env steps set its budget; `--aac-budget steps` keeps the old, independent
+/// AAC run.
+#[test]
+fn a_matched_aac_run_waits_for_its_student_and_shows_the_measured_budget() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    let dry = |extra: &[&str]| {
+        let o = s2v()
+            .args(tiny(&out, "0..2"))
+            .args(extra)
+            .arg("--dry-run")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        text(&o)
+    };
+    let t = dry(&[]);
+    for (aac, dagger, seed) in [(3, 2, 0), (6, 5, 1)] {
+        assert!(
+            t.contains(&format!("[{aac}] dmc/cartpole-balance aac seed {seed}"))
+                && t.contains(&format!(
+                    "waits for: [{dagger}] dmc/cartpole-balance dagger seed {seed} (its S2V seed"
+                )),
+            "{t}"
+        );
+    }
+    assert_eq!(
+        t.matches("run.max_wall_s=<the measured S2V wall-clock")
+            .count(),
+        2,
+        "{t}"
+    );
+    let t = dry(&["--aac-budget", "steps"]);
+    assert!(!t.contains("max_wall_s"), "{t}");
+    assert_eq!(t.matches("waits for: nothing").count(), 4, "{t}");
+
+    // A finished student of seed 0 (3000 env steps, 1234.2 s): its AAC's budget is read off.
+    let student = out.join("dmc_cartpole-balance/dagger/seed0");
+    std::fs::create_dir_all(&student).unwrap();
+    let row = s2v_learn::record::MetricsRow {
+        task: "dmc/cartpole-balance".into(),
+        env_steps: 2000,
+        wall_s: 600.0,
+        s2v_total_env_steps: Some(3000),
+        s2v_total_wall_s: Some(1234.2),
+        ..Default::default()
+    };
+    std::fs::write(
+        student.join("metrics.jsonl"),
+        serde_json::to_string(&row).unwrap() + "\n",
+    )
+    .unwrap();
+    std::fs::write(student.join("done.json"), "{}").unwrap();
+    let t = dry(&[]);
+    let aac_line = t
+        .lines()
+        .skip_while(|l| !l.starts_with("[3] dmc/cartpole-balance aac seed 0"))
+        .nth(1)
+        .unwrap();
+    assert!(
+        aac_line.contains("--set run.total_env_steps=3000 --set run.max_wall_s=1235.0"),
+        "{t}"
+    );
+    // Seed 1's student is not finished: its AAC still shows the placeholder.
+    assert_eq!(
+        t.matches("run.max_wall_s=<the measured S2V wall-clock")
+            .count(),
+        1,
+        "{t}"
+    );
 }

@@ -197,7 +197,9 @@ fn wait_all_done(conf: &Path, out: &Path, runs: usize) -> String {
     )
 }
 
-/// runs.csv without its wall-clock columns (the one thing that differs between launchers).
+/// runs.csv without its wall-clock columns (the one thing that differs between launchers)
+/// and without AAC's rows: a wall-clock-matched AAC run stops at its S2V seed's measured
+/// wall-clock, so its length differs from one machine load to the next.
 fn values(report: &Path) -> Vec<Vec<String>> {
     let csv = std::fs::read_to_string(report.join("runs.csv")).unwrap();
     let mut lines = csv.lines();
@@ -206,12 +208,37 @@ fn values(report: &Path) -> Vec<Vec<String>> {
         .filter(|&i| !header[i].contains("wall"))
         .collect();
     assert!(keep.len() + 2 <= header.len(), "wall columns: {header:?}");
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            keep.iter().map(|&i| f[i].to_string()).collect()
-        })
-        .collect()
+    let method = header.iter().position(|h| *h == "method").unwrap();
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
+        .filter(|f| f[method] != "aac")
+        .map(|f| keep.iter().map(|&i| f[i].clone()).collect())
+        .collect();
+    assert!(!rows.is_empty());
+    rows
+}
+
+/// Each AAC run of a compare got its S2V seed's measured budget: the student had finished
+/// when it started (it could read its totals), and AAC ran at least that wall-clock or said
+/// why not in its log.
+fn assert_matched_aac(out: &Path, seeds: &[u64]) {
+    for seed in seeds {
+        let student = out.join(format!("dmc_cartpole-balance/dagger/seed{seed}"));
+        let aac = out.join(format!("dmc_cartpole-balance/aac/seed{seed}"));
+        let (steps, wall) = s2v_exp::compare::s2v_totals(&student).unwrap();
+        let cfg: toml::Table =
+            toml::from_str(&std::fs::read_to_string(aac.join("config.toml")).unwrap()).unwrap();
+        assert_eq!(
+            cfg["run"]["max_wall_s"].as_float(),
+            Some(wall.ceil()),
+            "seed {seed}"
+        );
+        assert_eq!(
+            cfg["run"]["total_env_steps"].as_integer(),
+            Some(steps.max(128) as i64),
+            "seed {seed}"
+        );
+    }
 }
 
 #[test]
@@ -232,13 +259,19 @@ fn slurm_compare_end_to_end_or_skipped_without_root_or_packages() {
     c.args(compare_args(&local, "0,1", 320))
         .args(["--jobs", "2"]);
     run_ok(&mut c);
-    let slurm = tmp.path().join("slurm");
+    // A path with spaces and both kinds of quotes (issue 32, item 2): the #SBATCH lines
+    // quote it for sbatch, the command line for bash.
+    let slurm = tmp.path().join("slurm runs/it's a \"quoted\" dir");
     let dry = run_ok(s2v(&conf).args(compare_args(&slurm, "0..2", 320)).args([
         "--launcher",
         "slurm",
         "--dry-run",
     ]));
     assert!(dry.contains("#SBATCH --dependency=aftercorr:"), "{dry}");
+    assert!(
+        dry.contains("#SBATCH --chdir=\"") && dry.contains(r#"it\'s a \"quoted\" dir""#),
+        "{dry}"
+    );
     assert!(!slurm.exists(), "a dry run wrote {}", slurm.display());
     let submitted = run_ok(
         s2v(&conf)
@@ -261,6 +294,23 @@ fn slurm_compare_end_to_end_or_skipped_without_root_or_packages() {
     );
     run_ok(s2v(&conf).arg("report").arg(&slurm));
     assert_eq!(values(&local.join("report")), values(&slurm.join("report")));
+    // Issue 30, "Budgets": on Slurm too, AAC waited for its seed's student (aftercorr on the
+    // dagger array) and took its measured wall-clock.
+    assert_matched_aac(&slurm, &[0, 1]);
+    assert_matched_aac(&local, &[0, 1]);
+    let scripts = std::fs::read_dir(slurm.join("slurm/submission-1"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("aac"))
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".sbatch"))
+        .map(|e| std::fs::read_to_string(e.path()).unwrap())
+        .collect::<Vec<_>>();
+    assert_eq!(scripts.len(), 1);
+    assert!(
+        scripts[0].contains("#SBATCH --dependency=aftercorr:"),
+        "{}",
+        scripts[0]
+    );
     for m in ["sac", "dagger", "aac"] {
         let log = slurm.join(format!("dmc_cartpole-balance/{m}/seed1/train.log"));
         let log = std::fs::read_to_string(&log).unwrap();
@@ -356,8 +406,9 @@ fn slurm_compare_end_to_end_or_skipped_without_root_or_packages() {
             .args(["--launcher", "slurm"]),
     );
     assert!(rerun.contains("could never start"), "{rerun}");
+    // The student, and its matched AAC run, which waited on the student's old instance.
     assert!(
-        rerun.contains("submitted 1 runs in 1 job array(s)"),
+        rerun.contains("submitted 2 runs in 2 job array(s)"),
         "{rerun}"
     );
     wait_all_done(&conf, &kill, 3);

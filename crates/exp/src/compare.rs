@@ -129,10 +129,114 @@ pub struct Job {
     pub seed: u64,
     pub method: Method,
     pub dir: PathBuf,
-    /// Index of the job this one needs finished first (DAgger → its teacher's SAC).
+    /// Index of the job this one needs finished first (DAgger → its teacher's run; a
+    /// wall-clock-matched AAC → its seed's DAgger student).
     pub after: Option<usize>,
     /// Arguments after `s2v`.
     pub args: Vec<String>,
+    /// An AAC run whose budget follows its seed's measured S2V run (`--aac-budget matched`).
+    pub matched: Option<Matched>,
+}
+
+/// How `compare` budgets the visual-RL (AAC) runs (`--aac-budget`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AacBudget {
+    /// Each AAC run gets at least the wall-clock its seed's S2V run measured (stage 1 + 2), and
+    /// an env-step budget of at least S2V's env steps: see [`Matched`].
+    #[default]
+    Matched,
+    /// Only the env-step budget (`--budget-aac` or the preset's), independent of S2V: the
+    /// old behaviour, reproducible in length, but AAC may get less wall-clock than S2V.
+    Steps,
+}
+
+impl std::str::FromStr for AacBudget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "matched" => Ok(Self::Matched),
+            "steps" => Ok(Self::Steps),
+            other => Err(format!(
+                "unknown AAC budget '{other}' (expected matched or steps)"
+            )),
+        }
+    }
+}
+
+/// The budget of a wall-clock-matched AAC run (issue 30, "Budgets"). The run starts after its
+/// seed's S2V student has finished; then, from that student's last metrics row (which
+/// carries S2V's totals, stage 1 + 2: `s2v_total_wall_s`, `s2v_total_env_steps`):
+/// - `run.max_wall_s` = S2V's wall-clock, rounded up to a whole second, so that AAC is never
+///   stopped by its wall-clock before S2V's time (the loop stops at the first step at or past
+///   it);
+/// - `run.total_env_steps` = the larger of AAC's own budget ([`Matched::env_steps`]:
+///   `--budget-aac`, else the preset's) and S2V's env steps, so the equal-env-steps reading
+///   is never cut short by a smaller AAC budget.
+///
+/// The run stops at whichever comes first. With the presets (millions of env steps) the
+/// wall-clock is what stops it. Where a small `--budget-aac` is spent before S2V's
+/// wall-clock, the run is complete but had less time than S2V: [`matched_shortfall`] says so
+/// (compare prints it and `s2v slurm-job` logs it) instead of passing it off as a matched run;
+/// a larger `--budget-aac` fixes it. It is not extended afterwards: AAC does not save its
+/// replay, so a resumed run would start again from an empty buffer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Matched {
+    /// The seed's S2V student run directory.
+    pub student: PathBuf,
+    /// AAC's own env-step budget, before it is raised to S2V's env steps.
+    pub env_steps: u64,
+}
+
+/// S2V's measured totals (stage 1 + 2) from a finished student run: (env steps, wall-clock s).
+pub fn s2v_totals(student: &Path) -> Result<(u64, f64)> {
+    let (rows, _) = s2v_learn::record::read_metrics(student)?;
+    let last = rows
+        .iter()
+        .rev()
+        .find_map(|r| r.s2v_total_env_steps.zip(r.s2v_total_wall_s));
+    match last {
+        Some((steps, wall)) if wall.is_finite() && wall > 0.0 => Ok((steps, wall)),
+        _ => bail!(
+            "{}: its metrics.jsonl has no S2V totals (s2v_total_env_steps, s2v_total_wall_s); \
+             cannot give its seed's AAC run S2V's wall-clock",
+            student.display()
+        ),
+    }
+}
+
+impl Matched {
+    /// The AAC run's (run.total_env_steps, run.max_wall_s) from the finished student.
+    pub fn budget(&self) -> Result<(u64, f64)> {
+        let (steps, wall) = s2v_totals(&self.student)?;
+        Ok((self.env_steps.max(steps), wall.ceil()))
+    }
+}
+
+/// The `--set`s that give a matched AAC run its budget.
+pub fn budget_sets(env_steps: u64, wall_s: f64) -> Vec<String> {
+    vec![
+        "--set".into(),
+        format!("run.total_env_steps={env_steps}"),
+        "--set".into(),
+        format!("run.max_wall_s={wall_s:.1}"),
+    ]
+}
+
+/// Where a finished matched AAC run had less wall-clock than its S2V seed (its env-step
+/// budget came first): a line saying so, else `None`.
+pub fn matched_shortfall(job: &Job) -> Option<String> {
+    let m = job.matched.as_ref()?;
+    let (_, s2v_wall) = s2v_totals(&m.student).ok()?;
+    let (rows, _) = s2v_learn::record::read_metrics(&job.dir).ok()?;
+    let last = rows.last()?;
+    (last.wall_s < s2v_wall).then(|| {
+        format!(
+            "{} AAC seed {}: its env-step budget ran out at {} env steps after {:.0} s, before \
+             its S2V seed's {:.0} s; at equal wall-clock it ran shorter (raise --budget-aac)",
+            job.task, job.seed, last.env_steps, last.wall_s, s2v_wall
+        )
+    })
 }
 
 pub fn task_dir(out: &Path, task: &str) -> PathBuf {
@@ -179,19 +283,23 @@ impl std::str::FromStr for TeacherChoice {
     }
 }
 
-/// The jobs for `tasks` × `seeds` with state-SAC teachers, in dependency order.
+/// The jobs for `tasks` × `seeds` with state-SAC teachers and AAC on its env-step budget
+/// alone ([`AacBudget::Steps`]), in dependency order.
 pub fn plan(out: &Path, tasks: &[String], seeds: &[u64], sets: &MethodSets) -> Vec<Job> {
-    plan_with_teacher(out, tasks, seeds, sets, TeacherChoice::Sac)
+    plan_with_teacher(out, tasks, seeds, sets, TeacherChoice::Sac, None)
 }
 
 /// The jobs for `tasks` × `seeds`, in dependency order: per seed the teacher's run (none
-/// for a scripted teacher), DAgger from it, and AAC.
+/// for a scripted teacher), DAgger from it, and AAC. With `aac_matched` (AAC's own env-step
+/// budget per task), each AAC run is wall-clock-matched ([`Matched`]): it waits for its
+/// seed's student.
 pub fn plan_with_teacher(
     out: &Path,
     tasks: &[String],
     seeds: &[u64],
     sets: &MethodSets,
     teacher: TeacherChoice,
+    aac_matched: Option<&std::collections::BTreeMap<String, u64>>,
 ) -> Vec<Job> {
     let mut jobs = Vec::new();
     for task in tasks {
@@ -233,6 +341,7 @@ pub fn plan_with_teacher(
                         dir: dir(m),
                         after: None,
                         args: args(m, vec![]),
+                        matched: None,
                     });
                     (Some(jobs.len() - 1), dir(m).display().to_string())
                 }
@@ -245,14 +354,20 @@ pub fn plan_with_teacher(
                 dir: dir(Method::Dagger),
                 after,
                 args: args(Method::Dagger, vec!["--teacher".into(), teacher_arg]),
+                matched: None,
+            });
+            let matched = aac_matched.map(|budgets| Matched {
+                student: dir(Method::Dagger),
+                env_steps: budgets.get(task).copied().unwrap_or(1),
             });
             jobs.push(Job {
                 task: task.clone(),
                 seed,
                 method: Method::Aac,
                 dir: dir(Method::Aac),
-                after: None,
+                after: matched.is_some().then(|| jobs.len() - 1),
                 args: args(Method::Aac, vec![]),
+                matched,
             });
         }
     }
@@ -325,6 +440,40 @@ pub fn invocation(job: &Job, state: &JobState) -> Vec<String> {
     }
 }
 
+/// The arguments that start a job now: [`invocation`], plus, for a fresh wall-clock-matched
+/// AAC run, the budget measured from its seed's finished S2V student ([`Matched::budget`]).
+/// A resumed run keeps the budget recorded when it started.
+pub fn start_args(job: &Job, state: &JobState) -> Result<Vec<String>> {
+    let mut a = invocation(job, state);
+    if let (Some(m), JobState::Fresh) = (&job.matched, state) {
+        let (steps, wall) = m.budget()?;
+        a.extend(budget_sets(steps, wall));
+    }
+    Ok(a)
+}
+
+/// [`start_args`] for a plan shown before its runs: where the student has not finished yet,
+/// its measured values are placeholders.
+pub fn shown_args(job: &Job, state: &JobState) -> Vec<String> {
+    start_args(job, state).unwrap_or_else(|_| {
+        let mut a = invocation(job, state);
+        let m = job
+            .matched
+            .as_ref()
+            .expect("only a matched run needs the student");
+        a.extend([
+            "--set".into(),
+            format!(
+                "run.total_env_steps=<the larger of {} and the measured S2V env steps>",
+                m.env_steps
+            ),
+            "--set".into(),
+            "run.max_wall_s=<the measured S2V wall-clock, stage 1 + 2>".into(),
+        ]);
+        a
+    })
+}
+
 /// Writes a job's `done.json` marker once its trainer exited successfully (here for local
 /// runs, in `s2v slurm-job` for Slurm's): from then on every launcher skips it.
 pub fn mark_done(job: &Job) -> Result<()> {
@@ -366,14 +515,14 @@ pub fn execute<H>(
                 Some(d) => outcomes[d].is_some(),
             })
             .collect();
-        // Jobs that others wait for (stage 1) start first, then the jobs that waited (stage
-        // 2), then the rest (AAC): with two slots a teacher/student/AAC compare then runs the
-        // S2V chains side by side and the AAC runs side by side, and ends with its slowest
-        // lane instead of one AAC running alone.
+        // Stage 1 starts first, then stage 2, then AAC: with two slots a teacher/student/AAC
+        // compare then runs the S2V chains side by side and the AAC runs side by side, and
+        // ends with its slowest lane instead of one AAC running alone.
         let mut ready = ready;
-        ready.sort_by_key(|&i| {
-            let awaited = jobs.iter().any(|j| j.after == Some(i));
-            (!awaited, jobs[i].after.is_none())
+        ready.sort_by_key(|&i| match jobs[i].method {
+            Method::Sac | Method::Ppo => 0,
+            Method::Dagger => 1,
+            Method::Aac => 2,
         });
         for i in ready {
             if let Some(d) = jobs[i].after {
@@ -398,7 +547,7 @@ pub fn execute<H>(
                 outcomes[i] = Some(Outcome::Skipped);
                 continue;
             }
-            match start(&jobs[i], invocation(&jobs[i], &state)) {
+            match start_args(&jobs[i], &state).and_then(|args| start(&jobs[i], args)) {
                 Ok(h) => running.push((i, h)),
                 Err(e) => outcomes[i] = Some(Outcome::Failed(e.to_string())),
             }
@@ -571,6 +720,120 @@ mod tests {
         assert!(matches!(outcomes[2], Outcome::Failed(_)), "{outcomes:?}");
         assert_eq!(calls.len(), 2);
         drop(live);
+    }
+
+    /// A finished student as compare leaves it: a last metrics row with S2V's totals.
+    fn finished_student(dir: &Path, env_steps: u64, wall_s: f64) {
+        std::fs::create_dir_all(dir).unwrap();
+        let row = s2v_learn::record::MetricsRow {
+            task: "dmc/cartpole-swingup".into(),
+            env_steps: 1000,
+            wall_s: wall_s / 2.0,
+            s2v_total_env_steps: Some(env_steps),
+            s2v_total_wall_s: Some(wall_s),
+            ..Default::default()
+        };
+        std::fs::write(
+            dir.join("metrics.jsonl"),
+            serde_json::to_string(&row).unwrap() + "\n",
+        )
+        .unwrap();
+        std::fs::write(dir.join(DONE_MARKER), "{}").unwrap();
+    }
+
+    #[test]
+    fn a_matched_aac_run_waits_for_its_student_and_gets_its_measured_budget() {
+        let tmp = tempfile::tempdir().unwrap();
+        let task = "dmc/cartpole-swingup".to_string();
+        let budgets = [(task.clone(), 500)].into_iter().collect();
+        let jobs = plan_with_teacher(
+            tmp.path(),
+            &[task],
+            &[0, 1],
+            &MethodSets::default(),
+            TeacherChoice::Sac,
+            Some(&budgets),
+        );
+        let (dagger, aac) = (&jobs[1], &jobs[2]);
+        assert_eq!(aac.after, Some(1), "AAC waits for its own seed's student");
+        assert_eq!(jobs[5].after, Some(4));
+        // Before the student has finished there is nothing to measure: no start.
+        assert!(start_args(aac, &JobState::Fresh).is_err());
+        assert!(shown_args(aac, &JobState::Fresh)
+            .iter()
+            .any(|a| a.starts_with("run.max_wall_s=<")));
+        // S2V took 1234.2 s and 3000 env steps: AAC gets 1235 s and 3000 (> its own 500).
+        finished_student(&dagger.dir, 3000, 1234.2);
+        let args = start_args(aac, &JobState::Fresh).unwrap();
+        let tail: Vec<&str> = args[args.len() - 4..].iter().map(|s| s.as_str()).collect();
+        assert_eq!(
+            tail,
+            [
+                "--set",
+                "run.total_env_steps=3000",
+                "--set",
+                "run.max_wall_s=1235.0"
+            ]
+        );
+        // Its own budget wins where it is larger.
+        finished_student(&jobs[4].dir, 300, 10.0);
+        let args = start_args(&jobs[5], &JobState::Fresh).unwrap();
+        assert!(
+            args.contains(&"run.total_env_steps=500".to_string()),
+            "{args:?}"
+        );
+        // A resumed run keeps its recorded budget.
+        let resumed = start_args(aac, &JobState::Resume).unwrap();
+        assert!(!resumed.iter().any(|a| a.starts_with("run.max_wall_s")));
+    }
+
+    #[test]
+    fn a_matched_aac_run_is_blocked_when_its_student_fails_and_starts_after_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let task = "dmc/cartpole-swingup".to_string();
+        let budgets = [(task.clone(), 500)].into_iter().collect();
+        let jobs = plan_with_teacher(
+            tmp.path(),
+            &[task],
+            &[0, 1],
+            &MethodSets::default(),
+            TeacherChoice::Sac,
+            Some(&budgets),
+        );
+        let mut started: Vec<(Method, u64)> = Vec::new();
+        let outcomes = execute(
+            &jobs,
+            2,
+            |job, _args| {
+                started.push((job.method, job.seed));
+                std::fs::create_dir_all(&job.dir)?;
+                if job.method == Method::Dagger {
+                    finished_student(&job.dir, 100, 5.0);
+                    std::fs::remove_file(job.dir.join(DONE_MARKER))?;
+                }
+                Ok((job.method, job.seed))
+            },
+            |running| {
+                let (i, (m, s)) = running.remove(0);
+                let r = if (m, s) == (Method::Dagger, 1) {
+                    Err(anyhow::anyhow!("killed"))
+                } else {
+                    Ok(())
+                };
+                (i, r)
+            },
+        )
+        .unwrap();
+        assert_eq!(outcomes[2], Outcome::Ran);
+        assert!(matches!(outcomes[4], Outcome::Failed(_)));
+        assert_eq!(outcomes[5], Outcome::Blocked, "{outcomes:?}");
+        let aac0 = started.iter().position(|x| *x == (Method::Aac, 0)).unwrap();
+        let dagger0 = started
+            .iter()
+            .position(|x| *x == (Method::Dagger, 0))
+            .unwrap();
+        assert!(dagger0 < aac0, "{started:?}");
+        assert!(!started.contains(&(Method::Aac, 1)));
     }
 
     #[test]

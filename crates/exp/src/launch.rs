@@ -165,7 +165,7 @@ pub fn local_plan_text(jobs: &[Job], exe: &Path, parallel: usize) -> String {
     );
     for (i, job) in jobs.iter().enumerate() {
         let state = dir_state(&job.dir);
-        let args = crate::compare::invocation(
+        let args = crate::compare::shown_args(
             job,
             &match state {
                 DirState::Resumable { .. } => crate::compare::JobState::Resume,
@@ -184,15 +184,25 @@ pub fn local_plan_text(jobs: &[Job], exe: &Path, parallel: usize) -> String {
         }
         let waits = match job.after {
             Some(d) => format!(
-                "[{}] {} (its teacher) to finish successfully",
+                "[{}] {} ({}) to finish successfully",
                 d + 1,
-                label(&jobs[d])
+                label(&jobs[d]),
+                waits_why(job)
             ),
             None => "nothing".into(),
         };
         out += &format!("    waits for: {waits}\n");
     }
     out
+}
+
+/// Why a job waits for the one it follows.
+pub fn waits_why(job: &Job) -> &'static str {
+    if job.matched.is_some() {
+        "its S2V seed, whose measured wall-clock and env steps set its budget"
+    } else {
+        "its teacher"
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -340,6 +350,10 @@ pub struct JobEntry {
     pub args: Vec<String>,
     /// A DAgger run's teacher run, which must be finished before it starts.
     pub teacher: Option<PathBuf>,
+    /// A wall-clock-matched AAC run's budget source (its seed's student, which must be
+    /// finished before it starts). Absent in jobs files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matched: Option<crate::compare::Matched>,
 }
 
 impl JobEntry {
@@ -353,6 +367,7 @@ impl JobEntry {
             dir: self.dir.clone(),
             after: None,
             args: self.args.clone(),
+            matched: self.matched.clone(),
         })
     }
 }
@@ -586,12 +601,13 @@ pub enum SlurmAction {
     },
 }
 
-/// A DAgger array's dependency.
+/// An array's dependency: DAgger on its teachers' array, a wall-clock-matched AAC on its
+/// students' array.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Dependency {
     None,
-    /// On the stage-1 array of this submission (array task k after task k).
-    ThisSubmission,
+    /// On array `k` of this submission, submitted before it (array task t after task t).
+    ThisSubmission(usize),
     /// On an earlier array still queued (its task k).
     Earlier(String),
 }
@@ -618,7 +634,7 @@ pub fn slurm_plan(
         let n = pair.len();
         pair.entry((j.task.clone(), j.seed)).or_insert(n);
     }
-    let actions: Vec<SlurmAction> = jobs
+    let mut actions: Vec<SlurmAction> = jobs
         .iter()
         .map(|j| {
             if j.dir.join(DONE_MARKER).is_file() {
@@ -633,46 +649,83 @@ pub fn slurm_plan(
             }
         })
         .collect();
-    let mut arrays: Vec<ArrayPlan> = Vec::new();
-    let mut add = |method: Method, dependency: Dependency, task: usize, job: usize| match arrays
-        .iter_mut()
-        .find(|a| a.method == method && a.dependency == dependency)
-    {
-        Some(a) => a.tasks.push((task, job)),
-        None => arrays.push(ArrayPlan {
-            method,
-            dependency,
-            tasks: vec![(task, job)],
-        }),
-    };
-    // Stage 1 and AAC first, then the students, whose dependency needs the stage-1 id.
+    // A pending job whose dependency is submitted again waits on the old instance, which
+    // will never run (a student resubmitted because its teacher failed): it is submitted
+    // again too, after the new one. Jobs come in dependency order, so this carries down a
+    // chain (teacher → student → its matched AAC).
     for (i, j) in jobs.iter().enumerate() {
-        if matches!(actions[i], SlurmAction::Submit { .. }) && j.after.is_none() {
-            add(
-                j.method,
-                Dependency::None,
-                pair[&(j.task.clone(), j.seed)],
-                i,
-            );
-        }
-    }
-    for (i, j) in jobs.iter().enumerate() {
-        let (SlurmAction::Submit { .. }, Some(t)) = (&actions[i], j.after) else {
+        let (Some(t), SlurmAction::Queued(id)) = (j.after, &actions[i]) else {
             continue;
         };
-        let dep = match &actions[t] {
-            SlurmAction::Finished => Dependency::None,
-            SlurmAction::Queued(id) => Dependency::Earlier(id.array.clone()),
-            SlurmAction::Submit { .. } => Dependency::ThisSubmission,
-        };
-        add(j.method, dep, pair[&(j.task.clone(), j.seed)], i);
+        let pending = queue.get(id).is_some_and(|q| q.state == "PENDING");
+        if pending && matches!(actions[t], SlurmAction::Submit { .. }) {
+            actions[i] = SlurmAction::Submit {
+                stale: Some(id.clone()),
+            };
+        }
     }
-    // Teachers first (the students' dependency names their array), then AAC, then students.
-    arrays.sort_by_key(|a| match a.method {
+    // Jobs come in dependency order (a job's `after` is an earlier job), so the array of the
+    // job waited for is known when the waiting one is placed.
+    let mut arrays: Vec<ArrayPlan> = Vec::new();
+    let mut array_of: BTreeMap<usize, usize> = BTreeMap::new();
+    for (i, j) in jobs.iter().enumerate() {
+        if !matches!(actions[i], SlurmAction::Submit { .. }) {
+            continue;
+        }
+        let dependency = match j.after.map(|t| (t, &actions[t])) {
+            None | Some((_, SlurmAction::Finished)) => Dependency::None,
+            Some((_, SlurmAction::Queued(id))) => Dependency::Earlier(id.array.clone()),
+            Some((t, SlurmAction::Submit { .. })) => Dependency::ThisSubmission(array_of[&t]),
+        };
+        let task = pair[&(j.task.clone(), j.seed)];
+        let k = match arrays
+            .iter()
+            .position(|a| a.method == j.method && a.dependency == dependency)
+        {
+            Some(k) => k,
+            None => {
+                arrays.push(ArrayPlan {
+                    method: j.method,
+                    dependency,
+                    tasks: Vec::new(),
+                });
+                arrays.len() - 1
+            }
+        };
+        arrays[k].tasks.push((task, i));
+        array_of.insert(i, k);
+    }
+    // Arrays that wait for nothing of this submission first (teachers, then AAC, then
+    // students), then those that wait for one of them, and so on: an array's dependency is
+    // always submitted before it.
+    fn depth(arrays: &[ArrayPlan], k: usize) -> usize {
+        match arrays[k].dependency {
+            Dependency::ThisSubmission(d) => 1 + depth(arrays, d),
+            _ => 0,
+        }
+    }
+    let rank = |m: Method| match m {
         Method::Sac | Method::Ppo => 0,
         Method::Aac => 1,
         Method::Dagger => 2,
-    });
+    };
+    let mut order: Vec<usize> = (0..arrays.len()).collect();
+    order.sort_by_key(|&k| (depth(&arrays, k), rank(arrays[k].method)));
+    let new_index: BTreeMap<usize, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(new, &old)| (old, new))
+        .collect();
+    let arrays = order
+        .iter()
+        .map(|&k| {
+            let mut a = arrays[k].clone();
+            if let Dependency::ThisSubmission(d) = a.dependency {
+                a.dependency = Dependency::ThisSubmission(new_index[&d]);
+            }
+            a
+        })
+        .collect();
     (actions, arrays)
 }
 
@@ -829,7 +882,10 @@ pub fn jobs_file_entries(array: &ArrayPlan, jobs: &[Job]) -> Vec<JobEntry> {
         .iter()
         .map(|&(index, j)| {
             let job = &jobs[j];
-            let teacher = job.after.map(|t| jobs[t].dir.clone());
+            let teacher = job
+                .after
+                .filter(|_| job.matched.is_none())
+                .map(|t| jobs[t].dir.clone());
             JobEntry {
                 index,
                 task: job.task.clone(),
@@ -838,6 +894,7 @@ pub fn jobs_file_entries(array: &ArrayPlan, jobs: &[Job]) -> Vec<JobEntry> {
                 dir: job.dir.clone(),
                 args: job.args.clone(),
                 teacher,
+                matched: job.matched.clone(),
             }
         })
         .collect()
@@ -861,13 +918,17 @@ pub fn array_names(arrays: &[ArrayPlan]) -> Vec<String> {
         .collect()
 }
 
-/// The dependency string for an array given the stage-1 array id of this submission.
-pub fn dependency_value(dep: &Dependency, this_stage1: Option<&str>) -> Option<String> {
+/// The dependency string for an array, given the job ids of this submission's arrays
+/// submitted so far (`ids[k]` for array `k`) and their names (for a dry run's placeholder).
+pub fn dependency_value(dep: &Dependency, ids: &[String], names: &[String]) -> Option<String> {
     match dep {
         Dependency::None => None,
-        Dependency::ThisSubmission => Some(format!(
+        Dependency::ThisSubmission(k) => Some(format!(
             "aftercorr:{}",
-            this_stage1.unwrap_or("<the sac array above>")
+            ids.get(*k).cloned().unwrap_or_else(|| format!(
+                "<the {} array above>",
+                names.get(*k).map(String::as_str).unwrap_or("earlier")
+            ))
         )),
         Dependency::Earlier(id) => Some(format!("aftercorr:{id}")),
     }
@@ -1184,7 +1245,11 @@ mod tests {
             vec![
                 (Method::Sac, Dependency::None, "0,1,2".into()),
                 (Method::Aac, Dependency::None, "0,1,2".into()),
-                (Method::Dagger, Dependency::ThisSubmission, "0,1,2".into()),
+                (
+                    Method::Dagger,
+                    Dependency::ThisSubmission(0),
+                    "0,1,2".into()
+                ),
             ]
         );
         // Seed 0 finished; seed 1's teacher still queued as 40_1, its student can never
@@ -1230,7 +1295,7 @@ mod tests {
                 (Method::Sac, Dependency::None, "2".into()),
                 (Method::Aac, Dependency::None, "1,2".into()),
                 (Method::Dagger, Dependency::Earlier("40".into()), "1".into()),
-                (Method::Dagger, Dependency::ThisSubmission, "2".into()),
+                (Method::Dagger, Dependency::ThisSubmission(0), "2".into()),
             ]
         );
         assert_eq!(array_names(&arrays), ["sac", "aac", "dagger", "dagger-2"]);
@@ -1286,6 +1351,82 @@ mod tests {
         );
         let entries = jobs_file_entries(&arrays[2], &jobs);
         assert_eq!(entries[0].teacher.as_ref(), Some(&jobs[0].dir));
+    }
+
+    #[test]
+    fn a_matched_aac_array_follows_its_students_and_is_resubmitted_with_them() {
+        let tmp = tempfile::tempdir().unwrap();
+        let task = "dmc/cartpole-balance".to_string();
+        let budgets = [(task.clone(), 128)].into_iter().collect();
+        let jobs = crate::compare::plan_with_teacher(
+            tmp.path(),
+            &[task],
+            &[0, 1],
+            &MethodSets::default(),
+            crate::compare::TeacherChoice::Sac,
+            Some(&budgets),
+        );
+        let (_, arrays) = slurm_plan(&jobs, &BTreeMap::new(), &BTreeMap::new());
+        let shape: Vec<(Method, Dependency)> = arrays
+            .iter()
+            .map(|a| (a.method, a.dependency.clone()))
+            .collect();
+        assert_eq!(
+            shape,
+            vec![
+                (Method::Sac, Dependency::None),
+                (Method::Dagger, Dependency::ThisSubmission(0)),
+                (Method::Aac, Dependency::ThisSubmission(1)),
+            ]
+        );
+        let names = array_names(&arrays);
+        let ids = vec!["40".to_string(), "41".to_string()];
+        assert_eq!(
+            dependency_value(&arrays[2].dependency, &ids, &names).as_deref(),
+            Some("aftercorr:41")
+        );
+        assert_eq!(
+            dependency_value(&arrays[2].dependency, &[], &names).as_deref(),
+            Some("aftercorr:<the dagger array above>")
+        );
+        let entries = jobs_file_entries(&arrays[2], &jobs);
+        assert_eq!(entries[0].teacher, None);
+        assert_eq!(
+            entries[0].matched.as_ref().map(|m| &m.student),
+            Some(&jobs[1].dir)
+        );
+        // Seed 0's student waits on a teacher that failed (41_0 never runs) and its AAC on
+        // that student (42_0, pending): both are submitted again, in that order.
+        let t = |a: &str, i| TaskId {
+            array: a.into(),
+            index: i,
+        };
+        let q = |state: &str, reason: &str| QueueEntry {
+            state: state.into(),
+            reason: reason.into(),
+            node: String::new(),
+        };
+        let mut latest = BTreeMap::new();
+        latest.insert(jobs[0].dir.clone(), t("40", 0));
+        latest.insert(jobs[1].dir.clone(), t("41", 0));
+        latest.insert(jobs[2].dir.clone(), t("42", 0));
+        let mut queue = BTreeMap::new();
+        queue.insert(t("40", 0), q("FAILED", "NonZeroExitCode"));
+        queue.insert(t("41", 0), q("PENDING", "DependencyNeverSatisfied"));
+        queue.insert(t("42", 0), q("PENDING", "Dependency"));
+        let (actions, _) = slurm_plan(&jobs[..3], &queue, &latest);
+        assert_eq!(
+            actions,
+            vec![
+                SlurmAction::Submit { stale: None },
+                SlurmAction::Submit {
+                    stale: Some(t("41", 0))
+                },
+                SlurmAction::Submit {
+                    stale: Some(t("42", 0))
+                },
+            ]
+        );
     }
 
     /// sbatch's reading of one `#SBATCH` value (src/sbatch/opt.c, `_get_argument`, Slurm
