@@ -165,7 +165,7 @@ pub fn local_plan_text(jobs: &[Job], exe: &Path, parallel: usize) -> String {
     );
     for (i, job) in jobs.iter().enumerate() {
         let state = dir_state(&job.dir);
-        let args = crate::compare::invocation(
+        let args = crate::compare::shown_args(
             job,
             &match state {
                 DirState::Resumable { .. } => crate::compare::JobState::Resume,
@@ -184,15 +184,25 @@ pub fn local_plan_text(jobs: &[Job], exe: &Path, parallel: usize) -> String {
         }
         let waits = match job.after {
             Some(d) => format!(
-                "[{}] {} (its teacher) to finish successfully",
+                "[{}] {} ({}) to finish successfully",
                 d + 1,
-                label(&jobs[d])
+                label(&jobs[d]),
+                waits_why(job)
             ),
             None => "nothing".into(),
         };
         out += &format!("    waits for: {waits}\n");
     }
     out
+}
+
+/// Why a job waits for the one it follows.
+pub fn waits_why(job: &Job) -> &'static str {
+    if job.matched.is_some() {
+        "its S2V seed, whose measured wall-clock and env steps set its budget"
+    } else {
+        "its teacher"
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -288,9 +298,9 @@ impl SlurmOptions {
             bail!("cpus_per_task = 0: need at least 1");
         }
         for (name, v) in [("partition", &self.partition)] {
-            if v.as_deref()
-                .is_some_and(|p| p.is_empty() || p.contains(char::is_whitespace))
-            {
+            if v.as_deref().is_some_and(|p| {
+                p.is_empty() || p.contains(|c: char| c.is_whitespace() || c.is_control())
+            }) {
                 bail!(
                     "{name} = '{}': empty or contains spaces",
                     v.as_deref().unwrap()
@@ -298,7 +308,7 @@ impl SlurmOptions {
             }
         }
         for line in &self.extra {
-            if !line.trim_start().starts_with('-') || line.contains('\n') {
+            if !line.trim_start().starts_with('-') || line.contains(char::is_control) {
                 bail!(
                     "extra line '{line}': each is one sbatch option such as \"--account=abc\" \
                      (written after #SBATCH)"
@@ -340,6 +350,10 @@ pub struct JobEntry {
     pub args: Vec<String>,
     /// A DAgger run's teacher run, which must be finished before it starts.
     pub teacher: Option<PathBuf>,
+    /// A wall-clock-matched AAC run's budget source (its seed's student, which must be
+    /// finished before it starts). Absent in jobs files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matched: Option<crate::compare::Matched>,
 }
 
 impl JobEntry {
@@ -353,6 +367,7 @@ impl JobEntry {
             dir: self.dir.clone(),
             after: None,
             args: self.args.clone(),
+            matched: self.matched.clone(),
         })
     }
 }
@@ -586,12 +601,13 @@ pub enum SlurmAction {
     },
 }
 
-/// A DAgger array's dependency.
+/// An array's dependency: DAgger on its teachers' array, a wall-clock-matched AAC on its
+/// students' array.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Dependency {
     None,
-    /// On the stage-1 array of this submission (array task k after task k).
-    ThisSubmission,
+    /// On array `k` of this submission, submitted before it (array task t after task t).
+    ThisSubmission(usize),
     /// On an earlier array still queued (its task k).
     Earlier(String),
 }
@@ -618,7 +634,7 @@ pub fn slurm_plan(
         let n = pair.len();
         pair.entry((j.task.clone(), j.seed)).or_insert(n);
     }
-    let actions: Vec<SlurmAction> = jobs
+    let mut actions: Vec<SlurmAction> = jobs
         .iter()
         .map(|j| {
             if j.dir.join(DONE_MARKER).is_file() {
@@ -633,46 +649,83 @@ pub fn slurm_plan(
             }
         })
         .collect();
-    let mut arrays: Vec<ArrayPlan> = Vec::new();
-    let mut add = |method: Method, dependency: Dependency, task: usize, job: usize| match arrays
-        .iter_mut()
-        .find(|a| a.method == method && a.dependency == dependency)
-    {
-        Some(a) => a.tasks.push((task, job)),
-        None => arrays.push(ArrayPlan {
-            method,
-            dependency,
-            tasks: vec![(task, job)],
-        }),
-    };
-    // Stage 1 and AAC first, then the students, whose dependency needs the stage-1 id.
+    // A pending job whose dependency is submitted again waits on the old instance, which
+    // will never run (a student resubmitted because its teacher failed): it is submitted
+    // again too, after the new one. Jobs come in dependency order, so this carries down a
+    // chain (teacher → student → its matched AAC).
     for (i, j) in jobs.iter().enumerate() {
-        if matches!(actions[i], SlurmAction::Submit { .. }) && j.after.is_none() {
-            add(
-                j.method,
-                Dependency::None,
-                pair[&(j.task.clone(), j.seed)],
-                i,
-            );
-        }
-    }
-    for (i, j) in jobs.iter().enumerate() {
-        let (SlurmAction::Submit { .. }, Some(t)) = (&actions[i], j.after) else {
+        let (Some(t), SlurmAction::Queued(id)) = (j.after, &actions[i]) else {
             continue;
         };
-        let dep = match &actions[t] {
-            SlurmAction::Finished => Dependency::None,
-            SlurmAction::Queued(id) => Dependency::Earlier(id.array.clone()),
-            SlurmAction::Submit { .. } => Dependency::ThisSubmission,
-        };
-        add(j.method, dep, pair[&(j.task.clone(), j.seed)], i);
+        let pending = queue.get(id).is_some_and(|q| q.state == "PENDING");
+        if pending && matches!(actions[t], SlurmAction::Submit { .. }) {
+            actions[i] = SlurmAction::Submit {
+                stale: Some(id.clone()),
+            };
+        }
     }
-    // Teachers first (the students' dependency names their array), then AAC, then students.
-    arrays.sort_by_key(|a| match a.method {
+    // Jobs come in dependency order (a job's `after` is an earlier job), so the array of the
+    // job waited for is known when the waiting one is placed.
+    let mut arrays: Vec<ArrayPlan> = Vec::new();
+    let mut array_of: BTreeMap<usize, usize> = BTreeMap::new();
+    for (i, j) in jobs.iter().enumerate() {
+        if !matches!(actions[i], SlurmAction::Submit { .. }) {
+            continue;
+        }
+        let dependency = match j.after.map(|t| (t, &actions[t])) {
+            None | Some((_, SlurmAction::Finished)) => Dependency::None,
+            Some((_, SlurmAction::Queued(id))) => Dependency::Earlier(id.array.clone()),
+            Some((t, SlurmAction::Submit { .. })) => Dependency::ThisSubmission(array_of[&t]),
+        };
+        let task = pair[&(j.task.clone(), j.seed)];
+        let k = match arrays
+            .iter()
+            .position(|a| a.method == j.method && a.dependency == dependency)
+        {
+            Some(k) => k,
+            None => {
+                arrays.push(ArrayPlan {
+                    method: j.method,
+                    dependency,
+                    tasks: Vec::new(),
+                });
+                arrays.len() - 1
+            }
+        };
+        arrays[k].tasks.push((task, i));
+        array_of.insert(i, k);
+    }
+    // Arrays that wait for nothing of this submission first (teachers, then AAC, then
+    // students), then those that wait for one of them, and so on: an array's dependency is
+    // always submitted before it.
+    fn depth(arrays: &[ArrayPlan], k: usize) -> usize {
+        match arrays[k].dependency {
+            Dependency::ThisSubmission(d) => 1 + depth(arrays, d),
+            _ => 0,
+        }
+    }
+    let rank = |m: Method| match m {
         Method::Sac | Method::Ppo => 0,
         Method::Aac => 1,
         Method::Dagger => 2,
-    });
+    };
+    let mut order: Vec<usize> = (0..arrays.len()).collect();
+    order.sort_by_key(|&k| (depth(&arrays, k), rank(arrays[k].method)));
+    let new_index: BTreeMap<usize, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(new, &old)| (old, new))
+        .collect();
+    let arrays = order
+        .iter()
+        .map(|&k| {
+            let mut a = arrays[k].clone();
+            if let Dependency::ThisSubmission(d) = a.dependency {
+                a.dependency = Dependency::ThisSubmission(new_index[&d]);
+            }
+            a
+        })
+        .collect();
     (actions, arrays)
 }
 
@@ -695,31 +748,98 @@ pub struct ScriptContext<'a> {
     pub uses_gpu: &'a dyn Fn(&Job) -> bool,
 }
 
-/// The `sbatch` script of one array; `dependency` is the `--dependency` value, if any.
+/// The first control character in `text` (newline, CR, tab, any other C0 or C1 control, DEL),
+/// named for an error message.
+fn control_char(text: &str) -> Option<String> {
+    text.chars().find(|c| c.is_control()).map(|c| match c {
+        '\n' => "a newline".to_string(),
+        '\r' => "a carriage return".to_string(),
+        '\t' => "a tab".to_string(),
+        c => format!("the control character U+{:04X}", c as u32),
+    })
+}
+
+/// Refuses a path that cannot be written into a generated Slurm script as it is: one with a
+/// control character or one that is not UTF-8. A newline in `--out` used to end the
+/// `#SBATCH` line and put the rest of the path in the script as a shell line of its own (and
+/// sbatch stops reading `#SBATCH` lines at the first line that is not a comment, so every
+/// option after it was dropped); no quoting makes a newline safe on an `#SBATCH` line, so
+/// such a path is an error naming `option` and the path (shown with escapes).
+pub fn check_script_path(option: &str, path: &Path) -> Result<()> {
+    let Some(text) = path.to_str() else {
+        bail!(
+            "{option} {path:?} is not valid UTF-8; a path written into a Slurm script must be \
+             (choose another path)"
+        );
+    };
+    if let Some(what) = control_char(text) {
+        bail!(
+            "{option} {text:?} contains {what}; a path written into a Slurm script cannot \
+             (it would end the #SBATCH line and become a line of its own); choose a path \
+             without control characters"
+        );
+    }
+    Ok(())
+}
+
+/// A value for an `#SBATCH` line. sbatch (not bash) reads these lines: it splits them at
+/// unquoted spaces, takes `"..."` or `'...'` as one word, removes a backslash before any
+/// character and ends the line at an unquoted `#` (src/sbatch/opt.c, `_get_argument`; older
+/// versions end it at any unescaped `#`, even quoted). So the value is put in double quotes
+/// with `\`, `"`, `'` and `#` escaped: a path with spaces or quotes arrives as one word,
+/// unchanged. Control characters are refused before ([`check_script_path`]).
+fn sbatch_quote(value: &str) -> String {
+    let mut q = String::with_capacity(value.len() + 2);
+    q.push('"');
+    for c in value.chars() {
+        if matches!(c, '\\' | '"' | '\'' | '#') {
+            q.push('\\');
+        }
+        q.push(c);
+    }
+    q.push('"');
+    q
+}
+
+/// The `sbatch` script of one array; `dependency` is the `--dependency` value, if any. Every
+/// path in it is checked ([`check_script_path`]) and quoted for the line that holds it: for
+/// sbatch on `#SBATCH` lines, for bash on the command line, and as a shell word in the
+/// comment.
 pub fn sbatch_script(
     array: &ArrayPlan,
     jobs: &[Job],
     name: &str,
     dependency: Option<&str>,
     ctx: &ScriptContext,
-) -> String {
+) -> Result<String> {
+    check_script_path("--out", ctx.out)?;
+    check_script_path("--out", ctx.submission_dir)?;
+    check_script_path("the s2v executable", ctx.exe)?;
     let o = ctx.options;
     let jobs_file = ctx.submission_dir.join(format!("{name}.jobs.json"));
+    // `%` starts a filename pattern in --output (`%A`, `%a` below); `%%` is a literal one.
+    let logs = ctx
+        .submission_dir
+        .join("logs")
+        .display()
+        .to_string()
+        .replace('%', "%%");
     let mut s = format!(
         "#!/bin/bash\n\
-         # Written by `s2v compare --launcher slurm`: the {method} runs of {out}.\n\
+         # Written by `s2v compare --launcher slurm`: the {method} runs of {out_word}.\n\
          # Each array task runs one run directory (resumed if it has a checkpoint, skipped if\n\
          # finished); its trainer's output is DIR/train.log, this file's below.\n\
          #SBATCH --job-name=s2v-{method}\n\
          #SBATCH --array={array}\n\
          #SBATCH --requeue\n\
          #SBATCH --open-mode=append\n\
-         #SBATCH --output={logs}/{name}-%A_%a.out\n\
-         #SBATCH --chdir={out}\n",
+         #SBATCH --output={output}\n\
+         #SBATCH --chdir={chdir}\n",
         method = array.method.as_str(),
-        out = ctx.out.display(),
+        out_word = quote(&ctx.out.display().to_string()),
         array = array_spec(&array.tasks),
-        logs = ctx.submission_dir.join("logs").display(),
+        output = sbatch_quote(&format!("{logs}/{name}-%A_%a.out")),
+        chdir = sbatch_quote(&ctx.out.display().to_string()),
     );
     if let Some(d) = dependency {
         s += &format!("#SBATCH --dependency={d}\n");
@@ -752,7 +872,7 @@ pub fn sbatch_script(
         quote(&ctx.exe.display().to_string()),
         quote(&jobs_file.display().to_string())
     );
-    s
+    Ok(s)
 }
 
 /// The jobs file of one array.
@@ -762,7 +882,10 @@ pub fn jobs_file_entries(array: &ArrayPlan, jobs: &[Job]) -> Vec<JobEntry> {
         .iter()
         .map(|&(index, j)| {
             let job = &jobs[j];
-            let teacher = job.after.map(|t| jobs[t].dir.clone());
+            let teacher = job
+                .after
+                .filter(|_| job.matched.is_none())
+                .map(|t| jobs[t].dir.clone());
             JobEntry {
                 index,
                 task: job.task.clone(),
@@ -771,6 +894,7 @@ pub fn jobs_file_entries(array: &ArrayPlan, jobs: &[Job]) -> Vec<JobEntry> {
                 dir: job.dir.clone(),
                 args: job.args.clone(),
                 teacher,
+                matched: job.matched.clone(),
             }
         })
         .collect()
@@ -794,13 +918,17 @@ pub fn array_names(arrays: &[ArrayPlan]) -> Vec<String> {
         .collect()
 }
 
-/// The dependency string for an array given the stage-1 array id of this submission.
-pub fn dependency_value(dep: &Dependency, this_stage1: Option<&str>) -> Option<String> {
+/// The dependency string for an array, given the job ids of this submission's arrays
+/// submitted so far (`ids[k]` for array `k`) and their names (for a dry run's placeholder).
+pub fn dependency_value(dep: &Dependency, ids: &[String], names: &[String]) -> Option<String> {
     match dep {
         Dependency::None => None,
-        Dependency::ThisSubmission => Some(format!(
+        Dependency::ThisSubmission(k) => Some(format!(
             "aftercorr:{}",
-            this_stage1.unwrap_or("<the sac array above>")
+            ids.get(*k).cloned().unwrap_or_else(|| format!(
+                "<the {} array above>",
+                names.get(*k).map(String::as_str).unwrap_or("earlier")
+            ))
         )),
         Dependency::Earlier(id) => Some(format!("aftercorr:{id}")),
     }
@@ -1117,7 +1245,11 @@ mod tests {
             vec![
                 (Method::Sac, Dependency::None, "0,1,2".into()),
                 (Method::Aac, Dependency::None, "0,1,2".into()),
-                (Method::Dagger, Dependency::ThisSubmission, "0,1,2".into()),
+                (
+                    Method::Dagger,
+                    Dependency::ThisSubmission(0),
+                    "0,1,2".into()
+                ),
             ]
         );
         // Seed 0 finished; seed 1's teacher still queued as 40_1, its student can never
@@ -1163,7 +1295,7 @@ mod tests {
                 (Method::Sac, Dependency::None, "2".into()),
                 (Method::Aac, Dependency::None, "1,2".into()),
                 (Method::Dagger, Dependency::Earlier("40".into()), "1".into()),
-                (Method::Dagger, Dependency::ThisSubmission, "2".into()),
+                (Method::Dagger, Dependency::ThisSubmission(0), "2".into()),
             ]
         );
         assert_eq!(array_names(&arrays), ["sac", "aac", "dagger", "dagger-2"]);
@@ -1196,8 +1328,8 @@ mod tests {
             options: &opts,
             uses_gpu: &gpu_if_visual,
         };
-        let sac = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx);
-        let dagger = sbatch_script(&arrays[2], &jobs, "dagger", Some("aftercorr:7"), &ctx);
+        let sac = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx).unwrap();
+        let dagger = sbatch_script(&arrays[2], &jobs, "dagger", Some("aftercorr:7"), &ctx).unwrap();
         for line in [
             "#SBATCH --array=0",
             "#SBATCH --requeue",
@@ -1219,5 +1351,188 @@ mod tests {
         );
         let entries = jobs_file_entries(&arrays[2], &jobs);
         assert_eq!(entries[0].teacher.as_ref(), Some(&jobs[0].dir));
+    }
+
+    #[test]
+    fn a_matched_aac_array_follows_its_students_and_is_resubmitted_with_them() {
+        let tmp = tempfile::tempdir().unwrap();
+        let task = "dmc/cartpole-balance".to_string();
+        let budgets = [(task.clone(), 128)].into_iter().collect();
+        let jobs = crate::compare::plan_with_teacher(
+            tmp.path(),
+            &[task],
+            &[0, 1],
+            &MethodSets::default(),
+            crate::compare::TeacherChoice::Sac,
+            Some(&budgets),
+        );
+        let (_, arrays) = slurm_plan(&jobs, &BTreeMap::new(), &BTreeMap::new());
+        let shape: Vec<(Method, Dependency)> = arrays
+            .iter()
+            .map(|a| (a.method, a.dependency.clone()))
+            .collect();
+        assert_eq!(
+            shape,
+            vec![
+                (Method::Sac, Dependency::None),
+                (Method::Dagger, Dependency::ThisSubmission(0)),
+                (Method::Aac, Dependency::ThisSubmission(1)),
+            ]
+        );
+        let names = array_names(&arrays);
+        let ids = vec!["40".to_string(), "41".to_string()];
+        assert_eq!(
+            dependency_value(&arrays[2].dependency, &ids, &names).as_deref(),
+            Some("aftercorr:41")
+        );
+        assert_eq!(
+            dependency_value(&arrays[2].dependency, &[], &names).as_deref(),
+            Some("aftercorr:<the dagger array above>")
+        );
+        let entries = jobs_file_entries(&arrays[2], &jobs);
+        assert_eq!(entries[0].teacher, None);
+        assert_eq!(
+            entries[0].matched.as_ref().map(|m| &m.student),
+            Some(&jobs[1].dir)
+        );
+        // Seed 0's student waits on a teacher that failed (41_0 never runs) and its AAC on
+        // that student (42_0, pending): both are submitted again, in that order.
+        let t = |a: &str, i| TaskId {
+            array: a.into(),
+            index: i,
+        };
+        let q = |state: &str, reason: &str| QueueEntry {
+            state: state.into(),
+            reason: reason.into(),
+            node: String::new(),
+        };
+        let mut latest = BTreeMap::new();
+        latest.insert(jobs[0].dir.clone(), t("40", 0));
+        latest.insert(jobs[1].dir.clone(), t("41", 0));
+        latest.insert(jobs[2].dir.clone(), t("42", 0));
+        let mut queue = BTreeMap::new();
+        queue.insert(t("40", 0), q("FAILED", "NonZeroExitCode"));
+        queue.insert(t("41", 0), q("PENDING", "DependencyNeverSatisfied"));
+        queue.insert(t("42", 0), q("PENDING", "Dependency"));
+        let (actions, _) = slurm_plan(&jobs[..3], &queue, &latest);
+        assert_eq!(
+            actions,
+            vec![
+                SlurmAction::Submit { stale: None },
+                SlurmAction::Submit {
+                    stale: Some(t("41", 0))
+                },
+                SlurmAction::Submit {
+                    stale: Some(t("42", 0))
+                },
+            ]
+        );
+    }
+
+    /// sbatch's reading of one `#SBATCH` value (src/sbatch/opt.c, `_get_argument`, Slurm
+    /// 20.02 and later): a backslash takes the next character as it is, `"` or `'` quote up to
+    /// the same character, an unquoted space ends the word and an unquoted `#` the line.
+    fn sbatch_word(value: &str) -> String {
+        let (mut word, mut quote, mut escaped) = (String::new(), None, false);
+        for c in value.chars() {
+            if escaped {
+                escaped = false;
+            } else if c == '\\' {
+                escaped = true;
+                continue;
+            } else if let Some(q) = quote {
+                if c == q {
+                    quote = None;
+                    continue;
+                }
+            } else if c == '"' || c == '\'' {
+                quote = Some(c);
+                continue;
+            } else if c == '#' || c.is_whitespace() {
+                break;
+            }
+            word.push(c);
+        }
+        assert!(quote.is_none(), "unmatched quote in {value}");
+        word
+    }
+
+    #[test]
+    fn script_paths_are_quoted_for_sbatch_and_control_characters_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("my runs/it's a \"test\" #1 \\ 50%");
+        let jobs = plan(
+            &out,
+            &["dmc/cartpole-balance".into()],
+            &[0],
+            &MethodSets::default(),
+        );
+        let (_, arrays) = slurm_plan(&jobs, &BTreeMap::new(), &BTreeMap::new());
+        let opts = SlurmOptions::default();
+        let submission = out.join("slurm/submission-1");
+        let ctx = ScriptContext {
+            exe: Path::new("/opt/my s2v/bin/s2v"),
+            out: &out,
+            submission_dir: &submission,
+            options: &opts,
+            uses_gpu: &|_| false,
+        };
+        let script = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx).unwrap();
+        let value = |option: &str| {
+            let line = script
+                .lines()
+                .find_map(|l| l.strip_prefix(&format!("#SBATCH --{option}=")))
+                .unwrap_or_else(|| panic!("no --{option} line:\n{script}"));
+            sbatch_word(line)
+        };
+        assert_eq!(value("chdir"), out.display().to_string(), "{script}");
+        assert_eq!(
+            value("output"),
+            format!(
+                "{}/sac-%A_%a.out",
+                submission
+                    .join("logs")
+                    .display()
+                    .to_string()
+                    .replace('%', "%%")
+            ),
+            "{script}"
+        );
+        // The header is one block of comments and #SBATCH lines, then the command.
+        let body: Vec<&str> = script.lines().skip(1).collect();
+        let first_command = body.iter().position(|l| !l.starts_with('#')).unwrap();
+        assert_eq!(first_command, body.len() - 1, "{script}");
+        assert!(body[first_command].starts_with("exec '/opt/my s2v/bin/s2v' slurm-job"));
+
+        for bad in [
+            "x\ntouch /tmp/PWNED\n#",
+            "x\ry",
+            "x\ty",
+            "x\u{1}y",
+            "x\u{7f}y",
+        ] {
+            let out = tmp.path().join(bad);
+            let ctx = ScriptContext { out: &out, ..ctx };
+            let err = sbatch_script(&arrays[0], &jobs, "sac", None, &ctx)
+                .unwrap_err()
+                .to_string();
+            assert!(err.starts_with("--out "), "{err}");
+            assert!(
+                err.contains(&format!("{:?}", out.display().to_string())),
+                "{err}"
+            );
+        }
+        for bad in ["gpu\u{1}", "a\rb"] {
+            let o = SlurmOptions {
+                partition: Some(bad.into()),
+                ..Default::default()
+            };
+            assert!(o.validate().is_err(), "{bad:?}");
+        }
+        let o = SlurmOptions {
+            extra: vec!["--account=abc\r--qos=x".into()],
+            ..Default::default()
+        };
+        assert!(o.validate().is_err());
     }
 }
