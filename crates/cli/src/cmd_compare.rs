@@ -731,13 +731,20 @@ pub struct ReportArgs {
     /// OUT/runs.csv, for rliable or pandas; the full report writes the same file too.
     #[arg(long)]
     csv: bool,
+    /// Also report runs that have not finished (no done.json, or stopped before their budget);
+    /// the report names each and marks it `*`. Without it they are left out of every table.
+    #[arg(long)]
+    include_unfinished: bool,
 }
 
 pub fn report(a: ReportArgs) -> Result<()> {
     let out = a.out.clone().unwrap_or_else(|| a.dir.join("report"));
+    let load = s2v_exp::runs::LoadOptions {
+        include_unfinished: a.include_unfinished,
+    };
     if a.csv {
         let path = out.join("runs.csv");
-        let rows = s2v_exp::report::write_csv(&a.dir, &path)?;
+        let rows = s2v_exp::report::write_csv_with(&a.dir, &path, &load)?;
         println!("{rows} evaluation points: {}", path.display());
         return Ok(());
     }
@@ -746,13 +753,14 @@ pub fn report(a: ReportArgs) -> Result<()> {
     } else {
         a.scale_note
     };
-    let s = write_report(
+    let s = s2v_exp::report::write_report_with(
         &a.dir,
         &out,
         &ReportOptions {
             title: a.title,
             scale_note: note,
         },
+        &load,
     )?;
     println!(
         "report of {} runs over {} tasks: {} (and index.html, runs.csv; figures as SVG, PNG, PDF)",

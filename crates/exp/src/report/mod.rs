@@ -398,7 +398,7 @@ fn reportable(root: &Path, load: &LoadOptions) -> Result<RunSet> {
             unfinished == 0,
             "no finished runs under {}: {unfinished} unfinished run(s) with evaluations were left \
              out (see the warnings above); let them finish, or report them as unfinished \
-             (LoadOptions::include_unfinished)",
+             (`s2v report --include-unfinished`)",
             root.display()
         );
         anyhow::bail!(
