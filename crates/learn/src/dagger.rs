@@ -647,3 +647,18 @@ pub fn train_dagger(opts: RunOptions<DaggerConfig>) -> Result<(RunSummary, Dagge
     let (summary, dagger) = crate::run_loop::run::<Dagger>(opts)?;
     Ok((summary, dagger.stats))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::DaggerStats;
+
+    /// Issue 32 item 7: a run that took no update has no BC loss to print (it printed 0.0000).
+    #[test]
+    fn no_bc_loss_before_any_update() {
+        let mut stats = DaggerStats::default();
+        assert_eq!(stats.last_bc_loss, None);
+        assert_eq!(stats.last_bc_loss_text(), "none (no update taken)");
+        stats.last_bc_loss = Some(0.01234);
+        assert_eq!(stats.last_bc_loss_text(), "0.0123");
+    }
+}
