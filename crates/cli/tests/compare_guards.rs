@@ -417,7 +417,28 @@ fn a_rerun_refuses_runs_recorded_with_another_seed_or_teacher() {
     assert!(o.status.success(), "{}", text(&o));
     let dir = out.join("dmc_cartpole-balance/sac/seed0");
     finished(&dir, &o.stdout);
-    let o = s2v().args(compare_args(&out, 200, &[])).output().unwrap();
+    // Tiny AAC settings: the old code took such runs as finished and went on to train AAC.
+    let mut tiny_aac = vec!["--budget-aac", "64"];
+    for s in [
+        "run.progress=false",
+        "run.checkpoint_every=0",
+        "eval.every=0",
+        "eval.episodes=1",
+        "env.num_envs=2",
+        "env.pixels.width=16",
+        "env.pixels.height=16",
+        "env.pixels.frame_stack=1",
+        "actor.encoder=tiny",
+        "sac.batch_size=16",
+        "sac.learning_starts=32",
+        "sac.buffer_size=1000",
+    ] {
+        tiny_aac.extend(["--set-aac", s]);
+    }
+    let o = s2v()
+        .args(compare_args(&out, 200, &tiny_aac))
+        .output()
+        .unwrap();
     let msg = text(&o);
     assert!(!o.status.success(), "{msg}");
     assert!(msg.contains("run.seed recorded 5, asked 0"), "{msg}");
@@ -448,26 +469,8 @@ fn a_rerun_refuses_runs_recorded_with_another_seed_or_teacher() {
     assert!(o.status.success(), "{}", text(&o));
     let student = out.join("dmc_cartpole-balance/dagger/seed0");
     finished(&student, &o.stdout);
-    // Tiny AAC settings: the old code took both runs as finished and went on to train it.
-    let mut extra = vec!["--budget-aac", "64"];
-    for s in [
-        "run.progress=false",
-        "run.checkpoint_every=0",
-        "eval.every=0",
-        "eval.episodes=1",
-        "env.num_envs=2",
-        "env.pixels.width=16",
-        "env.pixels.height=16",
-        "env.pixels.frame_stack=1",
-        "actor.encoder=tiny",
-        "sac.batch_size=16",
-        "sac.learning_starts=32",
-        "sac.buffer_size=1000",
-    ] {
-        extra.extend(["--set-aac", s]);
-    }
     let o = s2v()
-        .args(compare_args(&out, 200, &extra))
+        .args(compare_args(&out, 200, &tiny_aac))
         .output()
         .unwrap();
     let msg = text(&o);
