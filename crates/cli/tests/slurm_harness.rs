@@ -211,7 +211,7 @@ fn values(report: &Path) -> Vec<Vec<String>> {
     let method = header.iter().position(|h| *h == "method").unwrap();
     let rows: Vec<Vec<String>> = lines
         .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>())
-        .filter(|f| f[method] != "aac")
+        .filter(|f| !f[method].eq_ignore_ascii_case("aac"))
         .map(|f| keep.iter().map(|&i| f[i].clone()).collect())
         .collect();
     assert!(!rows.is_empty());
