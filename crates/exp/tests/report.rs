@@ -543,7 +543,7 @@ fn a_run_being_written_is_unfinished_even_at_its_budget() {
     .unwrap_err()
     .to_string();
     assert!(
-        err.contains("no finished runs") && err.contains("include_unfinished"),
+        err.contains("no finished runs") && err.contains("--include-unfinished"),
         "{err}"
     );
     drop(lock);
