@@ -301,6 +301,7 @@ pub fn run(a: VisualArgs) -> Result<()> {
                 layer_norm: false,
             },
             state_input: false,
+            trunk: None,
         };
         let policy = VisualPolicy::new(
             &cfg,

@@ -16,6 +16,7 @@ use s2v_exp::runs::Method;
 use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::drqv2::DrqV2Config;
 use s2v_learn::ppo_teacher::PpoConfig;
 use s2v_learn::run_dir::DirLock;
 use s2v_learn::toml_config::TomlConfig;
@@ -61,6 +62,14 @@ pub struct Args {
     set_dagger: Vec<String>,
     #[arg(long = "set-aac", value_name = "KEY=VALUE")]
     set_aac: Vec<String>,
+    /// The visual-RL methods S2V is compared with: `aac`, `drqv2`, or both (`aac,drqv2`).
+    #[arg(long, value_delimiter = ',', default_value = "aac", value_parser = parse_visual_method)]
+    methods: Vec<Method>,
+    /// Env steps for DrQ-v2 (default: the preset's).
+    #[arg(long)]
+    budget_drqv2: Option<u64>,
+    #[arg(long = "set-drqv2", value_name = "KEY=VALUE")]
+    set_drqv2: Vec<String>,
     /// One line on the scale of these runs, written at the top of the report.
     #[arg(long, default_value = "")]
     scale_note: String,
@@ -77,13 +86,32 @@ pub struct Args {
     /// Overrides for every PPO stage-1 run, e.g. --set-ppo ppo.num_envs=32 (repeatable).
     #[arg(long = "set-ppo", value_name = "KEY=VALUE")]
     set_ppo: Vec<String>,
-    /// How AAC is budgeted. `matched` (the fair protocol): each AAC run starts after its
-    /// seed's S2V student and gets at least that seed's measured S2V wall-clock (stage 1 + 2)
-    /// as `run.max_wall_s`, and at least S2V's env steps (`--budget-aac`, or the preset's, is
-    /// raised to them); if a small `--budget-aac` runs out first, compare says so. `steps`:
-    /// only the env-step budget, independent of S2V (reproducible in length).
-    #[arg(long, default_value = "matched", value_name = "matched|steps")]
+    /// How the visual-RL runs (AAC, DrQ-v2) are budgeted. `matched` (the fair protocol):
+    /// each starts after its seed's S2V student and gets at least that seed's measured S2V
+    /// wall-clock (stage 1 + 2) as `run.max_wall_s`, and at least S2V's env steps (its
+    /// `--budget-*`, or the preset's, is raised to them); if a small budget runs out first,
+    /// compare says so. `steps`: only the env-step budget, independent of S2V (reproducible
+    /// in length).
+    #[arg(
+        long,
+        visible_alias = "visual-budget",
+        default_value = "matched",
+        value_name = "matched|steps"
+    )]
     aac_budget: AacBudget,
+}
+
+/// `--methods` entries: the visual-RL methods of the method table.
+fn parse_visual_method(name: &str) -> Result<Method, String> {
+    Method::parse(name.trim())
+        .filter(|m| m.is_visual_rl())
+        .ok_or_else(|| {
+            let known: Vec<&str> = Method::VISUAL_RL.iter().map(|m| m.as_str()).collect();
+            format!(
+                "'{name}' is not a visual-RL method (expected {})",
+                known.join(" or ")
+            )
+        })
 }
 
 /// A compare option that applies to one kind of stage-1 teacher only.
@@ -111,6 +139,18 @@ fn teacher_options(args: &Args) -> [(&'static str, bool, TeacherChoice); 4] {
 /// `--budget-*`, the threads given by `--threads`, and a matched AAC run's wall-clock.
 /// `--set-sac run.seed=5` used to train seed 5 as "seed 0", and a rerun took it as finished.
 fn check_options(args: &Args) -> Result<()> {
+    for (option, given, method) in [
+        ("--budget-aac", args.budget_aac.is_some(), Method::Aac),
+        ("--set-aac", !args.set_aac.is_empty(), Method::Aac),
+        ("--budget-drqv2", args.budget_drqv2.is_some(), Method::Drqv2),
+        ("--set-drqv2", !args.set_drqv2.is_empty(), Method::Drqv2),
+    ] {
+        if given && !args.methods.contains(&method) {
+            bail!(
+                "{option} applies to {method} runs, but --methods does not include {method}:                  add it to --methods or drop {option} (nothing was started)"
+            );
+        }
+    }
     for (option, given, applies_to) in teacher_options(args) {
         if given && args.teacher != applies_to {
             let instead = match args.teacher {
@@ -134,7 +174,7 @@ fn check_options(args: &Args) -> Result<()> {
     if args.threads.is_some() {
         common.push(("run.threads", "from --threads".into()));
     }
-    let lists: [(&str, &[String], Option<u64>, &str); 4] = [
+    let lists: [(&str, &[String], Option<u64>, &str); 5] = [
         ("--set-sac", &args.set_sac, args.budget_sac, "--budget-sac"),
         ("--set-ppo", &args.set_ppo, args.budget_ppo, "--budget-ppo"),
         (
@@ -144,6 +184,12 @@ fn check_options(args: &Args) -> Result<()> {
             "--budget-dagger",
         ),
         ("--set-aac", &args.set_aac, args.budget_aac, "--budget-aac"),
+        (
+            "--set-drqv2",
+            &args.set_drqv2,
+            args.budget_drqv2,
+            "--budget-drqv2",
+        ),
     ];
     for (option, sets, budget, budget_flag) in lists {
         let mut pinned = common.clone();
@@ -153,7 +199,7 @@ fn check_options(args: &Args) -> Result<()> {
         if option == "--set-dagger" {
             pinned.push(("teacher", "its own seed's teacher run".into()));
         }
-        if option == "--set-aac" && args.aac_budget == AacBudget::Matched {
+        if matches!(option, "--set-aac" | "--set-drqv2") && args.aac_budget == AacBudget::Matched {
             pinned.push((
                 "run.max_wall_s",
                 "from its S2V seed's measured wall-clock (--aac-budget matched; \
@@ -222,9 +268,16 @@ struct Requested {
     ppo: Option<PpoConfig>,
     dagger: DaggerConfig,
     aac: AacConfig,
+    /// With `--methods` naming drqv2.
+    drqv2: Option<DrqV2Config>,
 }
 
-fn requested(task: &str, sets: &MethodSets, teacher: TeacherChoice) -> Result<Requested> {
+fn requested(
+    task: &str,
+    sets: &MethodSets,
+    teacher: TeacherChoice,
+    visual: &[Method],
+) -> Result<Requested> {
     let ctx = |m: &str| format!("compare: the {m} settings for {task}");
     let sac = crate::cmd_train::resolve_config(task, None, None, &sets.sac)
         .with_context(|| ctx("stage-1 (--set-sac, --budget-sac)"))?;
@@ -263,11 +316,21 @@ fn requested(task: &str, sets: &MethodSets, teacher: TeacherChoice) -> Result<Re
     let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
     let aac = crate::cmd_train::layer(aac, task, None, None, &sets.aac, |c, s| c.run.seed = s)
         .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
+    let drqv2 = if visual.contains(&Method::Drqv2) {
+        let preset = s2v_exp::presets::drqv2_preset(&spec).map_err(anyhow::Error::msg)?;
+        Some(
+            crate::cmd_train::layer(preset, task, None, None, &sets.drqv2, |c, s| c.run.seed = s)
+                .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
+        )
+    } else {
+        None
+    };
     Ok(Requested {
         sac,
         ppo,
         dagger,
         aac,
+        drqv2,
     })
 }
 
@@ -278,6 +341,7 @@ fn device(r: &Requested, m: Method) -> &str {
         Method::Ppo => r.ppo.as_ref().map_or(&r.sac.run.device, |p| &p.run.device),
         Method::Dagger => &r.dagger.run.device,
         Method::Aac => &r.aac.run.device,
+        Method::Drqv2 => r.drqv2.as_ref().map_or("cpu", |d| &d.run.device),
     }
 }
 
@@ -433,6 +497,10 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         tasks.extend(compare::suite(s)?);
     }
     anyhow::ensure!(!tasks.is_empty(), "name at least one --task or a --suite");
+    anyhow::ensure!(
+        !args.methods.is_empty(),
+        "name at least one visual-RL method in --methods (aac, drqv2)"
+    );
     let known: Vec<&str> = s2v_envs::registry().iter().map(|e| e.id).collect();
     // Aliases resolve to their canonical id; an unknown id is an error before anything starts.
     let tasks: Vec<String> = tasks
@@ -445,16 +513,19 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         dagger: args.set_dagger.clone(),
         aac: args.set_aac.clone(),
         ppo: args.set_ppo.clone(),
+        drqv2: args.set_drqv2.clone(),
     };
     budget(&mut sets.sac, args.budget_sac);
     budget(&mut sets.dagger, args.budget_dagger);
     budget(&mut sets.aac, args.budget_aac);
     budget(&mut sets.ppo, args.budget_ppo);
+    budget(&mut sets.drqv2, args.budget_drqv2);
     for list in [
         &mut sets.sac,
         &mut sets.dagger,
         &mut sets.aac,
         &mut sets.ppo,
+        &mut sets.drqv2,
     ] {
         for (k, s) in thread_sets(args.jobs, args.threads).into_iter().enumerate() {
             list.insert(k, s);
@@ -463,15 +534,25 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
     for task in &tasks {
-        asked.insert(task.clone(), requested(task, &sets, args.teacher)?);
+        asked.insert(
+            task.clone(),
+            requested(task, &sets, args.teacher, &args.methods)?,
+        );
     }
-    // AAC's own env-step budget per task, for wall-clock-matched runs (compare::Matched).
-    let aac_steps: std::collections::BTreeMap<String, u64> = asked
-        .iter()
-        .map(|(t, r)| (t.clone(), r.aac.run.total_env_steps))
-        .collect();
-    let matched = (args.aac_budget == AacBudget::Matched).then_some(&aac_steps);
-    let jobs = plan_with_teacher(&out, &tasks, &seeds, &sets, args.teacher, matched);
+    // Each visual-RL method's own env-step budget per task, for wall-clock-matched runs
+    // (compare::Matched).
+    let mut own_steps = compare::VisualBudgets::new();
+    for (t, r) in &asked {
+        own_steps.insert((Method::Aac, t.clone()), r.aac.run.total_env_steps);
+        if let Some(d) = &r.drqv2 {
+            own_steps.insert((Method::Drqv2, t.clone()), d.run.total_env_steps);
+        }
+    }
+    let matched = (args.aac_budget == AacBudget::Matched).then_some(&own_steps);
+    let mut visual = args.methods.clone();
+    visual.sort();
+    visual.dedup();
+    let jobs = plan_with_teacher(&out, &tasks, &seeds, &sets, args.teacher, &visual, matched);
     // Which runs use a GPU (their run.device is not cpu): GPU spreading and Slurm's --gres.
     let on_gpu: Vec<bool> = jobs
         .iter()
@@ -503,11 +584,12 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
                 Method::Ppo => tree(r.ppo.as_ref().expect("planned with --teacher ppo")),
                 Method::Dagger => tree(&r.dagger),
                 Method::Aac => tree(&r.aac),
+                Method::Drqv2 => tree(r.drqv2.as_ref().expect("planned with --methods drqv2")),
             };
             if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
                 run.insert("seed".into(), toml::Value::Integer(j.seed as i64));
                 if let Some(m) = &j.matched {
-                    // A matched AAC run records the budget measured from its S2V seed.
+                    // A matched visual-RL run records the budget measured from its S2V seed.
                     let (steps, wall) = match m.budget() {
                         Ok((steps, wall)) => {
                             (toml::Value::Integer(steps as i64), toml::Value::Float(wall))
@@ -891,6 +973,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         set_sac,
         set_dagger,
         set_aac,
+        methods: vec![Method::Aac],
         scale_note: note,
         ..Default::default()
     };
@@ -902,7 +985,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
     for t in &tasks {
         println!("\n{} ({}), {} seed(s):\n", t.task, t.unit, a.seeds);
         print!("{}", s2v_exp::report::seed_table(t));
-        println!("\nRecommendation: {}", t.verdict.text);
+        println!("\nRecommendation: {}", t.verdict().text);
     }
     println!(
         "\nThe demo took {:.0} min {:.0} s on {} cores.\n{summary}",

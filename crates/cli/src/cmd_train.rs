@@ -1,4 +1,4 @@
-//! `s2v train {sac,dagger,aac} ...`: resolves the config (preset, file, overrides) and runs
+//! `s2v train {sac,ppo,dagger,aac,drqv2} ...`: resolves the config (preset, file, overrides) and runs
 //! the trainer through the shared run loop; `--resume DIR` continues a run with its own
 //! config (flags that would change it are refused; `--set run.total_env_steps=N` is the one
 //! explicit, recorded change: a budget extension).
@@ -10,6 +10,7 @@ use s2v_envs::maniskill::ControlMode;
 use s2v_learn::aac::train_aac;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
+use s2v_learn::drqv2::train_drqv2;
 use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary, TrainConfig};
 use s2v_learn::toml_config::TomlConfig;
 use s2v_learn::train::train;
@@ -28,6 +29,9 @@ enum Algo {
     Dagger(DaggerArgs),
     /// The visual-RL baseline: asymmetric actor-critic (SAC, pixel actor, state critics).
     Aac(SacArgs),
+    /// The second visual-RL baseline: DrQ-v2 (DDPG, n-step returns, random-shift
+    /// augmentation, pixel critics that train the encoder).
+    Drqv2(SacArgs),
     /// Stage 1 by PPO: a state teacher over many parallel envs.
     Ppo(SacArgs),
 }
@@ -56,7 +60,7 @@ pub struct SacArgs {
     /// --resume only `run.total_env_steps=N` (extends the run's budget; recorded).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Run directory (default: runs/<sac|ppo|dagger|aac>/<task>/seed<N>).
+    /// Run directory (default: runs/<sac|ppo|dagger|aac|drqv2>/<task>/seed<N>).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run seed (training envs, networks, sampling; see the seeding rule in run_loop.rs);
@@ -77,6 +81,7 @@ pub fn run(args: Args) -> Result<()> {
         Algo::Sac(a) => sac(a),
         Algo::Dagger(a) => dagger(a),
         Algo::Aac(a) => aac(a),
+        Algo::Drqv2(a) => drqv2(a),
         Algo::Ppo(a) => ppo(a),
     }
 }
@@ -520,6 +525,17 @@ fn aac(a: SacArgs) -> Result<()> {
         |task| s2v_exp::presets::aac_preset(&task_spec(task)?).map_err(anyhow::Error::msg),
         |_| Ok(()),
         |o| Ok((train_aac(o)?.0, String::new())),
+    )
+}
+
+fn drqv2(a: SacArgs) -> Result<()> {
+    train_cmd(
+        &a,
+        "drqv2",
+        "DrQ-v2",
+        |task| s2v_exp::presets::drqv2_preset(&task_spec(task)?).map_err(anyhow::Error::msg),
+        |_| Ok(()),
+        |o| Ok((train_drqv2(o)?.0, String::new())),
     )
 }
 

@@ -109,6 +109,8 @@ pub struct MethodSets {
     pub aac: Vec<String>,
     #[serde(default)]
     pub ppo: Vec<String>,
+    #[serde(default)]
+    pub drqv2: Vec<String>,
 }
 
 impl MethodSets {
@@ -118,6 +120,7 @@ impl MethodSets {
             Method::Ppo => &self.ppo,
             Method::Dagger => &self.dagger,
             Method::Aac => &self.aac,
+            Method::Drqv2 => &self.drqv2,
         }
     }
 }
@@ -286,21 +289,39 @@ impl std::str::FromStr for TeacherChoice {
 /// The jobs for `tasks` × `seeds` with state-SAC teachers and AAC on its env-step budget
 /// alone ([`AacBudget::Steps`]), in dependency order.
 pub fn plan(out: &Path, tasks: &[String], seeds: &[u64], sets: &MethodSets) -> Vec<Job> {
-    plan_with_teacher(out, tasks, seeds, sets, TeacherChoice::Sac, None)
+    plan_with_teacher(
+        out,
+        tasks,
+        seeds,
+        sets,
+        TeacherChoice::Sac,
+        &[Method::Aac],
+        None,
+    )
 }
 
+/// Each visual-RL method's own env-step budget per task (`(method, task)`), for
+/// wall-clock-matched runs ([`Matched`]).
+pub type VisualBudgets = std::collections::BTreeMap<(Method, String), u64>;
+
 /// The jobs for `tasks` × `seeds`, in dependency order: per seed the teacher's run (none
-/// for a scripted teacher), DAgger from it, and AAC. With `aac_matched` (AAC's own env-step
-/// budget per task), each AAC run is wall-clock-matched ([`Matched`]): it waits for its
-/// seed's student.
+/// for a scripted teacher), DAgger from it, and one run of each visual-RL method in
+/// `visual` (AAC, DrQ-v2). With `matched` (each visual-RL method's own env-step budget per
+/// task), each visual-RL run is wall-clock-matched ([`Matched`]): it waits for its seed's
+/// student.
 pub fn plan_with_teacher(
     out: &Path,
     tasks: &[String],
     seeds: &[u64],
     sets: &MethodSets,
     teacher: TeacherChoice,
-    aac_matched: Option<&std::collections::BTreeMap<String, u64>>,
+    visual: &[Method],
+    matched: Option<&VisualBudgets>,
 ) -> Vec<Job> {
+    assert!(
+        visual.iter().all(|m| m.is_visual_rl()),
+        "not visual-RL methods: {visual:?}"
+    );
     let mut jobs = Vec::new();
     for task in tasks {
         for &seed in seeds {
@@ -356,19 +377,22 @@ pub fn plan_with_teacher(
                 args: args(Method::Dagger, vec!["--teacher".into(), teacher_arg]),
                 matched: None,
             });
-            let matched = aac_matched.map(|budgets| Matched {
-                student: dir(Method::Dagger),
-                env_steps: budgets.get(task).copied().unwrap_or(1),
-            });
-            jobs.push(Job {
-                task: task.clone(),
-                seed,
-                method: Method::Aac,
-                dir: dir(Method::Aac),
-                after: matched.is_some().then(|| jobs.len() - 1),
-                args: args(Method::Aac, vec![]),
-                matched,
-            });
+            let student = jobs.len() - 1;
+            for &m in visual {
+                let matched = matched.map(|budgets| Matched {
+                    student: dir(Method::Dagger),
+                    env_steps: budgets.get(&(m, task.clone())).copied().unwrap_or(1),
+                });
+                jobs.push(Job {
+                    task: task.clone(),
+                    seed,
+                    method: m,
+                    dir: dir(m),
+                    after: matched.is_some().then_some(student),
+                    args: args(m, vec![]),
+                    matched,
+                });
+            }
         }
     }
     jobs
@@ -522,7 +546,7 @@ pub fn execute<H>(
         ready.sort_by_key(|&i| match jobs[i].method {
             Method::Sac | Method::Ppo => 0,
             Method::Dagger => 1,
-            Method::Aac => 2,
+            Method::Aac | Method::Drqv2 => 2,
         });
         for i in ready {
             if let Some(d) = jobs[i].after {
@@ -745,13 +769,14 @@ mod tests {
     fn a_matched_aac_run_waits_for_its_student_and_gets_its_measured_budget() {
         let tmp = tempfile::tempdir().unwrap();
         let task = "dmc/cartpole-swingup".to_string();
-        let budgets = [(task.clone(), 500)].into_iter().collect();
+        let budgets = [((Method::Aac, task.clone()), 500)].into_iter().collect();
         let jobs = plan_with_teacher(
             tmp.path(),
             &[task],
             &[0, 1],
             &MethodSets::default(),
             TeacherChoice::Sac,
+            &[Method::Aac],
             Some(&budgets),
         );
         let (dagger, aac) = (&jobs[1], &jobs[2]);
@@ -788,16 +813,63 @@ mod tests {
     }
 
     #[test]
+    fn each_visual_rl_method_gets_its_own_matched_run_after_the_student() {
+        let tmp = tempfile::tempdir().unwrap();
+        let task = "dmc/cartpole-swingup".to_string();
+        let budgets = [
+            ((Method::Aac, task.clone()), 500),
+            ((Method::Drqv2, task.clone()), 700),
+        ]
+        .into_iter()
+        .collect();
+        let sets = MethodSets {
+            drqv2: vec!["drq.n_step=1".into()],
+            ..Default::default()
+        };
+        let jobs = plan_with_teacher(
+            tmp.path(),
+            std::slice::from_ref(&task),
+            &[0],
+            &sets,
+            TeacherChoice::Sac,
+            &[Method::Aac, Method::Drqv2],
+            Some(&budgets),
+        );
+        let methods: Vec<Method> = jobs.iter().map(|j| j.method).collect();
+        assert_eq!(
+            methods,
+            [Method::Sac, Method::Dagger, Method::Aac, Method::Drqv2]
+        );
+        let drq = &jobs[3];
+        assert_eq!(
+            drq.after,
+            Some(1),
+            "DrQ-v2 waits for its seed's student too"
+        );
+        assert!(drq.dir.ends_with("drqv2/seed0"), "{}", drq.dir.display());
+        assert_eq!(&drq.args[..2], ["train", "drqv2"]);
+        assert!(drq.args.contains(&"drq.n_step=1".to_string()));
+        assert!(!jobs[2].args.contains(&"drq.n_step=1".to_string()));
+        finished_student(&jobs[1].dir, 300, 10.0);
+        let args = start_args(drq, &JobState::Fresh).unwrap();
+        assert!(
+            args.contains(&"run.total_env_steps=700".to_string()),
+            "{args:?}"
+        );
+    }
+
+    #[test]
     fn a_matched_aac_run_is_blocked_when_its_student_fails_and_starts_after_it() {
         let tmp = tempfile::tempdir().unwrap();
         let task = "dmc/cartpole-swingup".to_string();
-        let budgets = [(task.clone(), 500)].into_iter().collect();
+        let budgets = [((Method::Aac, task.clone()), 500)].into_iter().collect();
         let jobs = plan_with_teacher(
             tmp.path(),
             &[task],
             &[0, 1],
             &MethodSets::default(),
             TeacherChoice::Sac,
+            &[Method::Aac],
             Some(&budgets),
         );
         let mut started: Vec<(Method, u64)> = Vec::new();

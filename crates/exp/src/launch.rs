@@ -706,7 +706,7 @@ pub fn slurm_plan(
     }
     let rank = |m: Method| match m {
         Method::Sac | Method::Ppo => 0,
-        Method::Aac => 1,
+        Method::Aac | Method::Drqv2 => 1,
         Method::Dagger => 2,
     };
     let mut order: Vec<usize> = (0..arrays.len()).collect();
@@ -1357,13 +1357,14 @@ mod tests {
     fn a_matched_aac_array_follows_its_students_and_is_resubmitted_with_them() {
         let tmp = tempfile::tempdir().unwrap();
         let task = "dmc/cartpole-balance".to_string();
-        let budgets = [(task.clone(), 128)].into_iter().collect();
+        let budgets = [((Method::Aac, task.clone()), 128)].into_iter().collect();
         let jobs = crate::compare::plan_with_teacher(
             tmp.path(),
             &[task],
             &[0, 1],
             &MethodSets::default(),
             crate::compare::TeacherChoice::Sac,
+            &[Method::Aac],
             Some(&budgets),
         );
         let (_, arrays) = slurm_plan(&jobs, &BTreeMap::new(), &BTreeMap::new());

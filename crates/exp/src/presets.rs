@@ -1,4 +1,4 @@
-//! Per-benchmark presets of every method (SAC and PPO teachers, DAgger students, AAC), chosen
+//! Per-benchmark presets of every method (SAC and PPO teachers, DAgger students, AAC, DrQ-v2), chosen
 //! from the task id's suite prefix. Values come from the paper's tables and the released code
 //! (see each function); anything a preset does not set keeps the method's `defaults` (the
 //! released Adroit code's).
@@ -8,6 +8,7 @@ use s2v_envs::TaskSpec;
 use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::drqv2::DrqV2Config;
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
 use s2v_learn::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
@@ -220,6 +221,85 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
             cfg.run.total_env_steps = 10_000_000;
         }
     }
+    Ok(cfg)
+}
+
+/// DrQ-v2's difficulty tier of a DMC task (facebookresearch/drqv2 `cfgs/task/*.yaml`):
+/// its frame budget, exploration schedule and, for the hard (humanoid) tasks, lr and
+/// feature width.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum DrqTier {
+    Easy,
+    Medium,
+    Hard,
+}
+
+fn drq_tier(task: &str) -> DrqTier {
+    let name = task.trim_start_matches("dmc/");
+    const EASY: [&str; 9] = [
+        "cartpole-balance",
+        "cartpole-balance-sparse",
+        "cartpole-swingup",
+        "ball-in-cup-catch",
+        "finger-spin",
+        "hopper-stand",
+        "pendulum-swingup",
+        "walker-stand",
+        "walker-walk",
+    ];
+    if name.starts_with("humanoid") || name.starts_with("dog") {
+        DrqTier::Hard
+    } else if EASY.contains(&name) {
+        DrqTier::Easy
+    } else {
+        DrqTier::Medium
+    }
+}
+
+/// DrQ-v2 preset. DMC: the published settings (facebookresearch/drqv2 `cfgs/config.yaml`:
+/// lr 1e-4, batch 256, replay 1M, n-step 3, γ 0.99, τ 0.01, feature_dim 50, hidden 1024,
+/// 4000 seed frames, update every 2 agent steps, action repeat 2, frame stack 3, 84x84,
+/// σ clip 0.3, pad 4), with the task tier's frames and σ schedule (`cfgs/task/easy.yaml`
+/// 1.1M frames / `linear(1.0,0.1,100000)`, `medium.yaml` 3.1M / 500000, `hard.yaml` 30.1M /
+/// 2000000, lr 8e-5, feature_dim 100). The schedule's duration is in agent steps there
+/// (`train.py` passes `global_step`), so it is ×2 (the action repeat) in env steps here.
+/// walker-run uses batch 512 and n-step 1 (`cfgs/task/walker_run.yaml`).
+/// Adroit and ManiSkill: DrQ-v2 publishes no settings; s2v keeps DMC's learning settings on
+/// the benchmark's own images, action repeat and discount (the paper's AAC table: 0.95 and
+/// 0.8) and AAC's env-step budget — a choice of s2v's, to be tuned like the others.
+pub fn drqv2_preset(spec: &TaskSpec) -> Result<DrqV2Config, String> {
+    let spec = &canonical_spec(spec)?;
+    let mut cfg = DrqV2Config::defaults(spec);
+    match Benchmark::of(&spec.id)? {
+        Benchmark::Dmc => {
+            let (frames, schedule_agent_steps) = match drq_tier(&spec.id) {
+                DrqTier::Easy => (1_100_000, 100_000),
+                DrqTier::Medium => (3_100_000, 500_000),
+                DrqTier::Hard => (30_100_000, 2_000_000),
+            };
+            let repeat = cfg.env.pixels.action_repeat as u64;
+            cfg.run.total_env_steps = frames;
+            cfg.drq.std_schedule_env_steps = schedule_agent_steps * repeat;
+            if drq_tier(&spec.id) == DrqTier::Hard {
+                cfg.drq.lr = 8e-5;
+                cfg.actor.trunk = Some(100);
+                cfg.critic_features = 100;
+            }
+            if spec.id == "dmc/walker-run" {
+                cfg.drq.batch_size = 512;
+                cfg.drq.n_step = 1;
+            }
+        }
+        Benchmark::Adroit | Benchmark::ManiSkill => {
+            let aac = aac_preset(spec)?;
+            cfg.env.pixels = aac.env.pixels.clone();
+            cfg.drq.gamma = aac.sac.gamma;
+            cfg.run.total_env_steps = aac.run.total_env_steps;
+        }
+    }
+    cfg.run.log_every = 5_000;
+    cfg.eval.every = 20_000;
+    cfg.eval.episodes = 10;
     Ok(cfg)
 }
 
@@ -560,5 +640,36 @@ mod ppo_tests {
             "{err}"
         );
         assert!(ppo_preset("gym/whatever").unwrap_err().contains("prefix"));
+    }
+
+    #[test]
+    fn drqv2_presets_follow_the_published_tiers() {
+        let spec = |id: &str| s2v_envs::make(id).unwrap().spec().clone();
+        let swingup = drqv2_preset(&spec("dmc/cartpole-swingup")).unwrap();
+        assert_eq!(swingup.env.pixels.action_repeat, 2);
+        assert_eq!(swingup.env.pixels.frame_stack, 3);
+        assert_eq!(
+            (swingup.env.pixels.width, swingup.env.pixels.height),
+            (84, 84)
+        );
+        // easy: 1.1M frames, sigma over 100k agent steps = 200k env steps at repeat 2.
+        assert_eq!(swingup.run.total_env_steps, 1_100_000);
+        assert_eq!(swingup.drq.std_schedule_env_steps, 200_000);
+        assert_eq!((swingup.drq.n_step, swingup.drq.batch_size), (3, 256));
+        let walker = drqv2_preset(&spec("dmc/walker-run")).unwrap();
+        assert_eq!((walker.drq.n_step, walker.drq.batch_size), (1, 512));
+        assert_eq!(walker.drq.std_schedule_env_steps, 1_000_000);
+        let humanoid = drqv2_preset(&spec("dmc/humanoid-walk")).unwrap();
+        assert_eq!((humanoid.drq.lr, humanoid.actor.trunk), (8e-5, Some(100)));
+        assert_eq!(humanoid.critic_features, 100);
+        let pen = drqv2_preset(&spec("adroit/pen-v1")).unwrap();
+        assert_eq!(pen.drq.gamma, 0.95);
+        assert_eq!(
+            pen.env.pixels,
+            aac_preset(&spec("adroit/pen-v1")).unwrap().env.pixels
+        );
+        for p in [&swingup, &walker, &humanoid, &pen] {
+            s2v_learn::toml_config::TomlConfig::validate(p).unwrap();
+        }
     }
 }

@@ -99,9 +99,9 @@ fn s2v_wins_when_its_ci_lies_above() {
     let seed2 = s.per_seed.iter().find(|x| x.seed == 2).unwrap();
     assert_eq!(seed2.reach_wall_s, Some(245.0));
     assert_eq!(seed2.reach_env_steps, Some(10_000 + 4_500));
-    assert_eq!(t.verdict.final_winner, Some(Method::Dagger));
-    assert_eq!(t.verdict.faster, Some(Method::Dagger));
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, Some(Method::Dagger));
+    assert_eq!(t.verdict().faster, Some(Method::Dagger));
+    let text = &t.verdict().text;
     assert!(text.starts_with("**S2V DAgger (stage 1 + 2)**:"), "{text}");
     assert!(
         text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds)"),
@@ -113,9 +113,9 @@ fn s2v_wins_when_its_ci_lies_above() {
 #[test]
 fn aac_wins_when_its_ci_lies_above() {
     let (_, t) = task(&[300.0, 320.0, 340.0], 100.0, &[780.0, 790.0, 800.0], 300.0);
-    assert_eq!(t.verdict.final_winner, Some(Method::Aac));
-    assert_eq!(t.verdict.faster, Some(Method::Aac));
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, Some(Method::Aac));
+    assert_eq!(t.verdict().faster, Some(Method::Aac));
+    let text = &t.verdict().text;
     assert!(text.starts_with("**Visual RL (AAC)**:"), "{text}");
     assert!(text.contains("S2V never reaches"), "{text}");
 }
@@ -136,9 +136,9 @@ fn overlapping_cis_are_no_significant_difference() {
     };
     assert_eq!(times(s), vec![250.0, 245.0, 245.0]);
     assert_eq!(times(a), vec![270.0, 243.0, 243.0]);
-    assert_eq!(t.verdict.final_winner, None);
-    assert_eq!(t.verdict.faster, None);
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, None);
+    assert_eq!(t.verdict().faster, None);
+    let text = &t.verdict().text;
     assert!(
         text.starts_with("**No significant difference at 3 seeds**"),
         "{text}"
@@ -155,11 +155,11 @@ fn a_tie_in_final_performance_with_a_faster_s2v() {
         &[750.0, 800.0, 850.0],
         2000.0,
     );
-    assert_eq!(t.verdict.final_winner, None);
-    assert_eq!(t.verdict.faster, Some(Method::Dagger));
+    assert_eq!(t.verdict().final_winner, None);
+    assert_eq!(t.verdict().faster, Some(Method::Dagger));
     // At S2V's 300 s, AAC is at 3/10 of its final: S2V is ahead there.
-    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().at_equal_wall_clock, Some(Method::Dagger));
+    let text = &t.verdict().text;
     assert!(
         text.starts_with("**S2V DAgger (stage 1 + 2) at equal wall-clock**"),
         "{text}"
@@ -184,19 +184,19 @@ fn one_method_never_reaching_the_threshold() {
     let a = t.method(Method::Aac).unwrap();
     assert_eq!((a.reached, a.seeds), (0, 3));
     assert!(a.reach_wall_s.is_none());
-    assert_eq!(t.verdict.final_winner, None);
-    assert_eq!(t.verdict.faster, Some(Method::Dagger));
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, None);
+    assert_eq!(t.verdict().faster, Some(Method::Dagger));
+    let text = &t.verdict().text;
     assert!(text.contains("AAC never reaches 90% of the teacher's final performance (0/3 seeds) while S2V does in all 3"), "{text}");
     // Partly reached: no wall-clock claim.
     let (_, t) = task(&[730.0, 760.0, 790.0], 100.0, &[650.0, 700.0, 760.0], 300.0);
-    assert_eq!(t.verdict.faster, None);
+    assert_eq!(t.verdict().faster, None);
     assert!(
-        t.verdict
+        t.verdict()
             .text
             .contains("by AAC in 1/3: no wall-clock comparison"),
         "{}",
-        t.verdict.text
+        t.verdict().text
     );
 }
 
@@ -211,19 +211,19 @@ fn aac_higher_in_the_end_but_behind_at_s2vs_wall_clock() {
         &[750.0, 800.0, 850.0],
         2000.0,
     );
-    assert_eq!(t.verdict.final_winner, Some(Method::Aac));
-    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, Some(Method::Aac));
+    assert_eq!(t.verdict().at_equal_wall_clock, Some(Method::Dagger));
+    let text = &t.verdict().text;
     assert!(text.starts_with("**Visual RL (AAC)**:"), "{text}");
     assert!(text.contains("S2V 78% [71, 84] vs AAC 30% ["), "{text}");
     assert!(text.contains("(S2V ahead, 95% CIs separate)"), "{text}");
     // Equal finals and equal run lengths: no side at equal wall-clock either.
     let (_, t) = task(&[760.0, 800.0, 840.0], 100.0, &[750.0, 800.0, 850.0], 300.0);
-    assert_eq!(t.verdict.at_equal_wall_clock, None);
+    assert_eq!(t.verdict().at_equal_wall_clock, None);
     assert!(
-        t.verdict.text.contains("(no significant difference)"),
+        t.verdict().text.contains("(no significant difference)"),
         "{}",
-        t.verdict.text
+        t.verdict().text
     );
 }
 
@@ -237,9 +237,9 @@ fn one_seed_never_names_a_winner_and_no_teacher_means_the_task_maximum() {
     let t = analyse_task(TASK, &refs);
     assert_eq!(t.baseline.source, BaselineSource::TaskMaximum);
     assert!((t.threshold - 900.0).abs() < 1e-9);
-    assert_eq!(t.verdict.final_winner, None);
-    assert_eq!(t.verdict.faster, None);
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, None);
+    assert_eq!(t.verdict().faster, None);
+    let text = &t.verdict().text;
     assert!(
         text.starts_with("**No significant difference at 1 seed**"),
         "{text}"
@@ -327,11 +327,11 @@ fn runs_without_evaluations_are_not_a_tie() {
     let t = analyse_task(TASK, &refs);
     assert_eq!(t.method(Method::Aac).unwrap().seeds, 0);
     assert!(
-        t.verdict
+        t.verdict()
             .text
             .starts_with("not enough runs: 1 S2V and 0 AAC seeds"),
         "{}",
-        t.verdict.text
+        t.verdict().text
     );
 }
 
@@ -345,18 +345,18 @@ fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
         &[750.0, 800.0, 850.0],
         2000.0,
     );
-    let e = t.equal_wall_clock.as_ref().expect("both methods ran");
+    let e = t.aac().equal_wall_clock.as_ref().expect("both methods ran");
     assert!((e.wall_s - 300.0).abs() < 1e-9, "{}", e.wall_s);
-    let got: Vec<f64> = e.per_seed.iter().map(|s| s.aac * 800.0).collect();
+    let got: Vec<f64> = e.per_seed.iter().map(|s| s.visual * 800.0).collect();
     for (g, want) in got.iter().zip([225.0, 240.0, 255.0]) {
         assert!((g - want).abs() < 1e-9, "{got:?}");
     }
-    assert!((e.aac.mean - 240.0 / 800.0).abs() < 1e-12);
+    assert!((e.visual.mean - 240.0 / 800.0).abs() < 1e-12);
     assert!(
         (e.s2v.mean - 1.0).abs() < 1e-12,
         "S2V at 800/800 of its teacher"
     );
-    assert_eq!(e.aac_shorter, 0);
+    assert_eq!(e.visual_shorter, 0);
     // The per-seed table pairs each student with its own teacher (760/790, 800/800, 840/810)
     // and prints AAC at that wall-clock in the task's unit and as a share of the teacher.
     let table = s2v_exp::report::seed_table(&t);
@@ -375,9 +375,9 @@ fn equal_wall_clock_reads_each_aac_seed_at_its_s2v_seeds_finish() {
     );
     // An AAC shorter than S2V is read at its final value, counted and marked.
     let (_, short) = task(&[800.0, 800.0], 100.0, &[400.0, 500.0], 50.0);
-    let e = short.equal_wall_clock.as_ref().unwrap();
-    assert_eq!(e.aac_shorter, 2);
-    assert!((e.aac.mean - 450.0 / 800.0).abs() < 1e-12);
+    let e = short.aac().equal_wall_clock.as_ref().unwrap();
+    assert_eq!(e.visual_shorter, 2);
+    assert!((e.visual.mean - 450.0 / 800.0).abs() < 1e-12);
     let table = s2v_exp::report::seed_table(&short);
     assert!(
         table.contains("| 0 | 790.0 | 800.0 | 101% | 300 s | 400.0 (50%) ‡ |"),
@@ -404,28 +404,28 @@ fn no_equal_wall_clock_verdict_where_aac_ran_shorter_than_s2v() {
     }
     let refs: Vec<&RunRecord> = runs.iter().collect();
     let t = analyse_task(TASK, &refs);
-    let e = t.equal_wall_clock.as_ref().unwrap();
-    assert_eq!(e.aac_shorter, 2);
-    assert_eq!(t.verdict.at_equal_wall_clock, None);
-    let why = t.verdict.equal_wall_clock_refused.as_deref().unwrap();
+    let e = t.aac().equal_wall_clock.as_ref().unwrap();
+    assert_eq!(e.visual_shorter, 2);
+    assert_eq!(t.verdict().at_equal_wall_clock, None);
+    let why = t.verdict().equal_wall_clock_refused.as_deref().unwrap();
     assert!(
         why.contains("AAC seed 0 ran 250 s, less than its S2V seed (300 s, stage 1 + 2)"),
         "{why}"
     );
     assert!(why.contains("AAC seed 1 ran 290 s"), "{why}");
     assert!(!why.contains("seed 2"), "{why}");
-    let text = &t.verdict.text;
+    let text = &t.verdict().text;
     assert!(
         text.contains("no verdict at equal wall-clock: AAC seed 0 ran 250 s"),
         "{text}"
     );
     assert!(!text.contains("S2V ahead, 95% CIs separate"), "{text}");
     // Final performance does not depend on equal time: S2V still wins there.
-    assert_eq!(t.verdict.final_winner, Some(Method::Dagger));
+    assert_eq!(t.verdict().final_winner, Some(Method::Dagger));
     // With every AAC seed run at least as long, the same finals give the verdict.
     let (_, long) = task(&[780.0, 800.0, 820.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
-    assert_eq!(long.verdict.at_equal_wall_clock, Some(Method::Dagger));
-    assert_eq!(long.verdict.equal_wall_clock_refused, None);
+    assert_eq!(long.verdict().at_equal_wall_clock, Some(Method::Dagger));
+    assert_eq!(long.verdict().equal_wall_clock_refused, None);
 }
 
 #[test]
@@ -457,16 +457,16 @@ fn a_method_still_rising_gets_no_final_performance_ranking() {
         a.asymptotic
     );
     assert!(!t.method(Method::Dagger).unwrap().still_rising);
-    assert_eq!(t.verdict.final_winner, None);
-    assert_eq!(t.verdict.still_rising, vec![Method::Aac]);
-    let text = &t.verdict.text;
+    assert_eq!(t.verdict().final_winner, None);
+    assert_eq!(t.verdict().still_rising, vec![Method::Aac]);
+    let text = &t.verdict().text;
     assert!(!text.contains("higher final performance"), "{text}");
     assert!(
         text.contains("no final-performance ranking: AAC is still rising at its budget's end"),
         "{text}"
     );
     // At S2V's 300 s AAC has run its whole 300 s: S2V is ahead at equal wall-clock.
-    assert_eq!(t.verdict.at_equal_wall_clock, Some(Method::Dagger));
+    assert_eq!(t.verdict().at_equal_wall_clock, Some(Method::Dagger));
     assert!(
         text.starts_with("**S2V DAgger (stage 1 + 2) at equal wall-clock**"),
         "{text}"

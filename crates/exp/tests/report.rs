@@ -232,7 +232,7 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     );
     // Teachers score 800, 801, 802: the baseline is their mean.
     assert!((cart.baseline.value - 801.0).abs() < 1e-9);
-    assert_eq!(cart.verdict.final_winner, Some(Method::Dagger));
+    assert_eq!(cart.verdict().final_winner, Some(Method::Dagger));
     assert_eq!(cart.difficulty, s2v_exp::metrics::Difficulty::Easy);
     // Aggregates over both tasks. Hammer: S2V {90, 91, 92} vs AAC {85, 86, 87}, cartpole:
     // {780, 781, 782} vs {301, 302, 303}: S2V wins all 9 pairs of each task, P = 1.
@@ -512,6 +512,55 @@ fn an_unfinished_run_is_kept_out_of_the_final_table_and_named() {
         .find(|x| x.path.ends_with("aac/seed2"))
         .unwrap();
     assert_eq!(cut.status, RunStatus::Finished);
+}
+
+#[test]
+fn drqv2_runs_get_their_own_columns_comparison_and_verdict() {
+    let root = tempfile::tempdir().unwrap();
+    let r = root.path();
+    let task = "dmc/cartpole-swingup";
+    for seed in 0..3 {
+        for (kind, steps, value, teacher) in [
+            ("sac", 10_000, 800.0, None),
+            ("dagger", 2_000, 780.0, Some((10_000, 200.0))),
+            ("aac", 10_000, 300.0, None),
+            ("drqv2", 10_000, 500.0, None),
+        ] {
+            write_run(
+                &r.join(format!("{kind}/seed{seed}")),
+                kind,
+                task,
+                false,
+                seed,
+                steps,
+                value,
+                teacher,
+            );
+        }
+    }
+    let report = write_report(r, &r.join("report"), &ReportOptions::default()).unwrap();
+    let t = &report.tasks[0];
+    let visual: Vec<Method> = t.comparisons.iter().map(|c| c.visual).collect();
+    assert_eq!(visual, [Method::Aac, Method::Drqv2]);
+    let drq = t.comparison(Method::Drqv2).unwrap();
+    assert_eq!(drq.equal_wall_clock.as_ref().unwrap().method, Method::Drqv2);
+    assert!(drq.verdict.text.contains("DrQ-v2"), "{}", drq.verdict.text);
+    assert!(!drq.verdict.text.contains("AAC"), "{}", drq.verdict.text);
+    assert!(!t.verdict().text.contains("DrQ-v2"), "{}", t.verdict().text);
+    let md = std::fs::read_to_string(r.join("report/report.md")).unwrap();
+    assert!(
+        md.contains("| Visual RL (AAC) | Visual RL (DrQ-v2) |"),
+        "{md}"
+    );
+    assert!(
+        md.contains("S2V vs DrQ-v2:") && md.contains("S2V vs AAC:"),
+        "{md}"
+    );
+    let row = md
+        .lines()
+        .find(|l| l.starts_with(&format!("| {task} | DrQ-v2 |")))
+        .expect("an equal-wall-clock row for DrQ-v2");
+    assert!(row.contains(" s |"), "{row}");
 }
 
 #[test]

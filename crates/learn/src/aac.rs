@@ -79,6 +79,7 @@ impl AacConfig {
                     layer_norm: false,
                 },
                 state_input: false,
+                trunk: None,
             },
             critic: MlpConfig {
                 hidden: vec![256, 256, 256],

@@ -58,6 +58,8 @@ pub enum CheckpointKind {
     DaggerStudent,
     /// The visual-RL baseline's actor (a visual policy) with its state critics.
     AacActor,
+    /// DrQ-v2's actor (a visual policy) with its encoder and pixel critics.
+    Drqv2Actor,
 }
 
 impl CheckpointKind {
@@ -68,6 +70,7 @@ impl CheckpointKind {
             CheckpointKind::PpoTeacher => "a state PPO teacher",
             CheckpointKind::DaggerStudent => "a DAgger student (visual policy)",
             CheckpointKind::AacActor => "an AAC actor (visual policy)",
+            CheckpointKind::Drqv2Actor => "a DrQ-v2 actor (visual policy)",
         }
     }
     pub fn method(self) -> Method {
@@ -76,6 +79,7 @@ impl CheckpointKind {
             CheckpointKind::PpoTeacher => Method::Ppo,
             CheckpointKind::DaggerStudent => Method::Dagger,
             CheckpointKind::AacActor => Method::Aac,
+            CheckpointKind::Drqv2Actor => Method::Drqv2,
         }
     }
     pub fn is_state_policy(self) -> bool {

@@ -127,6 +127,7 @@ impl DaggerConfig {
                     layer_norm: false,
                 },
                 state_input: false,
+                trunk: None,
             },
             eval: EvalConfig {
                 every: 20_000,

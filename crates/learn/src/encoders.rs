@@ -18,7 +18,11 @@
 //! * `aac_maniskill`: five stride-2 pad-1 convs 16-16-32-64-128, adaptive max-pool to 1x1,
 //!   linear 256, ReLU;
 //! * `tiny`: conv16 and conv32, stride 2 pad 1, flatten, linear 64, ReLU — for tests and the
-//!   CPU demo (32x32 inputs: 132k parameters, most in the linear layer).
+//!   CPU demo (32x32 inputs: 132k parameters, most in the linear layer);
+//! * `drqv2`: DrQ-v2's encoder (facebookresearch/drqv2 `Encoder`): the input shifted to
+//!   [-0.5, 0.5], conv32 stride 2, three conv32 stride 1, no padding, flattened — **no linear
+//!   layer**: its output (32·35·35 at 84x84, 32·17·17 at 48x48) feeds the actor's and the
+//!   critics' own trunks ([`crate::visual::VisualPolicyConfig::trunk`]). Any size ≥ 15x15.
 //!
 //! Parameters are initialised like the MLPs in [`crate::nets`]: U(±1/√fan_in), PyTorch's
 //! `nn.Conv2d`/`nn.Linear` default.
@@ -42,14 +46,17 @@ pub enum EncoderKind {
     Adroit128,
     AacManiskill,
     Tiny,
+    Drqv2,
 }
 
 impl EncoderKind {
-    /// Feature width.
-    pub fn out_dim(self) -> usize {
+    /// Width of the linear projection, or `None` for an encoder without one (`drqv2`, whose
+    /// width follows the input size: [`Encoder::out_dim`]).
+    pub fn projection_dim(self) -> Option<usize> {
         match self {
-            EncoderKind::Tiny => 64,
-            _ => 256,
+            EncoderKind::Tiny => Some(64),
+            EncoderKind::Drqv2 => None,
+            _ => Some(256),
         }
     }
 }
@@ -111,12 +118,13 @@ enum Stage {
     AdaptiveMax1,
 }
 
-/// A CNN trunk + linear projection.
+/// A CNN trunk + linear projection (none for `drqv2`).
 pub struct Encoder {
     pub kind: EncoderKind,
     stages: Vec<Stage>,
-    head: Linear,
+    head: Option<Linear>,
     norm: Option<(Tensor, Tensor)>,
+    out_dim: usize,
     pub in_channels: usize,
     pub height: usize,
     pub width: usize,
@@ -224,6 +232,21 @@ impl Encoder {
                 stages.push(Stage::AdaptiveMax1);
                 128
             }
+            EncoderKind::Drqv2 => {
+                if h < 15 || w < 15 {
+                    return Err(EncoderShapeError {
+                        kind,
+                        expected: "images of at least 15x15 (HxW)".into(),
+                        got: format!("{h}x{w}"),
+                    });
+                }
+                stages.push(conv(params, 0, ci, 32, 3, 2, 0, rng));
+                for i in 1..4 {
+                    stages.push(conv(params, i, 32, 32, 3, 1, 0, rng));
+                }
+                let side = |n: usize| (n - 3) / 2 + 1 - 6;
+                32 * side(h) * side(w)
+            }
             EncoderKind::Tiny => {
                 stages.push(conv(params, 0, ci, 16, 3, 2, 1, rng));
                 stages.push(conv(params, 1, 16, 32, 3, 2, 1, rng));
@@ -231,7 +254,9 @@ impl Encoder {
                 32 * h.div_ceil(2).div_ceil(2) * w.div_ceil(2).div_ceil(2)
             }
         };
-        let head = Linear::new(params, "encoder.linear", flat, kind.out_dim(), rng, device);
+        let head = kind
+            .projection_dim()
+            .map(|d| Linear::new(params, "encoder.linear", flat, d, rng, device));
         let norm = (kind == EncoderKind::Dmc84).then(|| {
             let g = Tensor::ones([256], (Kind::Float, device)).set_requires_grad(true);
             let b = Tensor::zeros([256], (Kind::Float, device)).set_requires_grad(true);
@@ -245,6 +270,7 @@ impl Encoder {
             stages,
             head,
             norm,
+            out_dim: kind.projection_dim().unwrap_or(flat),
             in_channels: c,
             height: h,
             width: w,
@@ -252,12 +278,16 @@ impl Encoder {
     }
 
     pub fn out_dim(&self) -> usize {
-        self.kind.out_dim()
+        self.out_dim
     }
 
     /// `[B, C, H, W]` scaled floats → `[B, out_dim]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        let mut h = x.shallow_clone();
+        let mut h = if self.kind == EncoderKind::Drqv2 {
+            x - 0.5
+        } else {
+            x.shallow_clone()
+        };
         for s in &self.stages {
             h = match s {
                 Stage::Conv(c) => c.forward(&h),
@@ -265,7 +295,10 @@ impl Encoder {
                 Stage::AdaptiveMax1 => h.adaptive_max_pool2d([1, 1]).0,
             };
         }
-        let h = self.head.forward(&h.flatten(1, -1));
+        let Some(head) = &self.head else {
+            return h.flatten(1, -1);
+        };
+        let h = head.forward(&h.flatten(1, -1));
         match &self.norm {
             Some((g, b)) => h.layer_norm([256], Some(g), Some(b), 1e-5, false),
             None => h.relu(),
@@ -342,6 +375,15 @@ mod tests {
         );
         assert_eq!(out_shape(EncoderKind::Tiny, 9, 32, 32), vec![2, 64]);
         assert_eq!(out_shape(EncoderKind::Tiny, 3, 20, 28), vec![2, 64]);
+        // DrQ-v2: 84 → 41 → 35 (three unpadded 3x3 convs), 48 → 23 → 17.
+        assert_eq!(
+            out_shape(EncoderKind::Drqv2, 9, 84, 84),
+            vec![2, 32 * 35 * 35]
+        );
+        assert_eq!(
+            out_shape(EncoderKind::Drqv2, 3, 48, 48),
+            vec![2, 32 * 17 * 17]
+        );
     }
 
     #[test]

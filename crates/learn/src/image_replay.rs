@@ -9,6 +9,9 @@
 //! Frames live in their own ring, a little larger than the transition ring (each episode adds
 //! one reset frame). When a frame is overwritten, the transitions that still referred to it
 //! become invalid and are never sampled; in steady state that is only ever the oldest few.
+//!
+//! Each transition also links to its successor in the same episode, so that
+//! [`ImageReplay::sample_n_step`] can build n-step returns (DrQ-v2) without copying frames.
 
 use rand::Rng;
 use s2v_envs::BatchStep;
@@ -69,14 +72,15 @@ impl ImageReplayConfig {
                     .checked_add((self.frame.depth_channels as u64).checked_mul(2)?)?,
             )?;
         let frames = (self.checked_frame_capacity()? as u64).checked_mul(frame)?;
-        // f32 states, action, reward; terminated; round; frame ids of obs + the next frame.
+        // f32 states, action, reward; terminated; round; frame ids of obs + the next frame;
+        // the successor's slot.
         let per_transition = (self.state_dim as u64)
             .checked_mul(2)?
             .checked_add(self.action_dim as u64)?
             .checked_add(1)?
             .checked_mul(4)?
             .checked_add(1 + 4)?
-            .checked_add((self.stack as u64).checked_add(1)?.checked_mul(8)?)?;
+            .checked_add((self.stack as u64).checked_add(2)?.checked_mul(8)?)?;
         frames.checked_add((self.capacity as u64).checked_mul(per_transition)?)
     }
 
@@ -158,11 +162,28 @@ pub struct ImageBatch {
     pub slots: Vec<usize>,
 }
 
-/// Per-environment episode bookkeeping: the ids of the current observation's frames.
+/// An n-step minibatch ([`ImageReplay::sample_n_step`]): `batch.rewards` hold the discounted
+/// sums of up to n rewards, `batch.next_*` the observation after the last of them, and
+/// `discounts` what bootstraps from it: γ^m, or 0 where the m-th transition terminated.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NStepBatch {
+    pub batch: ImageBatch,
+    pub discounts: Vec<f32>,
+    /// Transitions summed per sample (m ≤ n: fewer where the episode ended or its next
+    /// steps are not stored yet).
+    pub steps: Vec<usize>,
+}
+
+/// No successor (yet) in the same episode.
+const NO_SUCCESSOR: u64 = u64::MAX;
+
+/// Per-environment episode bookkeeping: the ids of the current observation's frames, and the
+/// slot and push count of the episode's last transition (to link its successor).
 #[derive(Clone, Debug)]
 struct Cursor {
     stack_ids: Vec<u64>,
     state: Vec<f32>,
+    last: Option<(usize, u64)>,
 }
 
 pub struct ImageReplay {
@@ -180,6 +201,9 @@ pub struct ImageReplay {
     rewards: Vec<f32>,
     terminated: Vec<u8>,
     rounds: Vec<u32>,
+    successors: Vec<u64>,
+    /// Transitions pushed in total.
+    pushed: u64,
     len: usize,
     head: usize,
     cursors: Vec<Option<Cursor>>,
@@ -225,6 +249,8 @@ impl ImageReplay {
             rewards: vec![0.0; c],
             terminated: vec![0; c],
             rounds: vec![0; c],
+            successors: vec![NO_SUCCESSOR; c],
+            pushed: 0,
             len: 0,
             head: 0,
             cursors: vec![None; cfg.num_envs],
@@ -237,7 +263,7 @@ impl ImageReplay {
     pub fn allocated_bytes(&self) -> u64 {
         (self.rgb.len()
             + 2 * self.depth_mm.len()
-            + 8 * (self.obs_ids.len() + self.next_ids.len())
+            + 8 * (self.obs_ids.len() + self.next_ids.len() + self.successors.len())
             + 4 * (self.states.len()
                 + self.next_states.len()
                 + self.actions.len()
@@ -307,6 +333,7 @@ impl ImageReplay {
         self.cursors[env] = Some(Cursor {
             stack_ids: vec![id; self.cfg.stack],
             state: state.to_vec(),
+            last: None,
         });
         Ok(())
     }
@@ -339,6 +366,15 @@ impl ImageReplay {
         self.rewards[s] = reward;
         self.terminated[s] = terminated as u8;
         self.rounds[s] = round;
+        self.successors[s] = NO_SUCCESSOR;
+        // Link the episode's previous transition, unless the ring has overwritten it since.
+        if let Some((prev, at)) = cursor.last {
+            if self.pushed - at < self.cfg.capacity as u64 {
+                self.successors[prev] = s as u64;
+            }
+        }
+        cursor.last = Some((s, self.pushed));
+        self.pushed += 1;
         cursor.stack_ids.remove(0);
         cursor.stack_ids.push(next_id);
         cursor.state.copy_from_slice(next_state);
@@ -448,16 +484,77 @@ impl ImageReplay {
         self.gather(slots)
     }
 
+    /// Samples `batch` n-step transitions: from a uniformly drawn valid transition, follow
+    /// its episode for up to `n` transitions, summing `γ^k r_k`. A chain stops early where
+    /// the episode terminated or was truncated, or where its next transitions are not stored
+    /// yet (the newest steps of a running episode): an m-step target is as valid a Bellman
+    /// target as an n-step one, so no sample is thrown away for it.
+    pub fn sample_n_step<R: Rng>(
+        &self,
+        batch: usize,
+        n: usize,
+        gamma: f64,
+        rng: &mut R,
+    ) -> NStepBatch {
+        assert!(self.len > 0, "sampling from an empty replay");
+        assert!(n >= 1, "n-step returns need n >= 1");
+        let mut pairs = Vec::with_capacity(batch);
+        let (mut rewards, mut discounts, mut steps, mut terminated) = (
+            Vec::with_capacity(batch),
+            Vec::with_capacity(batch),
+            Vec::with_capacity(batch),
+            Vec::with_capacity(batch),
+        );
+        while pairs.len() < batch {
+            let first = self.slot_of(rng.gen_range(0..self.len));
+            if !self.valid(first) {
+                continue;
+            }
+            let (mut last, mut sum, mut scale, mut m) = (first, 0.0f64, 1.0f64, 0);
+            loop {
+                sum += scale * self.rewards[last] as f64;
+                scale *= gamma;
+                m += 1;
+                let next = self.successors[last];
+                if m == n || self.terminated[last] != 0 || next == NO_SUCCESSOR {
+                    break;
+                }
+                last = next as usize;
+            }
+            let term = self.terminated[last] != 0;
+            pairs.push((first, last));
+            rewards.push(sum as f32);
+            discounts.push(if term { 0.0 } else { scale as f32 });
+            terminated.push(term as u8 as f32);
+            steps.push(m);
+        }
+        let mut out = self.gather_pairs(&pairs);
+        out.rewards = rewards;
+        out.terminated = terminated;
+        NStepBatch {
+            batch: out,
+            discounts,
+            steps,
+        }
+    }
+
     /// The round each sampled slot came from.
     pub fn round_of(&self, slot: usize) -> u32 {
         self.rounds[slot]
     }
 
     fn gather(&self, slots: Vec<usize>) -> ImageBatch {
+        let pairs: Vec<(usize, usize)> = slots.iter().map(|&s| (s, s)).collect();
+        self.gather_pairs(&pairs)
+    }
+
+    /// Observation, state and action of each pair's first slot; next observation and state,
+    /// reward and termination of its last.
+    fn gather_pairs(&self, pairs: &[(usize, usize)]) -> ImageBatch {
         let f = self.cfg.frame;
         let (k, sd, ad) = (self.cfg.stack, self.cfg.state_dim, self.cfg.action_dim);
         let (rgb_len, depth_len) = (f.rgb_channels * f.plane(), f.depth_channels * f.plane());
-        let b = slots.len();
+        let b = pairs.len();
         let mut out = ImageBatch {
             obs_rgb: Vec::with_capacity(b * k * rgb_len),
             next_obs_rgb: Vec::with_capacity(b * k * rgb_len),
@@ -466,9 +563,14 @@ impl ImageReplay {
             ..Default::default()
         };
         let frame = |id: u64| (id % self.frame_capacity as u64) as usize;
-        for &s in &slots {
+        for &(s, last) in pairs {
             let ids = &self.obs_ids[s * k..(s + 1) * k];
-            let next: Vec<u64> = ids[1..].iter().copied().chain([self.next_ids[s]]).collect();
+            let last_ids = &self.obs_ids[last * k..(last + 1) * k];
+            let next: Vec<u64> = last_ids[1..]
+                .iter()
+                .copied()
+                .chain([self.next_ids[last]])
+                .collect();
             for (dst_rgb, dst_depth, list) in [
                 (&mut out.obs_rgb, &mut out.obs_depth_m, ids),
                 (
@@ -490,13 +592,13 @@ impl ImageReplay {
             out.states
                 .extend_from_slice(&self.states[s * sd..(s + 1) * sd]);
             out.next_states
-                .extend_from_slice(&self.next_states[s * sd..(s + 1) * sd]);
+                .extend_from_slice(&self.next_states[last * sd..(last + 1) * sd]);
             out.actions
                 .extend_from_slice(&self.actions[s * ad..(s + 1) * ad]);
-            out.rewards.push(self.rewards[s]);
-            out.terminated.push(self.terminated[s] as f32);
+            out.rewards.push(self.rewards[last]);
+            out.terminated.push(self.terminated[last] as f32);
         }
-        out.slots = slots;
+        out.slots = pairs.iter().map(|&(s, _)| s).collect();
         out
     }
 }
@@ -673,6 +775,110 @@ mod tests {
             all.actions.contains(&0.0),
             "off-policy sampling sees old rounds"
         );
+    }
+
+    /// The n-step target against hand-computed values: two envs pushing interleaved, an
+    /// episode that terminates, one that is truncated (a new episode starts without a
+    /// terminal flag) and one still running, γ = 0.5, n = 3.
+    #[test]
+    fn n_step_returns_match_hand_computed_sums_across_episode_ends() {
+        let mut r = ImageReplay::new(cfg(100, 2), None).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // env 0: steps 1..=4, terminated at 4; env 1: steps 1..=4 truncated, then 1..=2 running.
+        for env in 0..2 {
+            let (rgb, d) = frame(env, 0);
+            r.start_episode(env, &rgb, &d, &[0.0, 0.0]).unwrap();
+        }
+        for t in 1..=4 {
+            for env in 0..2 {
+                let (rgb, d) = frame(env, t);
+                let a = (env * 10 + t) as f32;
+                let terminated = env == 0 && t == 4;
+                r.push(
+                    env,
+                    &[a],
+                    t as f32,
+                    terminated,
+                    &rgb,
+                    &d,
+                    &[0.0, t as f32],
+                    0,
+                )
+                .unwrap();
+            }
+        }
+        let (rgb, d) = frame(1, 50);
+        r.start_episode(1, &rgb, &d, &[0.0, 0.0]).unwrap();
+        for t in 1..=2 {
+            let (rgb, d) = frame(1, 50 + t);
+            let a = (10 + 5 + t) as f32; // actions 16, 17: env 1's second episode
+            r.push(
+                1,
+                &[a],
+                10.0 * t as f32,
+                false,
+                &rgb,
+                &d,
+                &[0.0, (50 + t) as f32],
+                0,
+            )
+            .unwrap();
+        }
+        // (reward sum, discount, steps, next state's step) per first transition's action.
+        let g = 0.5f32;
+        let expect = |a: usize| -> (f32, f32, usize, f32) {
+            match a {
+                1 => (1.0 + 2.0 * g + 3.0 * g * g, g.powi(3), 3, 3.0),
+                2 => (2.0 + 3.0 * g + 4.0 * g * g, 0.0, 3, 4.0), // step 4 terminates
+                3 => (3.0 + 4.0 * g, 0.0, 2, 4.0),
+                4 => (4.0, 0.0, 1, 4.0),
+                11 => (1.0 + 2.0 * g + 3.0 * g * g, g.powi(3), 3, 3.0),
+                12 => (2.0 + 3.0 * g + 4.0 * g * g, g.powi(3), 3, 4.0),
+                13 => (3.0 + 4.0 * g, g * g, 2, 4.0), // truncated after step 4: bootstrap
+                14 => (4.0, g, 1, 4.0),
+                16 => (10.0 + 20.0 * g, g * g, 2, 52.0), // running: step 3 not stored yet
+                17 => (20.0, g, 1, 52.0),
+                _ => panic!("unexpected action {a}"),
+            }
+        };
+        let nb = r.sample_n_step(400, 3, 0.5, &mut rng);
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..400 {
+            let a = nb.batch.actions[i] as usize;
+            seen.insert(a);
+            let (sum, disc, steps, next_t) = expect(a);
+            assert!((nb.batch.rewards[i] - sum).abs() < 1e-6, "reward of {a}");
+            assert!((nb.discounts[i] - disc).abs() < 1e-7, "discount of {a}");
+            assert_eq!(nb.steps[i], steps, "steps of {a}");
+            assert_eq!(nb.batch.next_states[i * 2 + 1], next_t, "next state of {a}");
+            assert_eq!(nb.batch.terminated[i], (disc == 0.0) as u8 as f32);
+            // The next observation's newest frame is the last summed transition's.
+            let next = &nb.batch.next_obs_rgb[i * 36..(i + 1) * 36];
+            let env = a / 10;
+            let newest = if a >= 16 {
+                50 + (a - 15) + steps - 1
+            } else {
+                a % 10 + steps - 1
+            };
+            assert_eq!(
+                next[2 * 3 * 4] as usize,
+                env * 100 + newest,
+                "next frame of {a}"
+            );
+        }
+        assert_eq!(seen.len(), 10, "every transition is sampled: {seen:?}");
+        // n = 1 is the one-step batch.
+        let one = r.sample_n_step(50, 1, 0.5, &mut rng);
+        assert!(one.steps.iter().all(|&m| m == 1));
+        for i in 0..50 {
+            let a = one.batch.actions[i] as usize;
+            let reward = if a >= 16 {
+                10.0 * (a - 15) as f32
+            } else {
+                (a % 10) as f32
+            };
+            assert_eq!(one.batch.rewards[i], reward);
+        }
     }
 
     #[test]

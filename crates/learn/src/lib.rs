@@ -3,13 +3,16 @@
 //!
 //! Tasks are known only through the `s2v-envs` API ([`s2v_envs::Env`], [`s2v_envs::VecEnv`],
 //! [`s2v_envs::TaskSpec`]). Each algorithm is one file implementing [`run_loop::Algorithm`]:
-//! [`train`] (state SAC teacher), [`dagger`] (S2V stage 2), [`aac`] (visual RL baseline).
+//! [`train`] (state SAC teacher), [`ppo_teacher`] (state PPO teacher), [`dagger`] (S2V stage
+//! 2), [`aac`] and [`drqv2`] (the visual-RL baselines).
 
 pub mod aac;
 pub mod adam;
+pub mod augment;
 pub mod checkpoint;
 pub mod config;
 pub mod dagger;
+pub mod drqv2;
 pub mod encoders;
 pub mod eval;
 pub mod fsutil;

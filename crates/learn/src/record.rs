@@ -24,6 +24,8 @@ pub enum Method {
     Dagger,
     /// The visual-RL baseline: asymmetric actor-critic.
     Aac,
+    /// The second visual-RL method: DrQ-v2.
+    Drqv2,
 }
 
 impl Method {
@@ -33,16 +35,28 @@ impl Method {
             Method::Ppo => "ppo",
             Method::Dagger => "dagger",
             Method::Aac => "aac",
+            Method::Drqv2 => "drqv2",
         }
     }
     pub fn parse(name: &str) -> Option<Self> {
-        [Method::Sac, Method::Ppo, Method::Dagger, Method::Aac]
-            .into_iter()
-            .find(|m| m.as_str() == name)
+        Self::ALL.into_iter().find(|m| m.as_str() == name)
     }
+    pub const ALL: [Method; 5] = [
+        Method::Sac,
+        Method::Ppo,
+        Method::Dagger,
+        Method::Aac,
+        Method::Drqv2,
+    ];
+    /// The visual-RL methods S2V is compared with.
+    pub const VISUAL_RL: [Method; 2] = [Method::Aac, Method::Drqv2];
     /// Whether this is a stage-1 (state) teacher.
     pub fn is_teacher(self) -> bool {
         matches!(self, Method::Sac | Method::Ppo)
+    }
+    /// Whether this is a visual-RL baseline (learns from pixels by RL, no teacher).
+    pub fn is_visual_rl(self) -> bool {
+        Self::VISUAL_RL.contains(&self)
     }
     pub fn label(self) -> &'static str {
         match self {
@@ -50,6 +64,7 @@ impl Method {
             Method::Ppo => "State PPO (stage 1)",
             Method::Dagger => "S2V DAgger (stage 1 + 2)",
             Method::Aac => "Visual RL (AAC)",
+            Method::Drqv2 => "Visual RL (DrQ-v2)",
         }
     }
 }
@@ -191,6 +206,9 @@ pub struct MetricsRow {
     pub entropy: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub q_mean: Option<f64>,
+    /// DrQ-v2's exploration σ at the latest update.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explore_std: Option<f64>,
     // PPO.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_loss: Option<f64>,

@@ -1,5 +1,5 @@
 //! What every typed run config can do: read and write TOML, merge a file over itself, take
-//! `--set key.path=value` overrides, validate. One implementation for SAC, DAgger and AAC.
+//! `--set key.path=value` overrides, validate. One implementation for every method's config.
 
 use std::path::Path;
 
@@ -11,8 +11,9 @@ use crate::config::ConfigError;
 /// Keys that may be absent from a serialised config (optional fields: TOML has no `None`) yet
 /// set by the user. A key set in the wrong section is still refused, by that section's
 /// `deny_unknown_fields`.
-const OPTIONAL_KEYS: [&str; 8] = [
+const OPTIONAL_KEYS: [&str; 9] = [
     "anneal_env_steps",
+    "trunk",
     "target_entropy",
     "goal_max_height",
     "grasp_min_force",
@@ -50,7 +51,7 @@ impl Range {
     }
 }
 
-/// The range of every numeric key of every config (SAC, PPO, DAgger, AAC), by dotted path:
+/// The range of every numeric key of every config (SAC, PPO, DAgger, AAC, DrQ-v2), by dotted path:
 /// the one table a value is checked against, wherever the config comes from. `[]` stands for
 /// any array index, and a pattern starting with `*` matches any key ending in the rest.
 pub const RANGES: &[(&str, Range)] = &[
@@ -120,6 +121,25 @@ pub const RANGES: &[(&str, Range)] = &[
     ("dagger.utd", Range::Positive),
     ("dagger.bc_threshold", Range::NonNegative),
     ("dagger.learning_starts", Range::Any),
+    ("drq.gamma", Range::Unit),
+    ("drq.tau", Range::Unit),
+    ("drq.lr", Range::Positive),
+    ("drq.batch_size", Range::AtLeastOne),
+    ("drq.buffer_size", Range::AtLeastOne),
+    ("drq.learning_starts", Range::Any),
+    ("drq.training_freq", Range::AtLeastOne),
+    ("drq.utd", Range::Positive),
+    ("drq.n_step", Range::AtLeastOne),
+    ("drq.std_init", Range::Positive),
+    ("drq.std_final", Range::Positive),
+    // 0: σ is `std_final` from the first step.
+    ("drq.std_schedule_env_steps", Range::Any),
+    ("drq.std_clip", Range::Positive),
+    // 0: no augmentation (an ablation).
+    ("drq.augment_pad", Range::NonNegative),
+    ("critic_features", Range::AtLeastOne),
+    ("actor.trunk", Range::AtLeastOne),
+    ("student.trunk", Range::AtLeastOne),
 ];
 
 /// The range [`RANGES`] gives `key` (array indices written `[3]` or `[]`), if any.

@@ -17,7 +17,7 @@ use crate::encoders::{pixels_to_input, Encoder, EncoderKind};
 use crate::image_replay::{
     available_memory_bytes, FrameShape, ImageReplay, ImageReplayConfig, ImageReplayError,
 };
-use crate::nets::{init_rng, Mlp, MlpConfig, Params};
+use crate::nets::{init_rng, Linear, Mlp, MlpConfig, Params};
 
 /// The images a visual learner sees. Defaults come from the task's image spec.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -185,6 +185,7 @@ pub fn observations_to_input(pixels: &[Pixels], device: Device) -> Tensor {
 /// and the deterministic evaluation policy stored for an AAC actor.
 pub struct VisualPolicy {
     pub encoder: Encoder,
+    trunk: Option<Trunk>,
     pub head: Mlp,
     pub params: Params,
     scale: Tensor,
@@ -208,6 +209,60 @@ pub struct VisualPolicyConfig {
     /// the paper's ManiSkill policies have it. Absent in older configs: images only.
     #[serde(default)]
     pub state_input: bool,
+    /// DrQ-v2's trunk between the encoder and the head: linear to this many features,
+    /// LayerNorm, tanh. Absent (the default): the head reads the encoder's features.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trunk: Option<usize>,
+}
+
+/// Linear → LayerNorm → tanh (DrQ-v2's `trunk`, in its actor and in its critic).
+pub struct Trunk {
+    linear: Linear,
+    gain: Tensor,
+    bias: Tensor,
+    features: i64,
+}
+
+impl Trunk {
+    pub fn new(
+        params: &mut Params,
+        name: &str,
+        input: usize,
+        features: usize,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        device: Device,
+    ) -> Self {
+        let linear = Linear::new(
+            params,
+            &format!("{name}.linear"),
+            input,
+            features,
+            rng,
+            device,
+        );
+        let f = features as i64;
+        let gain = Tensor::ones([f], (tch::Kind::Float, device)).set_requires_grad(true);
+        let bias = Tensor::zeros([f], (tch::Kind::Float, device)).set_requires_grad(true);
+        Self {
+            linear,
+            gain: params.push(format!("{name}.norm.weight"), gain),
+            bias: params.push(format!("{name}.norm.bias"), bias),
+            features: f,
+        }
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        self.linear
+            .forward(x)
+            .layer_norm(
+                [self.features],
+                Some(&self.gain),
+                Some(&self.bias),
+                1e-5,
+                false,
+            )
+            .tanh()
+    }
 }
 
 impl VisualPolicyConfig {
@@ -314,11 +369,21 @@ impl VisualPolicy {
         let mut rng = init_rng(seed, "visual_policy");
         let mut params = Params::default();
         let encoder = Encoder::new(&mut params, cfg.encoder, input, &mut rng, device)?;
+        let trunk = cfg.trunk.map(|features| {
+            Trunk::new(
+                &mut params,
+                "trunk",
+                encoder.out_dim(),
+                features,
+                &mut rng,
+                device,
+            )
+        });
         let outputs = if gaussian { 2 * low.len() } else { low.len() };
         let head = Mlp::new(
             &mut params,
             "head",
-            encoder.out_dim() + state_inputs,
+            cfg.trunk.unwrap_or(encoder.out_dim()) + state_inputs,
             outputs,
             &cfg.head,
             &mut rng,
@@ -327,6 +392,7 @@ impl VisualPolicy {
         let (scale, offset) = crate::nets::bounds_scale_offset(low, high);
         Ok(Self {
             encoder,
+            trunk,
             head,
             params,
             scale: Tensor::from_slice(&scale).to_device(device),
@@ -344,8 +410,17 @@ impl VisualPolicy {
 
     /// Pre-squash head output: the action's pre-tanh value, or (mean, raw log-std).
     pub fn head_output(&self, x: &VisualInput) -> Tensor {
-        let features = self.encoder.forward(&x.pixels);
-        match &x.state {
+        self.head_output_of_features(&self.encoder.forward(&x.pixels), x.state.as_ref())
+    }
+
+    /// [`Self::head_output`] from the encoder's features (DrQ-v2's actor reads them detached,
+    /// so that only the critic trains the encoder).
+    pub fn head_output_of_features(&self, features: &Tensor, state: Option<&Tensor>) -> Tensor {
+        let features = match &self.trunk {
+            Some(t) => t.forward(features),
+            None => features.shallow_clone(),
+        };
+        match state {
             Some(s) => {
                 assert_eq!(
                     s.size().last().copied(),
@@ -365,11 +440,15 @@ impl VisualPolicy {
 
     /// The deterministic action in the task's bounds (tanh of the mean for a Gaussian head).
     pub fn act(&self, x: &VisualInput) -> Tensor {
-        let out = self.head_output(x);
+        self.act_of_head_output(&self.head_output(x))
+    }
+
+    /// The deterministic action of a head output.
+    pub fn act_of_head_output(&self, out: &Tensor) -> Tensor {
         let pre = if self.gaussian {
             out.narrow(-1, 0, self.action_dim)
         } else {
-            out
+            out.shallow_clone()
         };
         self.squash(&pre.tanh())
     }
@@ -394,8 +473,12 @@ impl VisualCheckpoint {
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
         let loaded = Loaded::open_kind(
             path,
-            &[CheckpointKind::DaggerStudent, CheckpointKind::AacActor],
-            "a visual policy (DAgger student or AAC actor)",
+            &[
+                CheckpointKind::DaggerStudent,
+                CheckpointKind::AacActor,
+                CheckpointKind::Drqv2Actor,
+            ],
+            "a visual policy (DAgger student, AAC or DrQ-v2 actor)",
         )?;
         let PolicySpec::Visual {
             pixels,

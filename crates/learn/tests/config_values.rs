@@ -3,6 +3,7 @@
 use s2v_learn::aac::AacConfig;
 use s2v_learn::config::SacConfig;
 use s2v_learn::dagger::DaggerConfig;
+use s2v_learn::drqv2::DrqV2Config;
 use s2v_learn::toml_config::TomlConfig;
 
 mod common;
@@ -164,6 +165,7 @@ fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refu
     sac.sac.target_entropy = Some(-1.0);
     let dagger = DaggerConfig::defaults(&spec);
     let aac = AacConfig::defaults(&spec);
+    let drqv2 = DrqV2Config::defaults(&spec);
     let pick = s2v_envs::make("maniskill/pick-cube-v1")
         .unwrap()
         .spec()
@@ -180,6 +182,7 @@ fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refu
         walk_every_key("dagger", &dagger),
         walk_every_key("aac", &aac),
         walk_every_key("ppo", &ppo),
+        walk_every_key("drqv2", &drqv2),
     ];
     // Not vacuous: each config has ranged keys, and the two bugs of issue 28/32 are among them.
     assert!(counts.iter().all(|&n| n >= 10), "{counts:?}");
@@ -192,6 +195,8 @@ fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refu
         "ppo.network.critic.hidden",
     );
     refused(&dagger, "student.head.hidden=[0]", "student.head.hidden");
+    refused(&drqv2, "drq.n_step=0", "drq.n_step");
+    refused(&drqv2, "actor.state_input=true", "actor.state_input");
 }
 
 /// A PPO config on `task` with every field set (the presets live in s2v-exp).

@@ -28,6 +28,7 @@ fn policy_config(state_input: bool) -> VisualPolicyConfig {
             layer_norm: false,
         },
         state_input,
+        trunk: None,
     }
 }
 

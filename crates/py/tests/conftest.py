@@ -98,3 +98,36 @@ def dagger_run(s2v_bin, runs_root, sac_run) -> Path:
         args += ["--set", s]
     run_cli(s2v_bin, *args)
     return out
+
+
+@pytest.fixture(scope="session")
+def drqv2_run(s2v_bin, tmp_path_factory) -> Path:
+    """A tiny DrQ-v2 run (in its own folder: `load_runs` tests count the runs of runs_root):
+    its actor has DrQ-v2's own encoder (no linear layer) and trunk."""
+    out = tmp_path_factory.mktemp("s2v-drqv2") / "drqv2"
+    sets = [
+        "run.total_env_steps=400",
+        "run.threads=1",
+        "run.env_threads=1",
+        "run.progress=false",
+        "run.log_every=200",
+        "run.checkpoint_every=400",
+        "env.num_envs=2",
+        "env.pixels.width=20",
+        "env.pixels.height=20",
+        "env.pixels.frame_stack=2",
+        "eval.every=200",
+        "eval.episodes=1",
+        "actor.trunk=8",
+        "actor.head.hidden=[16]",
+        "critic_features=8",
+        "critic.hidden=[16]",
+        "drq.batch_size=16",
+        "drq.learning_starts=100",
+        "drq.buffer_size=2000",
+    ]
+    args = ["train", "drqv2", "--task", TASK, "--seed", "3", "--out", str(out)]
+    for s in sets:
+        args += ["--set", s]
+    run_cli(s2v_bin, *args)
+    return out

@@ -55,6 +55,16 @@ def test_dagger_student_matches_s2v_eval(s2v_bin, dagger_run):
     np.testing.assert_allclose(ours, cli["eval"]["returns"], rtol=1e-5, atol=1e-6)
 
 
+def test_drqv2_actor_matches_s2v_eval(s2v_bin, drqv2_run):
+    policy = s2v.load_policy(drqv2_run)
+    assert policy.sidecar["kind"] == "drqv2_actor"
+    assert policy.sidecar["policy"]["policy"]["encoder"] == "drqv2"
+    assert policy.trunk is not None and policy.env_kwargs["size"] == (20, 20)
+    cli = eval_json(run_cli(s2v_bin, "eval", "--checkpoint", str(drqv2_run), "--episodes", "2", "--seed", "4"))
+    ours = _python_eval(policy, 2, 4)
+    np.testing.assert_allclose(ours, cli["eval"]["returns"], rtol=1e-5, atol=1e-6)
+
+
 def test_load_policy_refuses_what_it_cannot_load(tmp_path, sac_run):
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         s2v.load_policy(tmp_path)

@@ -155,16 +155,29 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         .collect();
     let (diff, difficulty_reason) = difficulty(&teacher_convergence, EASY_THRESHOLD_STEPS);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
-    let equal_wall_clock = match (find(Method::Dagger), by_method.get(&Method::Aac)) {
-        (Some(s), Some(aac)) if s.seeds > 0 => equal_wall_clock(s, aac, &baseline, reports_success),
-        _ => None,
-    };
-    let verdict = recommend(
-        &baseline,
-        find(Method::Dagger),
-        find(Method::Aac),
-        equal_wall_clock.as_ref(),
-    );
+    let comparisons: Vec<Comparison> = Method::VISUAL_RL
+        .into_iter()
+        .filter(|&m| m == Method::Aac || by_method.contains_key(&m))
+        .map(|m| {
+            let equal_wall_clock = match (find(Method::Dagger), by_method.get(&m)) {
+                (Some(s), Some(runs)) if s.seeds > 0 => {
+                    equal_wall_clock(m, s, runs, &baseline, reports_success)
+                }
+                _ => None,
+            };
+            let verdict = recommend(
+                &baseline,
+                find(Method::Dagger),
+                find(m),
+                equal_wall_clock.as_ref(),
+            );
+            Comparison {
+                visual: m,
+                equal_wall_clock,
+                verdict,
+            }
+        })
+        .collect();
     TaskResult {
         task: task.to_string(),
         benchmark: benchmark_of(task),
@@ -176,21 +189,21 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         baseline,
         threshold: REACH_FRACTION * baseline.value,
         methods,
-        equal_wall_clock,
-        verdict,
+        comparisons,
     }
 }
 
-/// AAC's runs read at S2V's total wall-clock (see [`EqualWallClock`]): AAC seed k at the
-/// wall-clock of S2V seed k (paired, as both share the seed), at S2V's mean where seed k has
-/// no S2V run.
+/// A visual-RL method's runs read at S2V's total wall-clock (see [`EqualWallClock`]): its
+/// seed k at the wall-clock of S2V seed k (paired, as both share the seed), at S2V's mean
+/// where seed k has no S2V run.
 pub(super) fn equal_wall_clock(
+    method: Method,
     s2v: &MethodResult,
-    aac: &[&RunRecord],
+    runs: &[&RunRecord],
     baseline: &Baseline,
     reports_success: bool,
 ) -> Option<EqualWallClock> {
-    let per_seed: Vec<EqualWallSeed> = aac
+    let per_seed: Vec<EqualWallSeed> = runs
         .iter()
         .filter_map(|r| {
             let own = s2v.per_seed.iter().find(|s| s.seed == r.seed);
@@ -200,9 +213,9 @@ pub(super) fn equal_wall_clock(
                 seed: r.seed,
                 wall_s,
                 s2v: own.map(|s| s.of_baseline),
-                aac: at / baseline.value,
-                aac_wall_s: r.wall_s,
-                aac_shorter: r.wall_s < wall_s,
+                visual: at / baseline.value,
+                visual_wall_s: r.wall_s,
+                visual_shorter: r.wall_s < wall_s,
                 episodes: episodes_at(&r.curve, wall_s),
             })
         })
@@ -210,13 +223,14 @@ pub(super) fn equal_wall_clock(
     if per_seed.is_empty() {
         return None;
     }
-    let in_unit: Vec<f64> = per_seed.iter().map(|s| s.aac * baseline.value).collect();
+    let in_unit: Vec<f64> = per_seed.iter().map(|s| s.visual * baseline.value).collect();
     let episodes: Vec<Option<usize>> = per_seed.iter().map(|s| s.episodes).collect();
     Some(EqualWallClock {
+        method,
         wall_s: s2v.wall_s,
         s2v: s2v.of_baseline,
-        aac: unit_interval(reports_success, &in_unit, &episodes).scaled(1.0 / baseline.value),
-        aac_shorter: per_seed.iter().filter(|s| s.aac_shorter).count(),
+        visual: unit_interval(reports_success, &in_unit, &episodes).scaled(1.0 / baseline.value),
+        visual_shorter: per_seed.iter().filter(|s| s.visual_shorter).count(),
         per_seed,
     })
 }

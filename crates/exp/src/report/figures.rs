@@ -103,6 +103,7 @@ pub(super) fn method_color(m: Method) -> plotters::style::RGBColor {
         Method::Dagger => PALETTE[0],
         Method::Aac => PALETTE[1],
         Method::Sac | Method::Ppo => PALETTE[2],
+        Method::Drqv2 => PALETTE[3],
     }
 }
 
@@ -167,7 +168,8 @@ pub(super) fn short_baseline(b: &Baseline) -> &'static str {
     }
 }
 
-pub(super) const OVERVIEW_METHODS: [Method; 3] = [Method::Dagger, Method::Aac, Method::Sac];
+pub(super) const OVERVIEW_METHODS: [Method; 4] =
+    [Method::Dagger, Method::Aac, Method::Drqv2, Method::Sac];
 
 /// Groups of the overview: each benchmark, each difficulty; a group whose tasks are exactly
 /// those of an earlier group is merged into it (one label, drawn once).

@@ -37,6 +37,7 @@ pub fn seed_table(t: &TaskResult) -> String {
         };
         ratios.extend(ratio);
         let at_wall = t
+            .aac()
             .equal_wall_clock
             .as_ref()
             .and_then(|e| e.per_seed.iter().find(|s| s.seed == seed));
@@ -49,9 +50,9 @@ pub fn seed_table(t: &TaskResult) -> String {
             st.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
             at_wall.map_or("—".into(), |a| format!(
                 "{:.1} ({:.0}%){}",
-                a.aac * t.baseline.value,
-                100.0 * a.aac,
-                if a.aac_shorter { " ‡" } else { "" }
+                a.visual * t.baseline.value,
+                100.0 * a.visual,
+                if a.visual_shorter { " ‡" } else { "" }
             )),
             num(ac),
             ac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
@@ -70,9 +71,10 @@ pub fn seed_table(t: &TaskResult) -> String {
             pct(&stats::bootstrap_mean_ci(&ratios))
         },
         student.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
-        t.equal_wall_clock
+        t.aac()
+            .equal_wall_clock
             .as_ref()
-            .map_or("—".into(), |e| pct(&e.aac)),
+            .map_or("—".into(), |e| pct(&e.visual)),
         interval(aac),
         aac.map_or("—".into(), |s| format!("{:.0} s", s.wall_s)),
     );
@@ -228,6 +230,15 @@ fn runs_notes(md: &mut String, s: &ReportSummary) {
     }
 }
 
+/// The visual-RL methods a report has columns for: AAC always (the paper's), the others
+/// where some task has their runs.
+fn visual_methods(s: &ReportSummary) -> Vec<Method> {
+    Method::VISUAL_RL
+        .into_iter()
+        .filter(|&m| m == Method::Aac || s.tasks.iter().any(|t| t.method(m).is_some()))
+        .collect()
+}
+
 pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# {}\n", opts.title);
@@ -236,9 +247,20 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     }
     let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance of a run = mean of its evaluation points in the last 3% of env steps, and at least of its last {MIN_ASYMPTOTIC_POINTS}; mean over seeds [95% CI: Student t for returns; for success rates the hull of the Wilson score interval of the pooled evaluation episodes and the seeds' percentile bootstrap, inside [0, 100]; for times the percentile bootstrap, never below 0]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran). A method is *still rising* (↑) where its seeds' final window averages more than {:.0}% of their curves' range (and {:.0}% of the task's maximum) above the stretch of env steps of the same length before it; no final-performance ranking is made for it.\n", s.runs, s.tasks.len(), 100.0 * crate::metrics::RISING_TOLERANCE, 100.0 * crate::metrics::RISING_FLOOR);
     runs_notes(&mut md, s);
+    // AAC's columns always; DrQ-v2's where some task has DrQ-v2 runs.
+    let visual = visual_methods(s);
+    let names = |f: &dyn Fn(Method) -> String| -> String {
+        visual.iter().map(|&m| f(m)).collect::<Vec<_>>().join(" | ")
+    };
+    let dashes = |n: usize| "|---".repeat(n) + "|";
     let _ = writeln!(md, "## Final performance\n");
-    let _ = writeln!(md, "| Task | Difficulty | S2V DAgger | Visual RL (AAC) | State teacher (SAC or PPO) | S2V of teacher | AAC of teacher | Paper S2V | Paper AAC |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| Task | Difficulty | S2V DAgger | {} | State teacher (SAC or PPO) | S2V of teacher | {} | Paper S2V | Paper AAC |",
+        names(&|m| m.label().to_string()),
+        names(&|m| format!("{} of teacher", short_name(m)))
+    );
+    let _ = writeln!(md, "{}", dashes(7 + 2 * visual.len()));
     for t in &s.tasks {
         let paper = paper_result(&t.task);
         let fmt = |x: (f64, f64, f64)| format!("{:.2} [{:.2}, {:.2}]", x.0, x.1, x.2);
@@ -248,10 +270,10 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             t.task,
             t.difficulty,
             cell(t.method(Method::Dagger)),
-            cell(t.method(Method::Aac)),
+            names(&|m| cell(t.method(m))),
             cell(t.method(Method::Sac).or(t.method(Method::Ppo))),
             of_cell(t.method(Method::Dagger)),
-            of_cell(t.method(Method::Aac)),
+            names(&|m| of_cell(t.method(m))),
             paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
             paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
         );
@@ -294,8 +316,12 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
 
     let _ = writeln!(md, "## Wall-clock to a common threshold\n");
     let _ = writeln!(md, "The threshold is 90% of the teacher's final performance (of the task's maximum where no teacher ran), the same for both methods; S2V counts stage 1 + 2. Cells: seeds that reached it / seeds, then the mean time [95% CI] of those.\n");
-    let _ = writeln!(md, "| Task | Threshold | S2V DAgger | Visual RL (AAC) |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| Task | Threshold | S2V DAgger | {} |",
+        names(&|m| m.label().to_string())
+    );
+    let _ = writeln!(md, "{}", dashes(3 + visual.len()));
     for t in &s.tasks {
         let _ = writeln!(
             md,
@@ -304,48 +330,64 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             t.threshold,
             short_baseline(&t.baseline),
             reach_cell(t.method(Method::Dagger)),
-            reach_cell(t.method(Method::Aac)),
+            names(&|m| reach_cell(t.method(m))),
         );
     }
 
-    if s.tasks.iter().any(|t| t.equal_wall_clock.is_some()) {
+    let readings = || {
+        s.tasks.iter().flat_map(|t| {
+            t.comparisons
+                .iter()
+                .filter_map(move |c| c.equal_wall_clock.as_ref().map(|e| (t, e)))
+        })
+    };
+    if readings().next().is_some() {
         let _ = writeln!(md, "\n## At equal wall-clock\n");
-        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against AAC's at the same wall-clock of its own run (its evaluation curve interpolated). Where an AAC seed ran for less wall-clock than its S2V seed, its value is its final one (marked ‡) and no verdict at equal wall-clock is given. Fractions of the teacher's final performance [95% CI].\n");
-        let _ = writeln!(md, "| Task | Wall-clock | S2V | AAC at that wall-clock |");
-        let _ = writeln!(md, "|---|---|---|---|");
-        for t in &s.tasks {
-            if let Some(e) = &t.equal_wall_clock {
-                let mark = if e.aac_shorter > 0 {
+        let _ = writeln!(md, "S2V's final performance when it finished (stage 1 + 2, mean over seeds) against each visual-RL method's at the same wall-clock of its own run (its evaluation curve interpolated). Where a visual-RL seed ran for less wall-clock than its S2V seed, its value is its final one (marked ‡) and no verdict at equal wall-clock is given. Fractions of the teacher's final performance [95% CI].\n");
+        let _ = writeln!(
+            md,
+            "| Task | Visual RL | Wall-clock | S2V | Visual RL at that wall-clock |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|");
+        for (t, e) in readings() {
+            {
+                let mark = if e.visual_shorter > 0 {
                     format!(
                         " ‡ ({} seed(s) shorter: no verdict at equal wall-clock)",
-                        e.aac_shorter
+                        e.visual_shorter
                     )
                 } else {
                     String::new()
                 };
                 let _ = writeln!(
                     md,
-                    "| {} | {:.0} s | {} | {}{mark} |",
+                    "| {} | {} | {:.0} s | {} | {}{mark} |",
                     t.task,
+                    short_name(e.method),
                     e.wall_s,
                     pct(&e.s2v),
-                    pct(&e.aac)
+                    pct(&e.visual)
                 );
             }
         }
     }
     let _ = writeln!(md, "\n## Recommendation per task\n");
-    let _ = writeln!(md, "A method is named only where the 95% CIs separate, at two seeds or more; a final-performance ranking only where neither method is still rising; a verdict at equal wall-clock only where every AAC seed ran at least as long as its S2V seed.\n");
+    let _ = writeln!(md, "S2V against each visual-RL method. A method is named only where the 95% CIs separate, at two seeds or more; a final-performance ranking only where neither method is still rising; a verdict at equal wall-clock only where every visual-RL seed ran at least as long as its S2V seed.\n");
     for t in &s.tasks {
-        let _ = writeln!(
-            md,
-            "- **{}** ({:?}): {}",
-            t.task, t.difficulty, t.verdict.text
-        );
+        for c in &t.comparisons {
+            let _ = writeln!(
+                md,
+                "- **{}** ({:?}), S2V vs {}: {}",
+                t.task,
+                t.difficulty,
+                short_name(c.visual),
+                c.verdict.text
+            );
+        }
     }
 
     let a = &s.aggregates;
-    let _ = writeln!(md, "\n## Aggregates over tasks (rliable)\n");
+    let _ = writeln!(md, "\n## Aggregates over tasks (rliable): S2V and AAC\n");
     if a.tasks.is_empty() {
         let _ = writeln!(
             md,

@@ -184,24 +184,27 @@ pub struct Verdict {
     pub text: String,
 }
 
-/// Both methods at the same wall-clock: S2V when it finished (stage 1 + 2) against AAC at that
-/// moment of its own run, the comparison a user with a fixed compute budget cares about.
+/// Both methods at the same wall-clock: S2V when it finished (stage 1 + 2) against a
+/// visual-RL method (AAC or DrQ-v2) at that moment of its own run, the comparison a user with
+/// a fixed compute budget cares about.
 #[derive(Clone, Debug, Serialize)]
 pub struct EqualWallClock {
+    /// The visual-RL method read at S2V's wall-clock.
+    pub method: Method,
     /// S2V's mean total wall-clock (stage 1 + 2), seconds.
     pub wall_s: f64,
     /// S2V's final performance as a fraction of the baseline.
     pub s2v: Interval,
-    /// AAC's performance at the S2V run's wall-clock, seed by seed (its evaluation curve
+    /// The visual-RL method's performance at the S2V run's wall-clock, seed by seed (its evaluation curve
     /// interpolated in wall-clock; its final value where it ran shorter), as a fraction of the
     /// baseline.
-    pub aac: Interval,
-    /// AAC seeds that finished before their S2V seed did (their final value is used).
-    pub aac_shorter: usize,
+    pub visual: Interval,
+    /// Its seeds that finished before their S2V seed did (their final value is used).
+    pub visual_shorter: usize,
     pub per_seed: Vec<EqualWallSeed>,
 }
 
-/// One AAC seed at the wall-clock of the S2V run with the same seed.
+/// One visual-RL seed at the wall-clock of the S2V run with the same seed.
 #[derive(Clone, Debug, Serialize)]
 pub struct EqualWallSeed {
     pub seed: u64,
@@ -209,12 +212,12 @@ pub struct EqualWallSeed {
     pub wall_s: f64,
     /// That S2V run's final performance as a fraction of the baseline.
     pub s2v: Option<f64>,
-    /// AAC's performance at `wall_s`, as a fraction of the baseline.
-    pub aac: f64,
-    /// The AAC run's own wall-clock.
-    pub aac_wall_s: f64,
-    /// It ended before `wall_s`: `aac` is its final value, not its value at S2V's time.
-    pub aac_shorter: bool,
+    /// Its performance at `wall_s`, as a fraction of the baseline.
+    pub visual: f64,
+    /// The visual-RL run's own wall-clock.
+    pub visual_wall_s: f64,
+    /// It ended before `wall_s`: `visual` is its final value, not its value at S2V's time.
+    pub visual_shorter: bool,
     /// Episodes of the evaluation that reading rests on, where recorded.
     pub episodes: Option<usize>,
 }
@@ -235,7 +238,17 @@ pub struct TaskResult {
     /// 90% of the baseline, in the task's unit.
     pub threshold: f64,
     pub methods: Vec<MethodResult>,
-    /// `None` unless the task has both S2V and AAC runs.
+    /// S2V against each visual-RL method (AAC, DrQ-v2) that has runs of this task, in the
+    /// method table's order; AAC's entry is there even without AAC runs (its verdict then
+    /// says what is missing), so every task has a recommendation.
+    pub comparisons: Vec<Comparison>,
+}
+
+/// S2V against one visual-RL method on one task.
+#[derive(Clone, Debug, Serialize)]
+pub struct Comparison {
+    pub visual: Method,
+    /// `None` unless the task has both S2V and this method's runs.
     pub equal_wall_clock: Option<EqualWallClock>,
     pub verdict: Verdict,
 }
@@ -243,6 +256,22 @@ pub struct TaskResult {
 impl TaskResult {
     pub fn method(&self, m: Method) -> Option<&MethodResult> {
         self.methods.iter().find(|r| r.method == m)
+    }
+
+    /// S2V against `visual`, if the task has that comparison.
+    pub fn comparison(&self, visual: Method) -> Option<&Comparison> {
+        self.comparisons.iter().find(|c| c.visual == visual)
+    }
+
+    /// The comparison with AAC, the paper's visual-RL method (always present).
+    pub fn aac(&self) -> &Comparison {
+        self.comparison(Method::Aac)
+            .expect("every task has its AAC comparison")
+    }
+
+    /// The recommendation of S2V against AAC.
+    pub fn verdict(&self) -> &Verdict {
+        &self.aac().verdict
     }
 }
 
@@ -333,6 +362,7 @@ fn short_name(m: Method) -> &'static str {
     match m {
         Method::Dagger => "S2V",
         Method::Aac => "AAC",
+        Method::Drqv2 => "DrQ-v2",
         Method::Sac | Method::Ppo => "teacher",
     }
 }

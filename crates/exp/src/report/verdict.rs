@@ -21,15 +21,9 @@ pub(super) fn separated(a: &Interval, b: &Interval) -> Option<bool> {
     }
 }
 
-/// The method whose CI lies wholly above the other's, S2V's interval first.
-pub(super) fn ahead(s2v: &Interval, aac: &Interval) -> Option<Method> {
-    separated(s2v, aac).map(|s2v_above| {
-        if s2v_above {
-            Method::Dagger
-        } else {
-            Method::Aac
-        }
-    })
+/// The method whose CI lies wholly above the other's: S2V (its interval first) or `other`.
+pub(super) fn ahead(s2v: &Interval, visual: &Interval, other: Method) -> Option<Method> {
+    separated(s2v, visual).map(|s2v_above| if s2v_above { Method::Dagger } else { other })
 }
 
 pub(super) fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
@@ -37,7 +31,12 @@ pub(super) fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
     if s.seeds == a.seeds {
         format!("{} {}", s.seeds, one(s.seeds))
     } else {
-        format!("{} (S2V) and {} (AAC) seeds", s.seeds, a.seeds)
+        format!(
+            "{} (S2V) and {} ({}) seeds",
+            s.seeds,
+            a.seeds,
+            short_name(a.method)
+        )
     }
 }
 
@@ -83,18 +82,20 @@ fn rising_phrase(m: &MethodResult, unit_scale: f64, of: &str) -> String {
     )
 }
 
-/// Why an equal-wall-clock verdict is refused: the AAC seeds that ran for less wall-clock than
-/// their S2V seed, each with both times. `None` when every AAC seed ran at least as long.
-pub(super) fn shorter_aac(e: &EqualWallClock) -> Option<String> {
+/// Why an equal-wall-clock verdict is refused: the visual-RL seeds that ran for less
+/// wall-clock than their S2V seed, each with both times. `None` when every one ran at least
+/// as long.
+pub(super) fn shorter_visual(e: &EqualWallClock) -> Option<String> {
     let short: Vec<String> = e
         .per_seed
         .iter()
-        .filter(|s| s.aac_shorter)
+        .filter(|s| s.visual_shorter)
         .map(|s| {
             format!(
-                "AAC seed {} ran {:.0} s, less than {} ({:.0} s, stage 1 + 2)",
+                "{} seed {} ran {:.0} s, less than {} ({:.0} s, stage 1 + 2)",
+                short_name(e.method),
                 s.seed,
-                s.aac_wall_s,
+                s.visual_wall_s,
                 if s.s2v.is_some() {
                     "its S2V seed"
                 } else {
@@ -113,23 +114,27 @@ pub(super) fn shorter_aac(e: &EqualWallClock) -> Option<String> {
     })
 }
 
-/// The decision rules (module doc) applied to one task's S2V and AAC results.
+/// The decision rules (module doc) applied to one task's S2V results and those of one
+/// visual-RL method (`visual`: AAC or DrQ-v2).
 pub fn recommend(
     baseline: &Baseline,
     s2v: Option<&MethodResult>,
-    aac: Option<&MethodResult>,
+    visual: Option<&MethodResult>,
     equal_wall: Option<&EqualWallClock>,
 ) -> Verdict {
-    let (Some(s), Some(a)) = (s2v, aac) else {
+    let (Some(s), Some(a)) = (s2v, visual) else {
         return Verdict {
             final_winner: None,
             faster: None,
             at_equal_wall_clock: None,
             still_rising: vec![],
             equal_wall_clock_refused: None,
-            text: "not enough runs: both S2V and AAC are needed for a recommendation".into(),
+            text: "not enough runs: both S2V and a visual-RL method are needed for a \
+                   recommendation"
+                .into(),
         };
     };
+    let v = short_name(a.method);
     if s.seeds == 0 || a.seeds == 0 {
         return Verdict {
             final_winner: None,
@@ -138,7 +143,7 @@ pub fn recommend(
             still_rising: vec![],
             equal_wall_clock_refused: None,
             text: format!(
-                "not enough runs: {} S2V and {} AAC seeds have an evaluation point",
+                "not enough runs: {} S2V and {} {v} seeds have an evaluation point",
                 s.seeds, a.seeds
             ),
         };
@@ -146,7 +151,7 @@ pub fn recommend(
     let seeds = seeds_phrase(s, a);
     let of = baseline.phrase();
     let final_nums = format!(
-        "S2V {} vs AAC {} of {of}",
+        "S2V {} vs {v} {} of {of}",
         pct(&s.of_baseline),
         pct(&a.of_baseline)
     );
@@ -154,7 +159,7 @@ pub fn recommend(
     let rising: Vec<&MethodResult> = [s, a].into_iter().filter(|m| m.still_rising).collect();
     let still_rising: Vec<Method> = rising.iter().map(|m| m.method).collect();
     let final_winner = if rising.is_empty() {
-        ahead(&s.of_baseline, &a.of_baseline)
+        ahead(&s.of_baseline, &a.of_baseline, a.method)
     } else {
         None
     };
@@ -173,7 +178,7 @@ pub fn recommend(
                 final_nums.clone()
             } else {
                 format!(
-                    "AAC {} vs S2V {} of {of}",
+                    "{v} {} vs S2V {} of {of}",
                     pct(&a.of_baseline),
                     pct(&s.of_baseline)
                 )
@@ -194,16 +199,16 @@ pub fn recommend(
             match separated(aw, sw) {
                 Some(true) => (
                     Some(Method::Dagger),
-                    format!("S2V reaches {goal} sooner: {} (stage 1 + 2) vs {} for AAC", secs(sw), secs(aw)),
+                    format!("S2V reaches {goal} sooner: {} (stage 1 + 2) vs {} for {v}", secs(sw), secs(aw)),
                 ),
                 Some(false) => (
-                    Some(Method::Aac),
-                    format!("AAC reaches {goal} sooner: {} vs {} for S2V (stage 1 + 2)", secs(aw), secs(sw)),
+                    Some(a.method),
+                    format!("{v} reaches {goal} sooner: {} vs {} for S2V (stage 1 + 2)", secs(aw), secs(sw)),
                 ),
                 None => (
                     None,
                     format!(
-                        "no significant difference in wall-clock to {goal} at {seeds} (S2V {} with stage 1 + 2, AAC {})",
+                        "no significant difference in wall-clock to {goal} at {seeds} (S2V {} with stage 1 + 2, {v} {})",
                         secs(sw),
                         secs(aw)
                     ),
@@ -213,16 +218,16 @@ pub fn recommend(
         (Some(sw), _) if all(s) && none(a) => (
             Some(Method::Dagger),
             format!(
-                "AAC never reaches {goal} (0/{} seeds) while S2V does in all {} ({} with stage 1 + 2)",
+                "{v} never reaches {goal} (0/{} seeds) while S2V does in all {} ({} with stage 1 + 2)",
                 a.seeds,
                 s.seeds,
                 secs(sw)
             ),
         ),
         (_, Some(aw)) if all(a) && none(s) => (
-            Some(Method::Aac),
+            Some(a.method),
             format!(
-                "S2V never reaches {goal} (0/{} seeds) while AAC does in all {} ({})",
+                "S2V never reaches {goal} (0/{} seeds) while {v} does in all {} ({})",
                 s.seeds,
                 a.seeds,
                 secs(aw)
@@ -231,35 +236,35 @@ pub fn recommend(
         _ => (
             None,
             format!(
-                "{goal} is reached by S2V in {}/{} seeds and by AAC in {}/{}: no wall-clock comparison at {seeds}",
+                "{goal} is reached by S2V in {}/{} seeds and by {v} in {}/{}: no wall-clock comparison at {seeds}",
                 s.reached, s.seeds, a.reached, a.seeds
             ),
         ),
     };
-    let refused = equal_wall.and_then(shorter_aac);
+    let refused = equal_wall.and_then(shorter_visual);
     let (at_equal_wall_clock, equal_text) = match (equal_wall, &refused) {
         (Some(e), Some(why)) => (
             None,
             format!(
-                "{why} (S2V {} vs AAC {} of {of}, AAC's read at its end)",
+                "{why} (S2V {} vs {v} {} of {of}, {v}'s read at its end)",
                 pct(&e.s2v),
-                pct(&e.aac)
+                pct(&e.visual)
             ),
         ),
         (Some(e), None) => {
-            let winner = ahead(&e.s2v, &e.aac);
+            let winner = ahead(&e.s2v, &e.visual, a.method);
             let verdict = match winner {
                 Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
-                Some(_) => "AAC ahead, 95% CIs separate".to_string(),
+                Some(_) => format!("{v} ahead, 95% CIs separate"),
                 None => "no significant difference".to_string(),
             };
             (
                 winner,
                 format!(
-                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs AAC {} of {of} ({verdict})",
+                    "at S2V's wall-clock ({:.0} s, stage 1 + 2) S2V {} vs {v} {} of {of} ({verdict})",
                     e.wall_s,
                     pct(&e.s2v),
-                    pct(&e.aac)
+                    pct(&e.visual)
                 ),
             )
         }

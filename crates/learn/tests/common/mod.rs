@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod reach;
+pub mod reach_pixels;
 
 use std::sync::Arc;
 

@@ -137,7 +137,8 @@ def _make_modules(torch):
 
     class Encoder(nn.Module):
         """crates/learn/src/encoders.rs `Encoder`: conv (+ReLU) stages, a linear head, then
-        LayerNorm (dmc84) or ReLU."""
+        LayerNorm (dmc84) or ReLU; DrQ-v2's (drqv2) shifts its input to [-0.5, 0.5] and has no
+        linear head (its output is the flattened convs)."""
 
         def __init__(self, kind: str, c: int, h: int, w: int):
             super().__init__()
@@ -188,19 +189,31 @@ def _make_modules(torch):
                     prev = wd
                 stages.append(nn.AdaptiveMaxPool2d(1))
                 flat = 128
+            elif kind == "drqv2":
+                if h < 15 or w < 15:
+                    raise ValueError(f"encoder drqv2 expects images of at least 15x15 (HxW), got {h}x{w}")
+                conv(c, 32, 3, 2, 0)
+                for _ in range(3):
+                    conv(32, 32, 3, 1, 0)
+                flat = 32 * ((h - 3) // 2 + 1 - 6) * ((w - 3) // 2 + 1 - 6)
             elif kind == "tiny":
                 conv(c, 16, 3, 2, 1)
                 conv(16, 32, 3, 2, 1)
                 flat = 32 * math.ceil(math.ceil(h / 2) / 2) * math.ceil(math.ceil(w / 2) / 2)
             else:
                 raise ValueError(f"unknown encoder kind {kind!r}")
-            self.out_dim = 64 if kind == "tiny" else 256
             self.stages = nn.Sequential(*stages)
             self.convs = convs
-            self.linear = nn.Linear(flat, self.out_dim)
+            if kind == "drqv2":
+                self.out_dim, self.linear = flat, None
+            else:
+                self.out_dim = 64 if kind == "tiny" else 256
+                self.linear = nn.Linear(flat, self.out_dim)
             self.norm = nn.LayerNorm(256, eps=1e-5) if kind == "dmc84" else None
 
         def forward(self, x):
+            if self.linear is None:
+                return self.stages(x - 0.5).flatten(1)
             h = self.linear(self.stages(x).flatten(1))
             return self.norm(h) if self.norm is not None else torch.relu(h)
 
@@ -208,11 +221,29 @@ def _make_modules(torch):
             for i, m in enumerate(self.convs):
                 take(m.weight, f"encoder.conv{i}.weight")
                 take(m.bias, f"encoder.conv{i}.bias")
-            take(self.linear.weight, "encoder.linear.weight")
-            take(self.linear.bias, "encoder.linear.bias")
+            if self.linear is not None:
+                take(self.linear.weight, "encoder.linear.weight")
+                take(self.linear.bias, "encoder.linear.bias")
             if self.norm is not None:
                 take(self.norm.weight, "encoder.norm.weight")
                 take(self.norm.bias, "encoder.norm.bias")
+
+    class Trunk(nn.Module):
+        """visual.rs `Trunk` (DrQ-v2's): linear → LayerNorm → tanh."""
+
+        def __init__(self, inputs: int, features: int):
+            super().__init__()
+            self.linear = nn.Linear(inputs, features)
+            self.norm = nn.LayerNorm(features, eps=1e-5)
+
+        def forward(self, x):
+            return torch.tanh(self.norm(self.linear(x)))
+
+        def load(self, take) -> None:
+            take(self.linear.weight, "trunk.linear.weight")
+            take(self.linear.bias, "trunk.linear.bias")
+            take(self.norm.weight, "trunk.norm.weight")
+            take(self.norm.bias, "trunk.norm.bias")
 
     class StateSacPolicy(nn.Module):
         """A state SAC teacher: `forward(state [N, D]) -> action [N, A]` (tanh of the mean)."""
@@ -232,7 +263,7 @@ def _make_modules(torch):
             return torch.tanh(mean) * self.scale + self.offset
 
     class VisualPolicyModule(nn.Module):
-        """A DAgger student or AAC actor: `forward(rgb, depth=None, state=None) -> action`; rgb
+        """A DAgger student, AAC or DrQ-v2 actor: `forward(rgb, depth=None, state=None) -> action`; rgb
         uint8 [N, C, H, W], depth float32 metres [N, Cd, H, W] (scaled as encoders.rs does);
         state [N, state_dim] for a policy with state input (its first `state_inputs` entries,
         ManiSkill's rgbd-mode state, join the encoder's features as in visual.rs)."""
@@ -251,7 +282,10 @@ def _make_modules(torch):
             self.gaussian = bool(spec["gaussian"])
             outputs = 2 * self.action_dim if self.gaussian else self.action_dim
             self.state_inputs = int(spec.get("state_inputs", 0))
-            self.head = Mlp(self.encoder.out_dim + self.state_inputs, outputs, policy["head"])
+            trunk = policy.get("trunk")
+            self.trunk = Trunk(self.encoder.out_dim, int(trunk)) if trunk else None
+            features = int(trunk) if trunk else self.encoder.out_dim
+            self.head = Mlp(features + self.state_inputs, outputs, policy["head"])
             low, high = np.asarray(sidecar["action_low"]), np.asarray(sidecar["action_high"])
             self.register_buffer("scale", torch.tensor((high - low) / 2.0, dtype=torch.float32))
             self.register_buffer("offset", torch.tensor((high + low) / 2.0, dtype=torch.float32))
@@ -266,6 +300,8 @@ def _make_modules(torch):
                 d = torch.as_tensor(depth, dtype=torch.float32).clamp(0.0, DEPTH_CLIP_M) / DEPTH_CLIP_M
                 x = torch.cat([x, d], dim=1)
             features = self.encoder(x)
+            if self.trunk is not None:
+                features = self.trunk(features)
             if self.state_inputs:
                 if state is None:
                     raise ValueError(
@@ -312,7 +348,7 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     StateSacPolicy, VisualPolicyModule = _make_modules(torch)
     if kind == "sac_teacher":
         module = StateSacPolicy(sidecar)
-    elif kind in ("dagger_student", "aac_actor"):
+    elif kind in ("dagger_student", "aac_actor", "drqv2_actor"):
         module = VisualPolicyModule(sidecar)
     elif kind == "ppo_teacher":
         raise ValueError(f"checkpoint {path} is a state PPO teacher; load_policy rebuilds SAC teachers and visual policies")
@@ -340,6 +376,8 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
         module.actor.load("actor", tensors, take)
     else:
         module.encoder.load(tensors, take)
+        if module.trunk is not None:
+            module.trunk.load(take)
         module.head.load("head", tensors, take)
     module.sidecar: dict[str, Any] = sidecar
     module.task = sidecar["task_id"]
