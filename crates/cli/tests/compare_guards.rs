@@ -353,6 +353,23 @@ fn compare_refuses_sets_of_its_own_keys_and_options_of_another_teacher() {
             vec!["--set-ppo", "ppo.num_envs=4"],
             vec!["--set-ppo", "this compare's teacher is sac"],
         ),
+        // DrQ-v2's options without DrQ-v2 among the methods, and an unknown method.
+        (
+            vec!["--set-drqv2", "drq.n_step=1"],
+            vec!["--set-drqv2", "--methods does not include drqv2"],
+        ),
+        (
+            vec!["--budget-drqv2", "100"],
+            vec!["--budget-drqv2", "--methods"],
+        ),
+        (
+            vec!["--methods", "aac,dagger"],
+            vec!["'dagger' is not a visual-RL method", "aac or drqv2"],
+        ),
+        (
+            vec!["--methods", "drqv2", "--set-drqv2", "run.seed=3"],
+            vec!["--set-drqv2 run.seed=3", "--seeds"],
+        ),
     ] {
         let o = s2v()
             .args(compare_args(&out, 200, &extra))
@@ -376,6 +393,24 @@ fn compare_refuses_sets_of_its_own_keys_and_options_of_another_teacher() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
+    assert!(!out.exists());
+    // Both visual-RL methods: a DrQ-v2 run per seed beside AAC's, with its own --set-drqv2.
+    let o = s2v()
+        .args(compare_args(
+            &out,
+            200,
+            &["--methods", "aac,drqv2", "--set-drqv2", "drq.n_step=1"],
+        ))
+        .arg("--dry-run")
+        .output()
+        .unwrap();
+    let msg = text(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(
+        msg.contains("train drqv2") && msg.contains("drq.n_step=1"),
+        "{msg}"
+    );
+    assert!(msg.contains("train aac"), "{msg}");
     assert!(!out.exists());
 }
 

@@ -35,6 +35,16 @@ impl Benchmark {
     }
 }
 
+/// Episodes of every evaluation, the final one included: 10 on DMC (returns), 20 where the
+/// metric is a success rate (Adroit, ManiSkill), the least a reported final evaluation may
+/// rest on (a success rate from 10 episodes moves in steps of 10%).
+pub fn eval_episodes(task: &str) -> Result<usize, String> {
+    Ok(match Benchmark::of(task)? {
+        Benchmark::Dmc => 10,
+        Benchmark::Adroit | Benchmark::ManiSkill => 20,
+    })
+}
+
 /// The stage-1 (state SAC) preset for `task`, an id or alias; the config holds the canonical id.
 pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
     let task = s2v_envs::canonical_id(task).map_err(|e| e.to_string())?;
@@ -44,6 +54,7 @@ pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
         Benchmark::ManiSkill => maniskill(&mut cfg, task)?,
         Benchmark::Dmc => dmc(&mut cfg, drq_action_repeat(task)?),
     }
+    cfg.eval.episodes = eval_episodes(task)?;
     Ok(cfg)
 }
 
@@ -175,6 +186,7 @@ pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
     d.lr = 3e-4;
     d.learning_starts = 4_000;
     cfg.student.encoder = paper_encoder(spec);
+    cfg.eval.episodes = eval_episodes(&spec.id)?;
     Ok(cfg)
 }
 
@@ -221,6 +233,7 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
             cfg.run.total_env_steps = 10_000_000;
         }
     }
+    cfg.eval.episodes = eval_episodes(&spec.id)?;
     Ok(cfg)
 }
 
@@ -299,7 +312,7 @@ pub fn drqv2_preset(spec: &TaskSpec) -> Result<DrqV2Config, String> {
     }
     cfg.run.log_every = 5_000;
     cfg.eval.every = 20_000;
-    cfg.eval.episodes = 10;
+    cfg.eval.episodes = eval_episodes(&spec.id)?;
     Ok(cfg)
 }
 
@@ -670,6 +683,26 @@ mod ppo_tests {
         );
         for p in [&swingup, &walker, &humanoid, &pen] {
             s2v_learn::toml_config::TomlConfig::validate(p).unwrap();
+        }
+    }
+
+    #[test]
+    fn every_preset_evaluates_on_enough_episodes() {
+        let spec = |id: &str| s2v_envs::make(id).unwrap().spec().clone();
+        for (task, want) in [
+            ("dmc/cartpole-swingup", 10),
+            ("adroit/door-v1", 20),
+            ("maniskill/pick-cube-v1", 20),
+        ] {
+            let s = spec(task);
+            let got = [
+                sac_preset(task).unwrap().eval.episodes,
+                ppo_config(task).unwrap().eval.episodes,
+                dagger_preset(&s).unwrap().eval.episodes,
+                aac_preset(&s).unwrap().eval.episodes,
+                drqv2_preset(&s).unwrap().eval.episodes,
+            ];
+            assert_eq!(got, [want; 5], "{task}");
         }
     }
 }
