@@ -12,8 +12,6 @@
 //! (image buffers are not checkpointed), so it is not bit-identical.
 
 use anyhow::Result;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
 
@@ -22,18 +20,16 @@ use s2v_envs::{BatchStep, TaskSpec};
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig, SacParams};
 use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::{ImageBatch, ImageReplay};
+use crate::image_replay::ImageBatch;
 use crate::nets::{ActionSample, Activation, MlpConfig, Params, SquashedGaussian, TwinCritic};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
-use crate::schedule::{warmup_actions, OffPolicySchedule};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
-    open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
-    VisualPolicyConfig,
+    OffPolicyImages, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy, VisualPolicyConfig,
 };
 
 /// Every hyperparameter of an AAC run.
@@ -232,10 +228,8 @@ impl Tensors {
 pub struct Aac {
     cfg: AacConfig,
     pub agent: SacAgent<PixelActor>,
-    replay: ImageReplay,
-    rng: ChaCha8Rng,
+    data: OffPolicyImages,
     spec: TaskSpec,
-    schedule: OffPolicySchedule,
     pub last: UpdateStats,
 }
 
@@ -277,37 +271,34 @@ impl Algorithm for Aac {
     const KIND: CheckpointKind = CheckpointKind::AacActor;
 
     fn build(cfg: &AacConfig, ctx: &BuildCtx) -> Result<Self> {
-        let replay = open_image_replay(
+        let s = &cfg.sac;
+        let data = OffPolicyImages::open(
             &cfg.env.pixels,
             ctx.spec,
-            cfg.sac.buffer_size,
+            s.buffer_size,
             cfg.env.num_envs,
+            cfg.run.seed ^ 0xAAC0,
+            s.training_freq,
+            s.learning_starts,
+            s.batch_size,
         )?;
         Ok(Self {
             agent: Self::agent(cfg, ctx.spec, ctx.device)?,
-            replay,
-            rng: ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0xAAC0),
+            data,
             spec: ctx.spec.clone(),
-            schedule: OffPolicySchedule::new(cfg.sac.training_freq),
             last: UpdateStats::default(),
             cfg: cfg.clone(),
         })
     }
 
     fn on_reset(&mut self, obs: &BatchStep) -> Result<()> {
-        self.replay.start_batch(obs)?;
-        Ok(())
+        Ok(self.data.start(obs)?)
     }
 
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.spec.state_dim;
-        if ctx.env_steps < self.cfg.sac.learning_starts {
-            return Ok(warmup_actions(
-                &mut self.rng,
-                n,
-                &self.spec.action_low,
-                &self.spec.action_high,
-            ));
+        if let Some(random) = self.data.warmup(ctx.env_steps, n, &self.spec) {
+            return Ok(random);
         }
         anyhow::ensure!(obs.pixels.is_some(), "AAC needs pixel observations");
         let x = VisualInput::of_step(
@@ -332,22 +323,14 @@ impl Algorithm for Aac {
         next: &BatchStep,
         _: &StepCtx,
     ) -> Result<()> {
-        let taken: Vec<f32> = actions.iter().map(|&x| x as f32).collect();
-        self.replay.push_batch(next, &taken, 0)?;
-        Ok(())
+        Ok(self.data.record(actions, next)?)
     }
 
     fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
         let s = &self.cfg.sac;
-        let bursts = self.schedule.bursts_due(
-            ctx.env_steps,
-            s.training_freq,
-            s.learning_starts,
-            self.replay.len() >= s.batch_size,
-        );
-        let updates = bursts * s.updates_per_burst();
+        let updates = self.data.bursts_due(ctx.env_steps) * s.updates_per_burst();
         for _ in 0..updates {
-            let b = self.replay.sample(s.batch_size, &mut self.rng);
+            let b = self.data.replay.sample(s.batch_size, &mut self.data.rng);
             let t = Tensors::from_batch(
                 &b,
                 s.batch_size,
@@ -393,9 +376,9 @@ impl Algorithm for Aac {
             tensors: self.agent.state_tensors(),
             replay: None,
             state: serde_json::to_value(AacState {
-                next_burst_at: self.schedule.next_burst_at,
-                bursts: self.schedule.bursts,
-                rng: RngPosition::of(&self.rng),
+                next_burst_at: self.data.schedule.next_burst_at,
+                bursts: self.data.schedule.bursts,
+                rng: RngPosition::of(&self.data.rng),
                 last: self.last,
             })
             .expect("serialisable"),
@@ -407,17 +390,13 @@ impl Algorithm for Aac {
             .load_state(&|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;
         let s: AacState = serde_json::from_value(state.clone())?;
-        self.schedule = OffPolicySchedule {
-            next_burst_at: s.next_burst_at,
-            bursts: s.bursts,
-        };
-        s.rng.restore(&mut self.rng)?;
+        self.data.restore(s.next_burst_at, s.bursts, &s.rng)?;
         self.last = s.last;
         Ok(())
     }
 
     fn describe(&self, meta: &mut RunMeta) {
-        meta.replay_bytes = self.replay.allocated_bytes();
+        meta.replay_bytes = self.data.replay.allocated_bytes();
     }
 }
 

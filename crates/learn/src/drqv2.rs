@@ -25,8 +25,6 @@
 //! are not checkpointed), so, as AAC's, it is not bit-identical.
 
 use anyhow::Result;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Reduction, Tensor};
 
@@ -37,16 +35,15 @@ use crate::augment::random_shift;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::{ImageBatch, ImageReplay};
+use crate::image_replay::ImageBatch;
 use crate::nets::{copy_params, init_rng, polyak, Activation, Mlp, MlpConfig, Params};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
-use crate::schedule::{warmup_actions, OffPolicySchedule};
 use crate::toml_config::TomlConfig;
 use crate::visual::{
-    open_image_replay, PixelEnvConfig, Trunk, VisualEnvConfig, VisualInput, VisualPolicy,
+    OffPolicyImages, PixelEnvConfig, Trunk, VisualEnvConfig, VisualInput, VisualPolicy,
     VisualPolicyConfig,
 };
 
@@ -293,10 +290,8 @@ pub struct DrqV2 {
     critic_opt: Adam,
     /// The actor's trunk and head (its loss never reaches the encoder).
     actor_opt: Adam,
-    replay: ImageReplay,
-    rng: ChaCha8Rng,
+    data: OffPolicyImages,
     spec: TaskSpec,
-    schedule: OffPolicySchedule,
     pub updates: u64,
     pub last: DrqStats,
     device: Device,
@@ -322,7 +317,7 @@ impl DrqV2 {
     fn new(
         cfg: &DrqV2Config,
         spec: &TaskSpec,
-        replay: ImageReplay,
+        data: OffPolicyImages,
         device: Device,
     ) -> Result<Self> {
         let actor = VisualPolicy::new(
@@ -359,10 +354,8 @@ impl DrqV2 {
             actor,
             critic,
             critic_target,
-            replay,
-            rng: ChaCha8Rng::seed_from_u64(cfg.run.seed ^ 0xD12C_0002),
+            data,
             spec: spec.clone(),
-            schedule: OffPolicySchedule::new(cfg.drq.training_freq),
             updates: 0,
             last: DrqStats::default(),
             cfg: cfg.clone(),
@@ -394,8 +387,8 @@ impl DrqV2 {
             pix.width,
             d,
         );
-        let obs = random_shift(&obs, pad, &mut self.rng);
-        let next = random_shift(&next, pad, &mut self.rng);
+        let obs = random_shift(&obs, pad, &mut self.data.rng);
+        let next = random_shift(&next, pad, &mut self.data.rng);
         let ad = self.spec.action_dim as i64;
         let actions = Tensor::from_slice(&b.actions)
             .reshape([n as i64, ad])
@@ -465,29 +458,28 @@ impl Algorithm for DrqV2 {
     const KIND: CheckpointKind = CheckpointKind::Drqv2Actor;
 
     fn build(cfg: &DrqV2Config, ctx: &BuildCtx) -> Result<Self> {
-        let replay = open_image_replay(
+        let d = &cfg.drq;
+        let data = OffPolicyImages::open(
             &cfg.env.pixels,
             ctx.spec,
-            cfg.drq.buffer_size,
+            d.buffer_size,
             cfg.env.num_envs,
+            cfg.run.seed ^ 0xD12C_0002,
+            d.training_freq,
+            d.learning_starts,
+            d.batch_size,
         )?;
-        Self::new(cfg, ctx.spec, replay, ctx.device)
+        Self::new(cfg, ctx.spec, data, ctx.device)
     }
 
     fn on_reset(&mut self, obs: &BatchStep) -> Result<()> {
-        self.replay.start_batch(obs)?;
-        Ok(())
+        Ok(self.data.start(obs)?)
     }
 
     fn act(&mut self, obs: &BatchStep, ctx: &StepCtx) -> Result<Vec<f64>> {
         let n = obs.states.len() / self.spec.state_dim;
-        if ctx.env_steps < self.cfg.drq.learning_starts {
-            return Ok(warmup_actions(
-                &mut self.rng,
-                n,
-                &self.spec.action_low,
-                &self.spec.action_high,
-            ));
+        if let Some(random) = self.data.warmup(ctx.env_steps, n, &self.spec) {
+            return Ok(random);
         }
         anyhow::ensure!(obs.pixels.is_some(), "DrQ-v2 needs pixel observations");
         let x = VisualInput::of_step(obs, self.spec.state_dim, 0, ctx.device);
@@ -512,25 +504,18 @@ impl Algorithm for DrqV2 {
         next: &BatchStep,
         _: &StepCtx,
     ) -> Result<()> {
-        let taken: Vec<f32> = actions.iter().map(|&x| x as f32).collect();
-        self.replay.push_batch(next, &taken, 0)?;
-        Ok(())
+        Ok(self.data.record(actions, next)?)
     }
 
     fn update(&mut self, ctx: &StepCtx) -> Result<u64> {
         let p = self.cfg.drq.clone();
-        let bursts = self.schedule.bursts_due(
-            ctx.env_steps,
-            p.training_freq,
-            p.learning_starts,
-            self.replay.len() >= p.batch_size,
-        );
-        let updates = bursts * p.updates_per_burst();
+        let updates = self.data.bursts_due(ctx.env_steps) * p.updates_per_burst();
         let std = p.explore_std(ctx.env_steps);
         for _ in 0..updates {
-            let nb = self
-                .replay
-                .sample_n_step(p.batch_size, p.n_step, p.gamma, &mut self.rng);
+            let nb =
+                self.data
+                    .replay
+                    .sample_n_step(p.batch_size, p.n_step, p.gamma, &mut self.data.rng);
             self.last = self.update_once(&nb.batch, &nb.discounts, std);
         }
         Ok(updates)
@@ -574,9 +559,9 @@ impl Algorithm for DrqV2 {
             tensors,
             replay: None,
             state: serde_json::to_value(DrqState {
-                next_burst_at: self.schedule.next_burst_at,
-                bursts: self.schedule.bursts,
-                rng: RngPosition::of(&self.rng),
+                next_burst_at: self.data.schedule.next_burst_at,
+                bursts: self.data.schedule.bursts,
+                rng: RngPosition::of(&self.data.rng),
                 last: self.last,
             })
             .expect("serialisable"),
@@ -587,17 +572,13 @@ impl Algorithm for DrqV2 {
         self.load_state(&|n, s| loaded.get(n, s))
             .map_err(|r| loaded.corrupt(r))?;
         let s: DrqState = serde_json::from_value(state.clone())?;
-        self.schedule = OffPolicySchedule {
-            next_burst_at: s.next_burst_at,
-            bursts: s.bursts,
-        };
-        s.rng.restore(&mut self.rng)?;
+        self.data.restore(s.next_burst_at, s.bursts, &s.rng)?;
         self.last = s.last;
         Ok(())
     }
 
     fn describe(&self, meta: &mut RunMeta) {
-        meta.replay_bytes = self.replay.allocated_bytes();
+        meta.replay_bytes = self.data.replay.allocated_bytes();
     }
 }
 
