@@ -677,6 +677,12 @@ fn success_rates_at_zero_get_their_wilson_upper_bound() {
     assert_eq!(aac.per_seed[0].episodes, Some(30));
     let md = std::fs::read_to_string(r.join("report/report.md")).unwrap();
     assert!(md.contains("0.00 [0.00, 4.09]"), "{md}");
+    // 10 episodes per final evaluation: fewer than the 20 a success rate needs, named per seed.
+    assert_eq!(aac.few_episodes_seeds, vec![(0, 10), (1, 10), (2, 10)]);
+    assert!(
+        md.contains("seed 0 (10), seed 1 (10), seed 2 (10) has fewer episodes than the protocol's 20 for success rates"),
+        "{md}"
+    );
 }
 
 #[test]

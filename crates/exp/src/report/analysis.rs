@@ -15,6 +15,11 @@ pub(super) fn seed_result(r: &RunRecord, baseline: &Baseline) -> Option<SeedResu
         asymptote_points: a.points,
         asymptote_from_env_steps: a.from_env_steps,
         episodes: a.episodes,
+        final_episodes: r
+            .curve
+            .iter()
+            .max_by_key(|p| p.env_steps)
+            .and_then(|p| p.episodes),
         rise: a.rise(),
         range: a.range,
         still_rising: a.still_rising(max),
@@ -86,6 +91,13 @@ pub(super) fn method_result(
         reach_wall_s: (!reach_wall.is_empty()).then(|| stats::bootstrap_mean_ci(&reach_wall)),
         phases,
         few_points_seeds: seeds_where(|s| s.asymptote_points < MIN_ASYMPTOTIC_POINTS),
+        few_episodes_seeds: per_seed
+            .iter()
+            .filter_map(|s| {
+                let n = s.final_episodes?;
+                (n < min_final_episodes(reports_success)).then_some((s.seed, n))
+            })
+            .collect(),
         rise,
         still_rising: rise.is_some_and(|r| is_rising(r, range, max)),
         rising_seeds: seeds_where(|s| s.still_rising),

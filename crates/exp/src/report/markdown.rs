@@ -281,6 +281,21 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let _ = writeln!(md, "\nUnits: return for DMControl, success rate (%) for Adroit and ManiSkill. ↑ = still rising at its budget's end; † = some seed has fewer than {MIN_ASYMPTOTIC_POINTS} evaluation points in all, and its final value averages only those; * = includes unfinished runs. Tasks without teacher runs are normalised by the task's maximum (100% or return 1000).\n");
     for t in &s.tasks {
         for m in &t.methods {
+            if !m.few_episodes_seeds.is_empty() {
+                let _ = writeln!(
+                    md,
+                    "- {} {}: the final evaluation of {} has fewer episodes than the protocol's {} for {}: its final value rests on less.",
+                    t.task,
+                    m.method.label(),
+                    m.few_episodes_seeds
+                        .iter()
+                        .map(|(seed, n)| format!("seed {seed} ({n})"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    min_final_episodes(t.maximum == 100.0),
+                    if t.maximum == 100.0 { "success rates" } else { "returns" }
+                );
+            }
             if !m.few_points_seeds.is_empty() {
                 let _ = writeln!(
                     md,

@@ -97,6 +97,21 @@ impl Baseline {
 }
 
 /// One seed of one method on one task.
+/// The fewest episodes a final evaluation of a success rate may rest on (a rate from 10
+/// episodes moves in steps of 10%).
+pub const MIN_FINAL_EPISODES_SUCCESS: usize = 20;
+/// The fewest episodes a final evaluation of a DMC return may rest on.
+pub const MIN_FINAL_EPISODES_RETURN: usize = 10;
+
+/// [`MIN_FINAL_EPISODES_SUCCESS`] or [`MIN_FINAL_EPISODES_RETURN`].
+pub fn min_final_episodes(reports_success: bool) -> usize {
+    if reports_success {
+        MIN_FINAL_EPISODES_SUCCESS
+    } else {
+        MIN_FINAL_EPISODES_RETURN
+    }
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct SeedResult {
     pub seed: u64,
@@ -121,6 +136,8 @@ pub struct SeedResult {
     pub asymptote_from_env_steps: u64,
     /// Evaluation episodes behind the asymptotic value, where recorded.
     pub episodes: Option<usize>,
+    /// Episodes of the run's last evaluation (its final one), where recorded.
+    pub final_episodes: Option<usize>,
     /// The asymptotic window's mean minus the stretch before it, and the curve's range (task
     /// unit); see `metrics`.
     pub rise: Option<f64>,
@@ -152,6 +169,10 @@ pub struct MethodResult {
     pub phases: BTreeMap<String, f64>,
     /// Seeds whose asymptotic value averages fewer than 3 evaluation points (all they have).
     pub few_points_seeds: Vec<u64>,
+    /// Seeds whose final evaluation has fewer episodes than the protocol asks
+    /// ([`MIN_FINAL_EPISODES_SUCCESS`] for success rates, [`MIN_FINAL_EPISODES_RETURN`] for
+    /// returns), with how many it has.
+    pub few_episodes_seeds: Vec<(u64, usize)>,
     /// The seeds' mean rise over the stretch before their asymptotic window (task unit).
     pub rise: Option<f64>,
     /// Still rising at its budget's end: `rise` above the tolerance (see `metrics`).
