@@ -501,13 +501,21 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         !args.methods.is_empty(),
         "name at least one visual-RL method in --methods (aac, drqv2)"
     );
-    let known: Vec<&str> = s2v_envs::registry().iter().map(|e| e.id).collect();
-    // Aliases resolve to their canonical id; an unknown id is an error before anything starts.
-    let tasks: Vec<String> = tasks
+    // Aliases resolve to their canonical id; every unknown id (each with the registry's
+    // suggestion) is one error before anything starts.
+    let (known, unknown): (Vec<_>, Vec<_>) = tasks
         .iter()
         .map(|t| s2v_envs::canonical_id(t).map(str::to_string))
-        .collect::<Result<_, _>>()?;
-    compare::check_tasks(&tasks, &known)?;
+        .partition(Result::is_ok);
+    if !unknown.is_empty() {
+        let why: Vec<String> = unknown
+            .into_iter()
+            .filter_map(Result::err)
+            .map(|e| e.to_string())
+            .collect();
+        bail!("{}; nothing was started", why.join("; "));
+    }
+    let tasks: Vec<String> = known.into_iter().filter_map(Result::ok).collect();
     let mut sets = MethodSets {
         sac: args.set_sac.clone(),
         dagger: args.set_dagger.clone(),

@@ -55,52 +55,6 @@ pub fn suite(name: &str) -> Result<Vec<String>> {
     })
 }
 
-/// Edit distance, for "did you mean" suggestions.
-fn distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = (prev + usize::from(ca != cb)).min(row[j] + 1).min(cur + 1);
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
-
-/// The known id closest to `id`, if it is close enough to be a likely misspelling.
-pub fn did_you_mean<'a>(id: &str, known: &[&'a str]) -> Option<&'a str> {
-    known
-        .iter()
-        .map(|k| (distance(id, k), *k))
-        .min()
-        .filter(|(d, k)| *d <= (k.len() / 3).max(2))
-        .map(|(_, k)| k)
-}
-
-/// Every task must exist: an unknown id is an error before anything starts (it used to be
-/// skipped with exit code 0).
-pub fn check_tasks(tasks: &[String], known: &[&str]) -> Result<()> {
-    let unknown: Vec<String> = tasks
-        .iter()
-        .filter(|t| !known.contains(&t.as_str()))
-        .map(|t| match did_you_mean(t, known) {
-            Some(k) => format!("'{t}' (did you mean {k}?)"),
-            None => format!("'{t}'"),
-        })
-        .collect();
-    if !unknown.is_empty() {
-        bail!(
-            "unknown task {}; nothing was started; `s2v envs` lists the tasks",
-            unknown.join(", ")
-        );
-    }
-    Ok(())
-}
-
 /// Per-method extra `--set` overrides (budgets, threads, sizes).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct MethodSets {
@@ -906,21 +860,6 @@ mod tests {
             .unwrap();
         assert!(dagger0 < aac0, "{started:?}");
         assert!(!started.contains(&(Method::Aac, 1)));
-    }
-
-    #[test]
-    fn unknown_tasks_are_refused_with_a_suggestion() {
-        let known = [
-            "dmc/cartpole-balance",
-            "dmc/cartpole-swingup",
-            "dmc/walker-run",
-        ];
-        let err = check_tasks(&["dmc/cartpol-balance".into()], &known)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("did you mean dmc/cartpole-balance"), "{err}");
-        assert!(check_tasks(&["nope/xyz".into()], &known).is_err());
-        check_tasks(&["dmc/walker-run".into()], &known).unwrap();
     }
 
     #[test]
