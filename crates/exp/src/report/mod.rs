@@ -531,8 +531,8 @@ pub fn write_csv_with(root: &Path, path: &Path, load: &LoadOptions) -> Result<us
     write_csv_rows(path, &set.runs, &tasks)
 }
 
+/// The one atomic write (`s2v_learn::fsutil`), with the file named in its error.
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("part");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))
+    s2v_learn::fsutil::atomic_write(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
