@@ -199,7 +199,7 @@ fn kill_after_checkpoint(c: &mut Command, out: &Path) -> u64 {
 }
 
 #[test]
-fn dagger_and_aac_resume_after_a_kill_and_finish_with_each_round_once() {
+fn dagger_aac_and_drqv2_resume_after_a_kill_and_finish_with_each_round_once() {
     let tmp = tempfile::tempdir().unwrap();
     let teacher = train_teacher(tmp.path());
 
@@ -279,6 +279,31 @@ fn dagger_and_aac_resume_after_a_kill_and_finish_with_each_round_once() {
     let r = rows(&aac);
     assert_eq!(r.last().unwrap().env_steps, 2_000);
     assert!(r.windows(2).all(|w| w[0].env_steps < w[1].env_steps));
+
+    // DrQ-v2 the same way: killed after a checkpoint, resumed, finished once.
+    let drq = tmp.path().join("drqv2");
+    let mut sets = tiny_visual(2_000, 256);
+    sets.extend([
+        "actor.encoder=\"tiny\"".to_string(),
+        "actor.trunk=8".into(),
+        "actor.head.hidden=[16]".into(),
+        "critic_features=8".into(),
+        "critic.hidden=[16]".into(),
+        "drq.batch_size=16".into(),
+        "drq.learning_starts=64".into(),
+        "drq.training_freq=16".into(),
+        "drq.buffer_size=2000".into(),
+    ]);
+    let mut c = s2v();
+    c.args(["train", "drqv2", "--task", TASK, "--out"])
+        .arg(&drq);
+    with_sets(&mut c, &sets);
+    kill_after_checkpoint(&mut c, &drq);
+    run_ok(s2v().args(["train", "drqv2", "--resume"]).arg(&drq));
+    let r = rows(&drq);
+    assert_eq!(r.last().unwrap().env_steps, 2_000);
+    assert!(r.windows(2).all(|w| w[0].env_steps < w[1].env_steps));
+    assert!(r.last().unwrap().explore_std.is_some());
 }
 
 #[test]
