@@ -425,7 +425,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     if slurm {
         // Paths go into the sbatch scripts: refused before anything is created or planned.
         s2v_exp::launch::check_script_path("--out", &out)?;
-        let exe = std::env::current_exe().context("locating the s2v executable")?;
+        let exe = crate::self_exe()?;
         s2v_exp::launch::check_script_path("the s2v executable", &exe)?;
     }
     let mut tasks = args.tasks.clone();
@@ -541,7 +541,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     }
     let mut gpus = crate::cmd_launch::GpuPool::detect();
     let stop = Stop::install()?;
-    let exe = std::env::current_exe().context("locating the s2v executable")?;
+    let exe = crate::self_exe()?;
     let total = jobs.len();
     let mut started = 0;
     let outcomes = compare::execute(

@@ -121,7 +121,7 @@ pub fn dry_run(
     parallel: usize,
     on_gpu: &[bool],
 ) -> Result<String> {
-    let exe = std::env::current_exe().context("locating the s2v executable")?;
+    let exe = crate::self_exe()?;
     match l.launcher {
         Launcher::Local => Ok(launch::local_plan_text(jobs, &exe, parallel)),
         Launcher::Slurm => slurm_dry_run(l, out, jobs, &exe, on_gpu),
@@ -298,7 +298,7 @@ pub fn submit(l: &LaunchArgs, out: &Path, jobs: &[Job], on_gpu: &[bool]) -> Resu
             );
         }
     }
-    let exe = std::env::current_exe().context("locating the s2v executable")?;
+    let exe = crate::self_exe()?;
     let submission = launch::new_submission_dir(out)?;
     let gpu_of: BTreeMap<PathBuf, bool> = jobs
         .iter()
@@ -447,7 +447,7 @@ pub fn slurm_job(a: JobArgs) -> Result<()> {
         .append(true)
         .open(&log_path)
         .with_context(|| format!("opening {}", log_path.display()))?;
-    let exe = std::env::current_exe().context("locating the s2v executable")?;
+    let exe = crate::self_exe()?;
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
     writeln!(
         log,

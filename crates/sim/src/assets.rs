@@ -34,6 +34,18 @@ impl AssetSource {
     }
 }
 
+/// The model files an embedding program ships itself: the Python wheel's package data
+/// (`s2v/_assets`), named by the package when it is imported (see [`set_packaged_asset_dir`]).
+static PACKAGED_ASSETS: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// Names the folder holding the model files that come with the program (the Python wheel
+/// calls it at import, with its package data), so an installed wheel never looks for them in a
+/// checkout. `S2V_ASSETS_DIR` and `S2V_DEPS_DIR` still win. Only the first call counts; it
+/// returns whether it did.
+pub fn set_packaged_asset_dir(dir: PathBuf) -> bool {
+    PACKAGED_ASSETS.set(dir).is_ok()
+}
+
 /// The dependency folder: `S2V_DEPS_DIR` if set; else, for an installed copy
 /// (`make install PREFIX=...`), `<folder of the executable>/../lib/s2v` when it holds the model
 /// files, so the install works from wherever it is copied; else the checkout's `.deps`, baked
@@ -51,9 +63,17 @@ fn installed_deps_dir() -> Option<PathBuf> {
     dir.join("assets").is_dir().then_some(dir)
 }
 
-/// Root of the unpacked model files; `S2V_ASSETS_DIR` overrides `<deps>/assets`.
+/// Root of the unpacked model files: `S2V_ASSETS_DIR`; else `$S2V_DEPS_DIR/assets`; else the
+/// packaged folder ([`set_packaged_asset_dir`]); else `<deps>/assets` ([`deps_dir`]).
 pub fn asset_dir() -> PathBuf {
-    std::env::var_os("S2V_ASSETS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| deps_dir().join("assets"))
+    if let Some(dir) = std::env::var_os("S2V_ASSETS_DIR") {
+        return PathBuf::from(dir);
+    }
+    if let Some(dir) = std::env::var_os("S2V_DEPS_DIR") {
+        return PathBuf::from(dir).join("assets");
+    }
+    if let Some(dir) = PACKAGED_ASSETS.get() {
+        return dir.clone();
+    }
+    deps_dir().join("assets")
 }

@@ -22,14 +22,25 @@ pub enum SimError {
         count: usize,
         model: String,
     },
-    #[error("headless rendering is unavailable: {0}. Install the EGL packages with `make setup`")]
+    /// EGL (libglvnd's libEGL.so.1) or Mesa's EGL driver is missing: system libraries that pip
+    /// cannot install, so the message names the packages that bring them.
+    #[error(
+        "headless rendering is unavailable: {0}. s2v renders through EGL (Mesa's llvmpipe, or \
+         an NVIDIA driver's EGL on a GPU node), which pip cannot install. Debian/Ubuntu: \
+         `sudo apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri`; conda: `conda install \
+         -c conda-forge libglvnd-cos7-x86_64 mesa-libegl-cos7-x86_64 \
+         mesa-dri-drivers-cos7-x86_64`; in an s2v checkout `make setup` installs them"
+    )]
     Gl(String),
     /// A bad `S2V_EGL_DEVICE` / `MUJOCO_EGL_DEVICE_ID`: the user's setting, not a missing package.
     #[error("EGL device selection: {0}")]
     EglDevice(String),
     #[error("invalid image size {width}x{height}")]
     BadImageSize { width: usize, height: usize },
-    #[error("asset folder {path} is missing; run `make setup` or set S2V_ASSETS_DIR")]
+    #[error(
+        "asset folder {path} is missing; run `make setup` in a checkout, reinstall the s2v wheel \
+         (it ships the model files in s2v/_assets), or set S2V_ASSETS_DIR"
+    )]
     AssetsMissing { path: PathBuf },
     #[error("buffer of length {got} given for {what}, expected {expected}")]
     BadLength {

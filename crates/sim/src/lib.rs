@@ -10,7 +10,7 @@ mod log;
 mod model;
 mod render;
 
-pub use assets::{asset_dir, deps_dir, AssetSource};
+pub use assets::{asset_dir, deps_dir, set_packaged_asset_dir, AssetSource};
 pub use error::SimError;
 pub use log::route_mujoco_messages;
 pub use model::{Data, Model, ObjKind};
