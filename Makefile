@@ -3,7 +3,7 @@
 
 CARGO ?= cargo
 
-.PHONY: setup demo test build bench lint fixtures install
+.PHONY: setup demo test build bench lint fixtures install wheel check-wheel
 
 setup:
 	@tools/setup.sh
@@ -31,3 +31,13 @@ lint: setup
 install: build
 	@test -n "$(PREFIX)" || { echo "usage: make install PREFIX=DIR" >&2; exit 2; }
 	tools/install.sh "$(PREFIX)"
+
+# The relocatable `s2v` wheel (Python API + CLI + model files; torch and mujoco as its
+# dependencies), tagged manylinux by auditwheel: target/wheels/s2v-*.whl.
+wheel: setup
+	tools/build_wheel.sh
+
+# That wheel installed with pip into a new venv with this checkout hidden, and exercised
+# (tools/check_wheel.sh). Separate from `make test`: the install alone brings ~3 GB of torch.
+check-wheel: setup
+	CARGO="$(CARGO)" tools/check_wheel.sh

@@ -129,8 +129,10 @@ pub fn init(device: &str, threads: usize) -> Result<Runtime, String> {
                     "run.device={device}: CUDA is not usable here: {why}. A GPU run needs an \
                      NVIDIA GPU with its driver (`nvidia-smi -L` lists it) and the CUDA \
                      libraries libtorch links against (cuBLAS, cuDNN, cuSPARSE, NCCL, ...: the \
-                     nvidia-* wheels torch==2.13.0 declares), which `S2V_CUDA=1 make setup` \
-                     installs into .deps/nvidia (a GPU node gets them from plain `make setup`); \
+                     nvidia-* wheels torch==2.13.0 declares): in a checkout \
+                     `S2V_CUDA=1 make setup` installs them into .deps/nvidia (a GPU node gets \
+                     them from plain `make setup`); with the s2v wheel, pip installs them with \
+                     PyPI's torch==2.13.0 (a CUDA build) into site-packages/nvidia; \
                      use run.device=cpu, or run.device=auto to take a GPU only where one is \
                      usable"
                 ))
@@ -176,7 +178,10 @@ fn cuda_usable(n: usize) -> Result<(), String> {
 }
 
 /// The binaries link only `libtorch_cpu` (the linker drops the unused `libtorch_cuda`), so the
-/// CPU path loads without the CUDA libraries; the CUDA part is loaded on demand here.
+/// CPU path loads without the CUDA libraries; the CUDA part is loaded on demand here. dlopen
+/// searches the RUNPATH of the library calling it: the checkout's or install's libtorch folder
+/// for the binaries, `site-packages/torch/lib` for the wheel's extension, whose
+/// `libtorch_cuda.so` then finds the `nvidia-*` wheels through its own RUNPATH.
 fn load_torch_cuda() -> Result<(), String> {
     let name = std::ffi::CString::new("libtorch_cuda.so").expect("no NUL");
     // SAFETY: dlopen/dlerror with a valid C string; the handle is kept for the process.

@@ -490,6 +490,31 @@ fn mujoco_version() -> String {
     s2v_sim::mujoco_version().to_string()
 }
 
+/// Runs the s2v CLI on `argv` (program name first) with the GIL released, and returns its
+/// exit status: the wheel's `s2v` console script (python/s2v/_cli.py). `exe` names the command
+/// that starts child runs (`compare`'s trainers), since this process's executable is Python.
+#[pyfunction]
+#[pyo3(signature = (argv, exe=None))]
+fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>, exe: Option<std::path::PathBuf>) -> u8 {
+    if let Some(exe) = exe {
+        s2v_cli::set_self_exe(exe);
+    }
+    py.detach(move || s2v_cli::run_main(argv))
+}
+
+/// Names the wheel's packaged model files (`s2v/_assets`); `S2V_ASSETS_DIR` and
+/// `S2V_DEPS_DIR` still win. Returns whether this call set it (only the first one does).
+#[pyfunction]
+fn set_packaged_asset_dir(dir: std::path::PathBuf) -> bool {
+    s2v_sim::set_packaged_asset_dir(dir)
+}
+
+/// Where the envs read the model files from now (for error messages and tests).
+#[pyfunction]
+fn asset_dir() -> std::path::PathBuf {
+    s2v_sim::asset_dir()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeEnv>()?;
@@ -500,6 +525,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
     m.add_function(wrap_pyfunction!(bench_rust_vec_env, m)?)?;
+    m.add_function(wrap_pyfunction!(cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(set_packaged_asset_dir, m)?)?;
+    m.add_function(wrap_pyfunction!(asset_dir, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
