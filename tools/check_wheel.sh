@@ -8,6 +8,9 @@
 #   s2v envs; s2v train sac -> s2v train dagger -> s2v eval --pixels; s2v report;
 #   python: make_vec('dmc/walker-run', 4, obs_mode='rgb') steps, load_policy on that run,
 #   every task's model loads from the packaged files;
+#   run.device=cuda loads libtorch_cuda and the nvidia-* libraries from site-packages (and,
+#   with no GPU here, stops with the clear error);
+#   s2v train stops on SIGINT with a checkpoint and status 130;
 #   s2v demo starts its runs and stops on SIGTERM with status 143 (the full demo takes
 #   20+ minutes on 2 cores, so it is not run to its end here);
 #   auditwheel show;
@@ -60,13 +63,11 @@ unshare --mount --propagation private bash "$ROOT/tools/check_wheel_inside.sh" \
 step "comparing metrics.jsonl (timings aside): checkout build vs the wheel's CLI"
 python3 - "$WORK/checkout-run/metrics.jsonl" "$WORK/wheel-run/metrics.jsonl" <<'PY'
 import json, sys
-TIMING = ("wall", "time", "fps", "_s", "sps", "per_s", "seconds")
+def timing(key):
+    """The wall-clock fields of a metrics row (wall_s, time_collect_s, ...)."""
+    return key == "wall_s" or key.startswith("time_")
 def rows(path):
-    out = []
-    for line in open(path):
-        r = json.loads(line)
-        out.append({k: v for k, v in r.items() if not any(t in k for t in TIMING)})
-    return out
+    return [{k: v for k, v in json.loads(line).items() if not timing(k)} for line in open(path)]
 a, b = rows(sys.argv[1]), rows(sys.argv[2])
 dropped = sorted({k for line in open(sys.argv[1]) for k in json.loads(line)} - {k for r in a for k in r})
 if a != b:

@@ -119,6 +119,22 @@ print(f"{len(tasks) - len(bad)} of {len(tasks)} tasks built from the packaged mo
 assert not bad, "\n".join(bad)
 PY
 
+step "s2v train: Ctrl-C (SIGINT) checkpoints and exits 130 through the console script"
+"$S2V" train sac --task dmc/cartpole-balance --seed 0 --out "$WORK/sigint-run" \
+  --set run.total_env_steps=500000 --set run.progress=false > sigint.log 2>&1 &
+train_pid=$!
+for _ in $(seq 1 120); do
+  [[ -s "$WORK/sigint-run/metrics.jsonl" ]] && break
+  kill -0 "$train_pid" 2>/dev/null || break
+  sleep 1
+done
+kill -INT "$train_pid"
+status=0
+wait "$train_pid" || status=$?
+[[ $status -eq 130 ]] || { cat sigint.log >&2; fail "s2v train ended with status $status on SIGINT, not 130"; }
+grep -q "resume with" sigint.log || { cat sigint.log >&2; fail "s2v train did not checkpoint on SIGINT"; }
+log "$(tail -n 1 sigint.log)"
+
 step "s2v demo: starts its runs, then SIGTERM (the full demo takes 20+ min on 2 cores)"
 "$S2V" demo --out "$WORK/demo" --seeds 1 --jobs 1 > demo.log 2>&1 &
 demo_pid=$!
