@@ -18,12 +18,10 @@ pub enum EnvError {
     BadOption { task: String, reason: String },
     #[error("task {task}: cannot load its real models: {reason}")]
     Assets { task: String, reason: String },
-    #[error("task {task}: {source}")]
-    Sim {
-        task: String,
-        #[source]
-        source: SimError,
-    },
+    /// The simulator's message is part of this one (Python shows only the top message), so it
+    /// is not also a `source`: the CLI's `error: a: b` chain would print it twice.
+    #[error("task {task}: {error}")]
+    Sim { task: String, error: SimError },
     #[error("environment worker thread {0} stopped unexpectedly")]
     WorkerDied(usize),
 }
@@ -39,7 +37,7 @@ impl EnvError {
     pub fn sim(task: &str, source: SimError) -> Self {
         EnvError::Sim {
             task: task.to_string(),
-            source,
+            error: source,
         }
     }
 }

@@ -108,8 +108,10 @@ struct Gl {
 
 impl Gl {
     fn new() -> Result<Self, SimError> {
-        let gl_err = |e: glutin::error::Error| SimError::Gl(e.to_string());
-        let devices: Vec<Device> = Device::query_devices().map_err(gl_err)?.collect();
+        // glutin's own message when libEGL.so.1 cannot be loaded is a bare "not found".
+        let devices: Vec<Device> = Device::query_devices()
+            .map_err(|e| SimError::Gl(format!("libEGL.so.1 could not be used ({e})")))?
+            .collect();
         let candidates = match egl_device_choice()? {
             Some((var, index)) => {
                 if index >= devices.len() {
