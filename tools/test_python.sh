@@ -20,7 +20,8 @@ WHEELS="$TARGET_DIR/wheels-py"
 rm -rf "$WHEELS"
 # `--auditwheel skip`: the extension keeps its rpath to this checkout's .deps/mujoco (as the
 # s2v binaries do) instead of bundling libmujoco, and finds the model files in .deps too, so
-# the wheel is for this checkout (S2V_DEPS_DIR points it at another .deps).
+# the wheel is for this checkout (S2V_DEPS_DIR points it at another .deps). The wheel for other
+# machines is tools/build_wheel.sh's (`make wheel`, checked by `make check-wheel`).
 # maturin sets PYO3_BUILD_EXTENSION_MODULE itself; said here too so the build never links
 # libpython into the extension whatever maturin version runs.
 PYO3_BUILD_EXTENSION_MODULE=1 "$VENV/bin/maturin" build --release --quiet \
