@@ -11,6 +11,9 @@ N updates and prints one JSON line, so that s2v can alternate its own runs with 
 paying Python's start-up each time; without it, it prints --repeats such lines and exits.
 One untimed update warms up first (and before each served run, as s2v does).
 
+With --channels-last the model and the input are in torch.channels_last (NHWC), the layout s2v's
+encoders use on the CPU; without it PyTorch's default (NCHW).
+
 Needs only torch (the Python of .deps/pyvenv-py, from tools/setup.sh).
 """
 
@@ -95,6 +98,7 @@ def main():
     p.add_argument("--updates", type=int, default=3)
     p.add_argument("--repeats", type=int, default=1)
     p.add_argument("--serve", action="store_true")
+    p.add_argument("--channels-last", action="store_true", help="NHWC model and input")
     a = p.parse_args()
     if a.threads > 0:
         torch.set_num_threads(a.threads)
@@ -111,6 +115,9 @@ def main():
     x = sample.repeat(a.batch, 1, 1, 1)
     target = torch.zeros(a.batch, a.action_dim)
     policy = Policy(a.encoder, c, h, w, a.action_dim)
+    if a.channels_last:
+        policy = policy.to(memory_format=torch.channels_last)
+        x = x.contiguous(memory_format=torch.channels_last)
     opt = torch.optim.Adam(policy.parameters(), lr=3e-4)
 
     def update():
@@ -129,7 +136,7 @@ def main():
               flush=True)
 
     if a.serve:
-        print(json.dumps({"ready": True, "torch": torch.__version__}), flush=True)
+        print(json.dumps({"ready": True, "torch": torch.__version__, "channels_last": a.channels_last}), flush=True)
         for line in sys.stdin:
             if line.strip():
                 timed(int(line))

@@ -118,6 +118,7 @@ impl PyServer {
         batch: usize,
         action_dim: usize,
         threads: usize,
+        channels_last: bool,
     ) -> Result<Self> {
         let what = format!("{} {}", python.display(), script.display());
         let mut cmd = Command::new(python);
@@ -136,6 +137,7 @@ impl PyServer {
             .args(["--batch", &batch.to_string()])
             .args(["--action-dim", &action_dim.to_string()])
             .args(["--threads", &threads.to_string()])
+            .args(channels_last.then_some("--channels-last"))
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -351,45 +353,61 @@ pub fn run(a: VisualArgs) -> Result<()> {
         );
         for &threads in &a.threads {
             let rt = s2v_learn::runtime::init(&a.device, threads).map_err(anyhow::Error::msg)?;
-            let mut server = match (&pytorch, &input_file) {
-                (Some((python, script)), Some(input)) => Some(PyServer::start(
-                    python,
-                    script,
-                    case.name,
-                    (c, h, w),
-                    input.path(),
-                    case.batch,
-                    spec.action_dim,
-                    rt.threads,
-                )?),
-                _ => None,
-            };
-            let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+            // PyTorch in its default layout (NCHW) and in channels-last (NHWC), s2v's CPU one.
+            let mut servers = Vec::new();
+            if let (Some((python, script)), Some(input)) = (&pytorch, &input_file) {
+                for channels_last in [false, true] {
+                    servers.push(PyServer::start(
+                        python,
+                        script,
+                        case.name,
+                        (c, h, w),
+                        input.path(),
+                        case.batch,
+                        spec.action_dim,
+                        rt.threads,
+                        channels_last,
+                    )?);
+                }
+            }
+            let mut ours = Vec::new();
+            let mut theirs = vec![Vec::new(); servers.len()];
             for _ in 0..a.repeats.max(1) {
                 ours.push(s2v_run());
-                if let Some(s) = server.as_mut() {
-                    theirs.push(s.run(a.updates)?);
+                for (s, rates) in servers.iter_mut().zip(&mut theirs) {
+                    rates.push(s.run(a.updates)?);
                 }
             }
             let ours_s = Spread::of(&ours);
             // Three significant figures for the slow encoders (adroit128: ~0.1 updates/s).
             let p = |s: &Spread| if s.median < 1.0 { 3 } else { 2 };
-            if server.is_some() {
-                let ratio: Vec<f64> = ours.iter().zip(&theirs).map(|(o, p)| o / p).collect();
-                let theirs_s = Spread::of(&theirs);
-                println!(
-                    "    {} thread(s): s2v {ours_s:.po$}, PyTorch {theirs_s:.pt$} updates/s; s2v / \
-                     PyTorch (per pair) {:.2}",
-                    rt.threads,
-                    Spread::of(&ratio),
-                    po = p(&ours_s),
-                    pt = p(&theirs_s),
-                );
-            } else {
+            if servers.is_empty() {
                 println!(
                     "    {} thread(s): s2v {ours_s:.po$} updates/s",
                     rt.threads,
                     po = p(&ours_s)
+                );
+            } else {
+                let ratio = |rates: &[f64]| -> Spread {
+                    Spread::of(
+                        &ours
+                            .iter()
+                            .zip(rates)
+                            .map(|(o, p)| o / p)
+                            .collect::<Vec<_>>(),
+                    )
+                };
+                let (nchw, nhwc) = (Spread::of(&theirs[0]), Spread::of(&theirs[1]));
+                println!(
+                    "    {} thread(s): s2v {ours_s:.po$}, PyTorch NCHW {nchw:.pa$}, PyTorch \
+                     channels-last {nhwc:.pb$} updates/s; s2v / PyTorch (per pair) NCHW {:.2}, \
+                     channels-last {:.2}",
+                    rt.threads,
+                    ratio(&theirs[0]),
+                    ratio(&theirs[1]),
+                    po = p(&ours_s),
+                    pa = p(&nchw),
+                    pb = p(&nhwc),
                 );
             }
         }

@@ -1,5 +1,6 @@
 //! `s2v bench visual --python`: a real PyTorch run (the tools/setup.sh venv) of the tiny
-//! encoder's update beside s2v's prints a ratio line; a Python that cannot run is an error,
+//! encoder's update, in PyTorch's default layout and in channels-last, beside s2v's prints a
+//! ratio line for each; a Python that cannot run is an error,
 //! not a skipped comparison. No timing is asserted, only that both sides measured something.
 
 use std::path::PathBuf;
@@ -50,22 +51,25 @@ fn tiny_encoder_against_pytorch_prints_both_rates_and_their_ratio() {
         .lines()
         .find(|l| l.contains("1 thread(s):"))
         .unwrap_or_else(|| panic!("no 1-thread line in:\n{stdout}"));
-    let ours = figures_after(line, "s2v ");
-    let theirs = figures_after(line, "PyTorch ");
-    let ratio = figures_after(line, "(per pair) ");
-    for v in [&ours, &theirs, &ratio] {
-        assert_eq!(v.len(), 3, "{line}");
-        assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{line}");
+    let (rates, ratios) = line.split_once("(per pair)").expect("a per-pair ratio");
+    let ours = figures_after(rates, "s2v ");
+    for layout in ["NCHW ", "channels-last "] {
+        let theirs = figures_after(rates, &format!("PyTorch {layout}"));
+        let ratio = figures_after(ratios, layout);
+        for v in [&ours, &theirs, &ratio] {
+            assert_eq!(v.len(), 3, "{line}");
+            assert!(v.iter().all(|x| x.is_finite() && *x > 0.0), "{line}");
+            assert!(
+                v[1] <= v[0] && v[0] <= v[2],
+                "median outside its range: {line}"
+            );
+        }
+        // The ratio is of the same runs: it lies within the ratios of the ranges' ends.
         assert!(
-            v[1] <= v[0] && v[0] <= v[2],
-            "median outside its range: {line}"
+            ratio[0] >= ours[1] / theirs[2] * 0.999 && ratio[0] <= ours[2] / theirs[1] * 1.001,
+            "{layout}: {line}"
         );
     }
-    // The ratio is of the same runs: it lies within the ratios of the ranges' ends.
-    assert!(
-        ratio[0] >= ours[1] / theirs[2] * 0.999 && ratio[0] <= ours[2] / theirs[1] * 1.001,
-        "{line}"
-    );
     assert!(stdout.contains("PyTorch: glibc's malloc"), "{stdout}");
 }
 

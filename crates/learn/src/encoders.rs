@@ -85,10 +85,12 @@ impl Conv {
         let bound = 1.0 / fan_in.sqrt();
         let mut draw =
             |n: i64| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-bound..bound)).collect() };
-        let w = Tensor::from_slice(&draw(c_out * c_in * k * k))
-            .reshape([c_out, c_in, k, k])
-            .to_device(device)
-            .set_requires_grad(true);
+        let w = channels_last(
+            &Tensor::from_slice(&draw(c_out * c_in * k * k))
+                .reshape([c_out, c_in, k, k])
+                .to_device(device),
+        )
+        .set_requires_grad(true);
         let b = Tensor::from_slice(&draw(c_out))
             .to_device(device)
             .set_requires_grad(true);
@@ -110,6 +112,19 @@ impl Conv {
         )
         .relu()
     }
+}
+
+/// On the CPU, the same `[B, C, H, W]` values stored channels-last (NHWC strides); elsewhere
+/// `x` unchanged. libtorch's CPU convolutions pick their NHWC kernels from the strides, and
+/// with few channels on small frames those are faster (issue 33; `docs/benchmarks.md`).
+/// Values, shapes and indexing are unchanged; only the memory order is. CUDA keeps the default
+/// layout: cuDNN's fp32 NHWC kernels are not measured here. The Python loader (`policy.py`)
+/// uses the same layout, so both run the same kernels.
+pub fn channels_last(x: &Tensor) -> Tensor {
+    if x.device() != Device::Cpu {
+        return x.shallow_clone();
+    }
+    x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
 }
 
 enum Stage {
@@ -283,11 +298,11 @@ impl Encoder {
 
     /// `[B, C, H, W]` scaled floats → `[B, out_dim]`.
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        let mut h = if self.kind == EncoderKind::Drqv2 {
+        let mut h = channels_last(&if self.kind == EncoderKind::Drqv2 {
             x - 0.5
         } else {
             x.shallow_clone()
-        };
+        });
         for s in &self.stages {
             h = match s {
                 Stage::Conv(c) => c.forward(&h),
@@ -384,6 +399,85 @@ mod tests {
             out_shape(EncoderKind::Drqv2, 3, 48, 48),
             vec![2, 32 * 17 * 17]
         );
+    }
+
+    #[test]
+    fn channels_last_keeps_the_values_and_stores_them_nhwc() {
+        let x = Tensor::rand([2, 3, 4, 5], (Kind::Float, Device::Cpu));
+        let y = channels_last(&x);
+        assert_eq!(y.size(), x.size());
+        assert_eq!(y.stride(), vec![60, 1, 15, 3]);
+        assert!(y.equal(&x));
+    }
+
+    /// Each encoder in the channels-last layout against the same weights run in libtorch's
+    /// default (NCHW) layout: the layout changes only the order of float sums.
+    #[test]
+    fn every_encoder_computes_the_same_features_as_in_the_default_layout() {
+        let cases = [
+            (EncoderKind::Tiny, 9i64, 48i64, 48i64),
+            (EncoderKind::Drqv2, 9, 48, 48),
+            (EncoderKind::Dmc84, 9, 84, 84),
+            (EncoderKind::AacManiskill, 8, 64, 64),
+            (EncoderKind::ManiskillRgbd64, 8, 64, 64),
+        ];
+        for (kind, c, h, w) in cases {
+            let mut params = Params::default();
+            let enc = Encoder::new(
+                &mut params,
+                kind,
+                (c as usize, h as usize, w as usize),
+                &mut init_rng(0, "enc"),
+                Device::Cpu,
+            )
+            .unwrap();
+            let x = Tensor::rand([4, c, h, w], (Kind::Float, Device::Cpu));
+            let ours = tch::no_grad(|| enc.forward(&x));
+            // The same network with every 4-d tensor back in the default layout.
+            let nchw: Vec<Tensor> = params
+                .tensors()
+                .iter()
+                .map(|t| t.detach().contiguous())
+                .collect();
+            for (p, t) in params.tensors().iter().zip(&nchw) {
+                assert!(p.equal(t));
+            }
+            let mut h_ = if kind == EncoderKind::Drqv2 {
+                &x - 0.5
+            } else {
+                x.copy()
+            };
+            let mut convs = nchw.iter().filter(|t| t.dim() == 4);
+            let mut biases = nchw.iter().filter(|t| t.dim() == 1);
+            tch::no_grad(|| {
+                for stage in &enc.stages {
+                    h_ = match stage {
+                        Stage::Conv(conv) => {
+                            let (wt, b) = (convs.next().unwrap(), biases.next().unwrap());
+                            assert!(wt.is_contiguous());
+                            h_.conv2d(wt, Some(b), [conv.stride], [conv.padding], [1], 1)
+                                .relu()
+                        }
+                        Stage::MaxPool2 => h_.max_pool2d([2, 2], [2, 2], [0, 0], [1, 1], false),
+                        Stage::AdaptiveMax1 => h_.adaptive_max_pool2d([1, 1]).0,
+                    };
+                }
+            });
+            let mut flat = h_.flatten(1, -1);
+            if let Some(head) = &enc.head {
+                flat = tch::no_grad(|| head.forward(&flat));
+                flat = match &enc.norm {
+                    Some((g, b)) => flat.layer_norm([256], Some(g), Some(b), 1e-5, false),
+                    None => flat.relu(),
+                };
+            }
+            let diff = (&ours - &flat).abs().max().double_value(&[]);
+            let scale = flat.abs().max().double_value(&[]).max(1e-3);
+            assert!(
+                diff <= 1e-5 * scale,
+                "{kind:?}: max |NHWC - NCHW| = {diff:e} (features up to {scale})"
+            );
+        }
     }
 
     #[test]

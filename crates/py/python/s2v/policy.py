@@ -213,7 +213,12 @@ def _make_modules(torch):
 
         def forward(self, x):
             if self.linear is None:
-                return self.stages(x - 0.5).flatten(1)
+                x = x - 0.5
+            if x.device.type == "cpu":
+                # encoders.rs `channels_last`: the same layout, so the same CPU kernels.
+                x = x.contiguous(memory_format=torch.channels_last)
+            if self.linear is None:
+                return self.stages(x).flatten(1)
             h = self.linear(self.stages(x).flatten(1))
             return self.norm(h) if self.norm is not None else torch.relu(h)
 
@@ -385,7 +390,11 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     module.env_kwargs = _env_kwargs(sidecar)
     # A policy to act with: no gradients, so `policy(obs).numpy()` works as it is.
     module.requires_grad_(False)
-    return module.to(device).eval()
+    module = module.to(device)
+    if torch.device(device).type == "cpu":
+        # encoders.rs `channels_last`: conv weights in the layout the Rust side trains with.
+        module = module.to(memory_format=torch.channels_last)
+    return module.eval()
 
 
 def _env_kwargs(sidecar: dict) -> dict[str, Any]:
