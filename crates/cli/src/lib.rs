@@ -10,6 +10,7 @@ mod cmd_bench_ppo;
 mod cmd_bench_sac;
 mod cmd_bench_visual;
 mod cmd_compare;
+mod cmd_demo;
 mod cmd_envs;
 mod cmd_eval;
 mod cmd_launch;
@@ -50,7 +51,7 @@ enum Command {
     /// Success rates of the scripted (privileged-state) task solutions.
     Scripted(cmd_scripted::Args),
     /// The README's main job: a small built-in S2V-vs-AAC comparison and its report.
-    Demo(cmd_compare::DemoArgs),
+    Demo(cmd_demo::DemoArgs),
     /// One run of a `compare --launcher slurm` job array (what each array task executes).
     #[command(hide = true)]
     SlurmJob(cmd_launch::JobArgs),
@@ -143,7 +144,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Compare(a) => cmd_compare::run(*a),
         Command::Report(a) => cmd_compare::report(a),
         Command::Bench(a) => cmd_bench::run(a),
-        Command::Demo(a) => cmd_compare::demo(a),
+        Command::Demo(a) => cmd_demo::demo(a),
         Command::Scripted(a) => cmd_scripted::run(a),
         Command::SlurmJob(a) => cmd_launch::slurm_job(a),
     }
