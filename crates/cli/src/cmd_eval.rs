@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use s2v_envs::{Env, EnvOptions, Observation, PixelConfig};
-use s2v_learn::checkpoint::StatePolicy;
 use s2v_learn::eval::{evaluate, evaluate_with};
+use s2v_learn::policy::StatePolicy;
 use s2v_learn::train::registry_factory;
 use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
 use s2v_sim::VisualPreset;

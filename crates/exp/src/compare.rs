@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Result};
 use serde::{Deserialize, Serialize};
 
-use crate::runs::Method;
+use crate::runs::{Method, Role};
 
 /// The paper's five DMC tasks.
 pub const DMC_PAPER: [&str; 5] = [
@@ -497,10 +497,10 @@ pub fn execute<H>(
         // compare then runs the S2V chains side by side and the AAC runs side by side, and
         // ends with its slowest lane instead of one AAC running alone.
         let mut ready = ready;
-        ready.sort_by_key(|&i| match jobs[i].method {
-            Method::Sac | Method::Ppo => 0,
-            Method::Dagger => 1,
-            Method::Aac | Method::Drqv2 => 2,
+        ready.sort_by_key(|&i| match jobs[i].method.role() {
+            Role::Teacher => 0,
+            Role::Student => 1,
+            Role::VisualRl => 2,
         });
         for i in ready {
             if let Some(d) = jobs[i].after {

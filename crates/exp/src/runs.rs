@@ -27,7 +27,7 @@ use serde::Serialize;
 use crate::metrics::EvalPoint;
 
 /// What a run trains (the typed record shared with the trainers).
-pub use s2v_learn::record::Method;
+pub use s2v_learn::record::{Method, Role};
 
 /// Cumulative seconds per phase at the end of a run.
 pub type Phases = BTreeMap<String, f64>;

@@ -36,11 +36,12 @@ use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{BatchStep, TaskSpec};
 
 use crate::adam::Adam;
-use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec, StatePolicy};
+use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
 use crate::encoders::{pixels_to_input, EncoderKind};
 use crate::image_replay::ImageReplay;
 use crate::nets::{Activation, MlpConfig};
+use crate::policy::StatePolicy;
 use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,

@@ -18,6 +18,7 @@ pub mod eval;
 pub mod fsutil;
 pub mod image_replay;
 pub mod nets;
+pub mod policy;
 pub mod ppo;
 pub mod ppo_teacher;
 pub mod progress;
@@ -33,7 +34,8 @@ pub mod toml_config;
 pub mod train;
 pub mod visual;
 
-pub use checkpoint::{CheckpointError, PolicyCheckpoint};
+pub use checkpoint::CheckpointError;
 pub use config::{ConfigError, SacConfig};
+pub use policy::PolicyCheckpoint;
 pub use runtime::{Runtime, VERSIONS};
 pub use toml_config::TomlConfig;

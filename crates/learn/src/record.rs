@@ -10,6 +10,8 @@ use serde::{Deserialize, Serialize};
 
 use s2v_envs::TaskSpec;
 
+use crate::checkpoint::CheckpointKind;
+
 use crate::eval::EvalResult;
 
 /// What a run trains.
@@ -28,18 +30,102 @@ pub enum Method {
     Drqv2,
 }
 
+/// What a method is in the comparison.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// Stage 1: a state policy that labels a student's data.
+    Teacher,
+    /// Stage 2: the S2V student, trained from a teacher.
+    Student,
+    /// A visual-RL baseline: learns from pixels by RL, with no teacher.
+    VisualRl,
+}
+
+/// One row of the method table: what the CLI, `compare`, the report, the Slurm launcher and
+/// the checkpoint loader know about a method. Adding a method is its folder, its row here
+/// (and in [`Method`]), its preset and its tests.
+#[derive(Clone, Copy, Debug)]
+pub struct MethodInfo {
+    pub method: Method,
+    /// Its name in paths, records, `s2v train <name>` and `--methods`.
+    pub name: &'static str,
+    /// Its label in reports and figures.
+    pub label: &'static str,
+    /// Its name in verdict prose ("S2V ahead", "AAC ahead").
+    pub short: &'static str,
+    pub role: Role,
+    /// The checkpoint kind its runs write.
+    pub checkpoint: CheckpointKind,
+    /// What such a checkpoint holds, for messages ("a state SAC teacher").
+    pub checkpoint_holds: &'static str,
+    /// Its colour in the report's figures: an index into the report's palette.
+    pub palette: usize,
+}
+
+/// The method table, in [`Method`]'s order (a test checks it).
+pub const METHODS: [MethodInfo; 5] = [
+    MethodInfo {
+        method: Method::Sac,
+        name: "sac",
+        label: "State SAC (stage 1)",
+        short: "teacher",
+        role: Role::Teacher,
+        checkpoint: CheckpointKind::SacTeacher,
+        checkpoint_holds: "a state SAC teacher",
+        palette: 2,
+    },
+    MethodInfo {
+        method: Method::Ppo,
+        name: "ppo",
+        label: "State PPO (stage 1)",
+        short: "teacher",
+        role: Role::Teacher,
+        checkpoint: CheckpointKind::PpoTeacher,
+        checkpoint_holds: "a state PPO teacher",
+        palette: 2,
+    },
+    MethodInfo {
+        method: Method::Dagger,
+        name: "dagger",
+        label: "S2V DAgger (stage 1 + 2)",
+        short: "S2V",
+        role: Role::Student,
+        checkpoint: CheckpointKind::DaggerStudent,
+        checkpoint_holds: "a DAgger student (visual policy)",
+        palette: 0,
+    },
+    MethodInfo {
+        method: Method::Aac,
+        name: "aac",
+        label: "Visual RL (AAC)",
+        short: "AAC",
+        role: Role::VisualRl,
+        checkpoint: CheckpointKind::AacActor,
+        checkpoint_holds: "an AAC actor (visual policy)",
+        palette: 1,
+    },
+    MethodInfo {
+        method: Method::Drqv2,
+        name: "drqv2",
+        label: "Visual RL (DrQ-v2)",
+        short: "DrQ-v2",
+        role: Role::VisualRl,
+        checkpoint: CheckpointKind::Drqv2Actor,
+        checkpoint_holds: "a DrQ-v2 actor (visual policy)",
+        palette: 3,
+    },
+];
+
 impl Method {
+    /// This method's row of [`METHODS`].
+    pub fn info(self) -> &'static MethodInfo {
+        &METHODS[self as usize]
+    }
     pub fn as_str(self) -> &'static str {
-        match self {
-            Method::Sac => "sac",
-            Method::Ppo => "ppo",
-            Method::Dagger => "dagger",
-            Method::Aac => "aac",
-            Method::Drqv2 => "drqv2",
-        }
+        self.info().name
     }
     pub fn parse(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.as_str() == name)
+        METHODS.iter().find(|m| m.name == name).map(|m| m.method)
     }
     pub const ALL: [Method; 5] = [
         Method::Sac,
@@ -48,24 +134,26 @@ impl Method {
         Method::Aac,
         Method::Drqv2,
     ];
-    /// The visual-RL methods S2V is compared with.
+    /// The visual-RL methods S2V is compared with (the table's [`Role::VisualRl`] rows; a
+    /// test checks they agree).
     pub const VISUAL_RL: [Method; 2] = [Method::Aac, Method::Drqv2];
+    pub fn role(self) -> Role {
+        self.info().role
+    }
     /// Whether this is a stage-1 (state) teacher.
     pub fn is_teacher(self) -> bool {
-        matches!(self, Method::Sac | Method::Ppo)
+        self.role() == Role::Teacher
     }
     /// Whether this is a visual-RL baseline (learns from pixels by RL, no teacher).
     pub fn is_visual_rl(self) -> bool {
-        Self::VISUAL_RL.contains(&self)
+        self.role() == Role::VisualRl
     }
     pub fn label(self) -> &'static str {
-        match self {
-            Method::Sac => "State SAC (stage 1)",
-            Method::Ppo => "State PPO (stage 1)",
-            Method::Dagger => "S2V DAgger (stage 1 + 2)",
-            Method::Aac => "Visual RL (AAC)",
-            Method::Drqv2 => "Visual RL (DrQ-v2)",
-        }
+        self.info().label
+    }
+    /// Its name in verdict prose: "S2V", "AAC", "DrQ-v2", "teacher".
+    pub fn short(self) -> &'static str {
+        self.info().short
     }
 }
 
@@ -376,6 +464,30 @@ pub fn retain_jsonl_until(path: &Path, env_steps: u64) -> Result<(), RecordError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_method_table_has_one_row_per_method_in_order_and_agrees_with_its_lists() {
+        assert_eq!(METHODS.len(), Method::ALL.len());
+        for (i, (row, m)) in METHODS.iter().zip(Method::ALL).enumerate() {
+            assert_eq!(row.method, m, "row {i}");
+            assert_eq!(m as usize, i);
+            assert_eq!(Method::parse(row.name), Some(m));
+            assert_eq!(row.checkpoint.method(), m, "{}", row.name);
+            // The serialised name is the table's name.
+            assert_eq!(serde_json::to_value(m).unwrap(), row.name);
+        }
+        let visual: Vec<Method> = Method::ALL
+            .into_iter()
+            .filter(|m| m.is_visual_rl())
+            .collect();
+        assert_eq!(visual, Method::VISUAL_RL);
+        let kinds: std::collections::BTreeSet<String> = METHODS
+            .iter()
+            .map(|r| format!("{:?}", r.checkpoint))
+            .collect();
+        assert_eq!(kinds.len(), METHODS.len(), "one checkpoint kind per method");
+        assert_eq!(Method::parse("drq"), None);
+    }
 
     fn row() -> MetricsRow {
         MetricsRow {

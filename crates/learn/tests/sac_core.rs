@@ -6,10 +6,9 @@ mod common;
 use common::{tiny_config, two_state_factory, two_state_spec, Ending};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2v_learn::checkpoint::{
-    self, CheckpointError, CheckpointKind, Loaded, PolicyCheckpoint, PolicySpec, Sidecar,
-};
+use s2v_learn::checkpoint::{self, CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar};
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig, TwinCritic};
+use s2v_learn::policy::PolicyCheckpoint;
 use s2v_learn::replay::ReplayBuffer;
 use s2v_learn::run_loop::RunOptions;
 use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};

@@ -4,11 +4,12 @@ use std::path::Path;
 
 use s2v_envs::{Env, TaskSpec, VecEnv};
 use s2v_learn::aac::{train_aac, Aac, AacConfig};
-use s2v_learn::checkpoint::{self, CheckpointKind, PolicyCheckpoint, PolicySpec, Sidecar};
+use s2v_learn::checkpoint::{self, CheckpointKind, PolicySpec, Sidecar};
 use s2v_learn::config::{NetworkConfig, SacConfig};
 use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig};
 use s2v_learn::encoders::EncoderKind;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig};
+use s2v_learn::policy::PolicyCheckpoint;
 use s2v_learn::run_loop::RunOptions;
 use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
 use tch::{Device, Kind, Tensor};

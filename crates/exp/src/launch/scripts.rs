@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::plan::quote;
 use super::queue::{run_tool, JobEntry, QueueEntry, SlurmOptions, TaskId};
 use crate::compare::{Job, DONE_MARKER};
-use crate::runs::Method;
+use crate::runs::{Method, Role};
 
 /// The folder of `compare --launcher slurm`'s records inside `--out`.
 pub const SLURM_DIR: &str = "slurm";
@@ -189,10 +189,10 @@ pub fn slurm_plan(
             _ => 0,
         }
     }
-    let rank = |m: Method| match m {
-        Method::Sac | Method::Ppo => 0,
-        Method::Aac | Method::Drqv2 => 1,
-        Method::Dagger => 2,
+    let rank = |m: Method| match m.role() {
+        Role::Teacher => 0,
+        Role::VisualRl => 1,
+        Role::Student => 2,
     };
     let mut order: Vec<usize> = (0..arrays.len()).collect();
     order.sort_by_key(|&k| (depth(&arrays, k), rank(arrays[k].method)));

@@ -48,7 +48,7 @@ pub fn csv_text(runs: &[RunRecord], tasks: &[TaskResult]) -> (String, usize) {
             let fields = [
                 csv_field(&r.task),
                 csv_field(&benchmark_of(&r.task)),
-                csv_field(short_name(r.method)),
+                csv_field(Method::short(r.method)),
                 r.seed.to_string(),
                 c.env_steps.to_string(),
                 c.wall_s.to_string(),

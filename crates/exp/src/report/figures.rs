@@ -99,12 +99,7 @@ pub(super) fn grid(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 pub(super) fn method_color(m: Method) -> plotters::style::RGBColor {
-    match m {
-        Method::Dagger => PALETTE[0],
-        Method::Aac => PALETTE[1],
-        Method::Sac | Method::Ppo => PALETTE[2],
-        Method::Drqv2 => PALETTE[3],
-    }
+    PALETTE[m.info().palette % PALETTE.len()]
 }
 
 pub(super) fn curve_figures(
@@ -294,7 +289,7 @@ pub(super) fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
                 label: format!(
                     "{} {} (n={})",
                     t.task.split('/').nth(1).unwrap_or(&t.task),
-                    short_name(m.method),
+                    Method::short(m.method),
                     m.seeds
                 ),
                 segments: phases

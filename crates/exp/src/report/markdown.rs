@@ -258,7 +258,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         md,
         "| Task | Difficulty | S2V DAgger | {} | State teacher (SAC or PPO) | S2V of teacher | {} | Paper S2V | Paper AAC |",
         names(&|m| m.label().to_string()),
-        names(&|m| format!("{} of teacher", short_name(m)))
+        names(&|m| format!("{} of teacher", Method::short(m)))
     );
     let _ = writeln!(md, "{}", dashes(7 + 2 * visual.len()));
     for t in &s.tasks {
@@ -378,7 +378,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
                     md,
                     "| {} | {} | {:.0} s | {} | {}{mark} |",
                     t.task,
-                    short_name(e.method),
+                    Method::short(e.method),
                     e.wall_s,
                     pct(&e.s2v),
                     pct(&e.visual)
@@ -395,7 +395,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
                 "- **{}** ({:?}), S2V vs {}: {}",
                 t.task,
                 t.difficulty,
-                short_name(c.visual),
+                Method::short(c.visual),
                 c.verdict.text
             );
         }

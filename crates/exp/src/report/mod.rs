@@ -379,15 +379,6 @@ fn task_maximum(reports_success: bool) -> f64 {
     }
 }
 
-fn short_name(m: Method) -> &'static str {
-    match m {
-        Method::Dagger => "S2V",
-        Method::Aac => "AAC",
-        Method::Drqv2 => "DrQ-v2",
-        Method::Sac | Method::Ppo => "teacher",
-    }
-}
-
 /// A run's curve as S2V counts it: stage-2 points shifted by the teacher's cost.
 fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
     match (r.method, r.teacher_cost) {

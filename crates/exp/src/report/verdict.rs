@@ -35,7 +35,7 @@ pub(super) fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
             "{} (S2V) and {} ({}) seeds",
             s.seeds,
             a.seeds,
-            short_name(a.method)
+            Method::short(a.method)
         )
     }
 }
@@ -76,7 +76,7 @@ fn rising_phrase(m: &MethodResult, unit_scale: f64, of: &str) -> String {
     format!(
         "{} is still rising at its budget's end (its final evaluations average {:.0}% of {of}, \
          {:.0} points above the stretch before them{seeds})",
-        short_name(m.method),
+        Method::short(m.method),
         100.0 * m.of_baseline.mean,
         100.0 * m.rise.unwrap_or(0.0) / unit_scale
     )
@@ -93,7 +93,7 @@ pub(super) fn shorter_visual(e: &EqualWallClock) -> Option<String> {
         .map(|s| {
             format!(
                 "{} seed {} ran {:.0} s, less than {} ({:.0} s, stage 1 + 2)",
-                short_name(e.method),
+                Method::short(e.method),
                 s.seed,
                 s.visual_wall_s,
                 if s.s2v.is_some() {
@@ -134,7 +134,7 @@ pub fn recommend(
                 .into(),
         };
     };
-    let v = short_name(a.method);
+    let v = Method::short(a.method);
     if s.seeds == 0 || a.seeds == 0 {
         return Verdict {
             final_winner: None,
@@ -278,7 +278,7 @@ pub fn recommend(
             "**No verdict: {} still rising at the budget's end**",
             still_rising
                 .iter()
-                .map(|m| short_name(*m))
+                .map(|m| Method::short(*m))
                 .collect::<Vec<_>>()
                 .join(" and ")
         ),

@@ -1,0 +1,136 @@
+//! Loaded state policies: a [`Sidecar`]'s `PolicySpec` made into a network that acts. What
+//! `s2v eval` and a DAgger teacher load. The checkpoint format itself ([`crate::checkpoint`])
+//! knows no agent; this module is where a format meets the agents. (Visual policies load in
+//! [`crate::visual`].)
+
+use std::path::{Path, PathBuf};
+
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::{
+    read_sidecar, resolve, CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar,
+};
+use crate::nets::{init_rng, GaussianActor};
+use s2v_envs::TaskSpec;
+
+/// A trained state policy, ready to act: what `s2v eval` and a DAgger teacher load.
+pub struct PolicyCheckpoint {
+    pub sidecar: Sidecar,
+    pub path: PathBuf,
+    pub actor: GaussianActor,
+    pub device: Device,
+}
+
+impl PolicyCheckpoint {
+    /// Loads a state SAC teacher (any other kind is refused with what it is).
+    pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
+        let loaded = Loaded::open_kind(path, &[CheckpointKind::SacTeacher], "a state SAC teacher")?;
+        let s = &loaded.sidecar;
+        let PolicySpec::StateSac { network } = &s.policy else {
+            return Err(loaded.corrupt("a SAC teacher without a state_sac policy".into()));
+        };
+        if s.action_low.len() != s.action_dim || s.action_high.len() != s.action_dim {
+            return Err(loaded.corrupt("action bounds do not match action_dim".into()));
+        }
+        let mut rng = init_rng(0, "actor");
+        let actor = GaussianActor::new(
+            s.state_dim,
+            &s.action_low,
+            &s.action_high,
+            &network.actor,
+            (network.log_std_min, network.log_std_max),
+            &mut rng,
+            device,
+        );
+        loaded.copy_into(&actor.params)?;
+        Ok(Self {
+            sidecar: loaded.sidecar.clone(),
+            path: loaded.sidecar_path.clone(),
+            actor,
+            device,
+        })
+    }
+
+    /// Deterministic actions (tanh of the mean) for `[n, state_dim]` states.
+    pub fn act(&self, states: &Tensor) -> Tensor {
+        tch::no_grad(|| {
+            self.actor
+                .deterministic(&states.to_device(self.device).to_kind(Kind::Float))
+        })
+    }
+
+    pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
+        self.sidecar.check_task(spec, &self.path)
+    }
+}
+
+/// Any stage-1 state policy (SAC or PPO), ready to act deterministically: what a DAgger
+/// teacher and `s2v eval` load. PPO's observation normalisation is applied when it acts.
+pub struct StatePolicy {
+    pub sidecar: Sidecar,
+    pub path: PathBuf,
+    policy: StateNet,
+}
+
+enum StateNet {
+    Sac(Box<PolicyCheckpoint>),
+    Ppo(Box<crate::ppo::PpoAgent>),
+}
+
+impl StatePolicy {
+    pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
+        let sidecar_path = resolve(path)?;
+        let kind = read_sidecar(&sidecar_path)?.kind;
+        match kind {
+            CheckpointKind::SacTeacher => {
+                let p = PolicyCheckpoint::load(&sidecar_path, device)?;
+                Ok(Self {
+                    sidecar: p.sidecar.clone(),
+                    path: p.path.clone(),
+                    policy: StateNet::Sac(Box::new(p)),
+                })
+            }
+            CheckpointKind::PpoTeacher => {
+                let loaded = Loaded::open(&sidecar_path)?;
+                let s = &loaded.sidecar;
+                let PolicySpec::StatePpo { params } = &s.policy else {
+                    return Err(loaded.corrupt("a PPO teacher without a state_ppo policy".into()));
+                };
+                let params: crate::ppo::PpoParams = serde_json::from_value(params.clone())
+                    .map_err(|e| loaded.corrupt(format!("policy.params: {e}")))?;
+                let shape = crate::sac::AgentShape {
+                    obs_dim: s.state_dim,
+                    action_low: s.action_low.clone(),
+                    action_high: s.action_high.clone(),
+                };
+                let mut agent = crate::ppo::PpoAgent::new(&shape, &params, 0, device);
+                agent
+                    .load_policy(&|n, shape| loaded.get(n, shape))
+                    .map_err(|r| loaded.corrupt(r))?;
+                Ok(Self {
+                    sidecar: loaded.sidecar.clone(),
+                    path: loaded.sidecar_path.clone(),
+                    policy: StateNet::Ppo(Box::new(agent)),
+                })
+            }
+            other => Err(CheckpointError::WrongKind {
+                path: sidecar_path.display().to_string(),
+                found: other.describe().to_string(),
+                wanted: "a state teacher (SAC or PPO)".into(),
+            }),
+        }
+    }
+
+    /// Deterministic actions for `[n, state_dim]` states: SAC's tanh of the mean, PPO's
+    /// clipped mean on the normalised state.
+    pub fn act(&self, states: &Tensor) -> Tensor {
+        match &self.policy {
+            StateNet::Sac(p) => p.act(states),
+            StateNet::Ppo(a) => a.deterministic(&states.to_kind(Kind::Float)),
+        }
+    }
+
+    pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
+        self.sidecar.check_task(spec, &self.path)
+    }
+}
