@@ -499,6 +499,8 @@ fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>, exe: Option<std::path
     if let Some(exe) = exe {
         s2v_cli::set_self_exe(exe);
     }
+    // The CLI prints MuJoCo's warnings to stderr, as the `s2v` binary does.
+    s2v_sim::queue_warnings(false);
     py.detach(move || s2v_cli::run_main(argv))
 }
 
@@ -515,8 +517,17 @@ fn asset_dir() -> std::path::PathBuf {
     s2v_sim::asset_dir()
 }
 
+/// MuJoCo's warnings since the last call (the package re-raises them as `s2v.MuJoCoWarning`).
+#[pyfunction]
+fn take_mujoco_warnings() -> Vec<String> {
+    s2v_sim::take_queued_warnings()
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // In Python, MuJoCo's warnings become Python warnings (envs.py), not stderr lines.
+    s2v_sim::queue_warnings(true);
+    m.add_function(wrap_pyfunction!(take_mujoco_warnings, m)?)?;
     m.add_class::<NativeEnv>()?;
     m.add_class::<NativeVecEnv>()?;
     m.add_function(wrap_pyfunction!(tasks_json, m)?)?;

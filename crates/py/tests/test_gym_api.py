@@ -3,6 +3,8 @@ modes, spaces that match the observations, registration and the upstream names."
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -158,3 +160,25 @@ def test_use_after_close_and_bad_seeds_name_what_is_wrong():
     envs = s2v.make_vec("dmc/walker-run", 2, seed=0)
     with pytest.raises(ValueError, match=r"seed must be in \[0, 2\*\*64 - 1\]"):
         envs.reset(seed=2**64)
+
+
+def test_mujoco_warnings_are_python_warnings_not_stderr(capfd):
+    """cheetah's model file uses MuJoCo's deprecated `settotalmass`: the package raises that as
+    an `s2v.MuJoCoWarning` (filterable like any warning) instead of printing to stderr."""
+    capfd.readouterr()
+    for build in (lambda: s2v.make("dmc/cheetah-run"), lambda: s2v.make_vec("dmc/cheetah-run", 2)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            env = build()
+            env.reset(seed=0)
+            env.close()
+        _, err = capfd.readouterr()
+        assert "MuJoCo warning" not in err, err
+        texts = [str(w.message) for w in caught if issubclass(w.category, s2v.MuJoCoWarning)]
+        assert any("settotalmass" in t for t in texts), [str(w.message) for w in caught]
+    # Ignored like any other warning category.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", category=s2v.MuJoCoWarning)
+        s2v.make("dmc/cheetah-run").close()
+    assert not [w for w in caught if issubclass(w.category, s2v.MuJoCoWarning)]

@@ -12,7 +12,7 @@ mod render;
 
 pub use assets::{asset_dir, deps_dir, set_packaged_asset_dir, AssetSource};
 pub use error::SimError;
-pub use log::route_mujoco_messages;
+pub use log::{queue_warnings, route_mujoco_messages, take_queued_warnings};
 pub use model::{Data, Model, ObjKind};
 pub use render::{Camera, Frame, Renderer, VisualPreset};
 

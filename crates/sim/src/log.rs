@@ -5,12 +5,35 @@
 //! installs, once per process, a handler that writes `MuJoCo warning: ...` to stderr instead.
 //! Info and debug messages are dropped. An error still ends the process (MuJoCo cannot
 //! continue after one), with its message on stderr.
+//!
+//! A host with its own warning machinery (the Python package) can [`queue_warnings`] instead
+//! and drain them with [`take_queued_warnings`], to re-raise them as its own warnings.
 
-use std::sync::Once;
+use std::sync::{Mutex, Once};
 
 use mujoco_rs::wrappers::mj_logging::{MjLogMessage, MjtLogLevel};
 
 static ROUTED: Once = Once::new();
+
+/// `Some`: warnings are queued here instead of printed (see [`queue_warnings`]).
+static QUEUE: Mutex<Option<Vec<String>>> = Mutex::new(None);
+
+/// Queue MuJoCo's warnings for [`take_queued_warnings`] (`true`) or print them to stderr
+/// (`false`, the default). Errors are always printed: MuJoCo ends the process after one.
+pub fn queue_warnings(on: bool) {
+    let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
+    match (on, q.is_some()) {
+        (true, false) => *q = Some(Vec::new()),
+        (false, _) => *q = None,
+        (true, true) => {}
+    }
+}
+
+/// The warnings queued since the last call, oldest first (empty when not queueing).
+pub fn take_queued_warnings() -> Vec<String> {
+    let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
+    q.as_mut().map(std::mem::take).unwrap_or_default()
+}
 
 /// Installs the stderr handler (idempotent). Model loading calls it, so no MuJoCo message can
 /// precede it; programs may also call it first thing.
@@ -32,9 +55,14 @@ fn to_stderr(message: &MjLogMessage) {
     let _ = std::panic::catch_unwind(|| {
         let body = message.body().unwrap_or_default();
         let sep = if body.is_empty() { "" } else { "\n" };
-        eprintln!(
-            "MuJoCo {level}: {}{sep}{body}",
-            message.subject().trim_end()
-        );
+        let text = format!("{}{sep}{body}", message.subject().trim_end());
+        if level == "warning" {
+            let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(q) = q.as_mut() {
+                q.push(text);
+                return;
+            }
+        }
+        eprintln!("MuJoCo {level}: {text}");
     });
 }

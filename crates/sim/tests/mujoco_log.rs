@@ -19,3 +19,28 @@ fn warnings_do_not_write_mujoco_log_txt_into_the_working_directory() {
         .collect();
     assert!(written.is_empty(), "files written by MuJoCo: {written:?}");
 }
+
+/// With queueing on, a host gets MuJoCo's warnings (the Python package re-raises them); with it
+/// off again, nothing is queued. One test, since the queue is process-wide.
+#[test]
+fn queued_warnings_are_handed_over_once_and_only_while_queueing() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = r#"<mujoco><compiler settotalmass="2"/><worldbody>
+        <body><freejoint/><geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#;
+    s2v_sim::queue_warnings(true);
+    Model::from_xml_string(xml, dir.path().join("q.xml")).unwrap();
+    mujoco_rs::wrappers::mj_logging::log_warning("a warning from the test");
+    let queued = s2v_sim::take_queued_warnings();
+    assert!(
+        queued.iter().any(|w| w.contains("settotalmass")),
+        "{queued:?}"
+    );
+    assert!(
+        queued.iter().any(|w| w.contains("a warning from the test")),
+        "{queued:?}"
+    );
+    assert!(s2v_sim::take_queued_warnings().is_empty(), "taken twice");
+    s2v_sim::queue_warnings(false);
+    mujoco_rs::wrappers::mj_logging::log_warning("printed, not queued");
+    assert!(s2v_sim::take_queued_warnings().is_empty());
+}

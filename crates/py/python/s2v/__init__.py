@@ -56,7 +56,7 @@ from ._native import __version__, episode_seed, mujoco_version  # noqa: E402
 if (_Path(__file__).parent / "_assets").is_dir():
     _native.set_packaged_asset_dir(str(_Path(__file__).parent / "_assets"))
 
-from .envs import OBS_MODES, S2VEnv, S2VVectorEnv, make, make_vec, tasks
+from .envs import OBS_MODES, MuJoCoWarning, S2VEnv, S2VVectorEnv, make, make_vec, tasks
 from .policy import load_policy
 from .registration import gym_id, register_envs, resolve_task, upstream_ids
 from .runs import load_runs
@@ -64,6 +64,7 @@ from .runs import load_runs
 register_envs()
 
 __all__ = [
+    "MuJoCoWarning",
     "OBS_MODES",
     "S2VEnv",
     "S2VVectorEnv",

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import os
 import threading
+import warnings
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -48,10 +49,23 @@ PRESETS = ("fast", "fast-aa", "reference")
 _SPECS: dict[str, dict] = {}
 
 
+class MuJoCoWarning(UserWarning):
+    """A warning MuJoCo gave while compiling or stepping a model (for example a deprecated
+    attribute in a task's model file). Silence with
+    `warnings.filterwarnings("ignore", category=s2v.MuJoCoWarning)`."""
+
+
+def _raise_mujoco_warnings() -> None:
+    """MuJoCo's queued warnings as Python warnings, attributed to the caller of make()."""
+    for text in _native.take_mujoco_warnings():
+        warnings.warn(text, MuJoCoWarning, stacklevel=4)
+
+
 def _base_spec(task: str) -> dict:
     """The task's spec without wrappers (built once per task, state only)."""
     if task not in _SPECS:
         probe = _native.NativeEnv(task, json.dumps({"pixels": None}))
+        _raise_mujoco_warnings()
         _SPECS[task] = json.loads(probe.spec_json())
     return _SPECS[task]
 
@@ -215,6 +229,7 @@ class S2VEnv(gym.Env):
         self._layout = _Layout(task, obs_mode, size, cameras, frame_stack, action_repeat, preset)
         self._owner = _OwnerThread(self._layout.task)
         self._native = _native.NativeEnv(self._layout.task, self._layout.options_json)
+        _raise_mujoco_warnings()
         self._layout.finish(json.loads(self._native.spec_json()))
         self.observation_space = self._layout.observation_space
         self.action_space = self._layout.action_space
@@ -248,6 +263,7 @@ class S2VEnv(gym.Env):
             self._episode += 1
         episode_seed = _native.episode_seed(self._base_seed, self._env_index, self._episode)
         state, rgb, depth = native.reset(episode_seed)
+        _raise_mujoco_warnings()
         self._ended, self._running = False, True
         info = {"episode_seed": episode_seed}
         return self._layout.compose(state, rgb, depth), info
@@ -313,6 +329,7 @@ class S2VVectorEnv(VectorEnv):
         self._owner = _OwnerThread(self.task)
         self._closed = False
         self._native = self._build()
+        _raise_mujoco_warnings()
         self._fresh = True
         self._layout.finish(json.loads(self._native.spec_json()))
         self.spec_s2v = self._layout.spec
@@ -355,6 +372,7 @@ class S2VVectorEnv(VectorEnv):
                 self._native = self._build()
         self._fresh = False
         state, rgb, depth = self._native.reset()
+        _raise_mujoco_warnings()
         self._needs_reset = False
         return self._layout.compose(state, rgb, depth), {}
 
