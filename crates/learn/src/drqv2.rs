@@ -277,6 +277,9 @@ pub struct DrqStats {
     pub actor_loss: f64,
     pub q_mean: f64,
     pub explore_std: f64,
+    /// Mean |pre-tanh| of the actor's mean on the batch (a saturation gauge).
+    #[serde(default)]
+    pub actor_pre_tanh: f64,
 }
 
 /// DrQ-v2: actor (encoder + trunk + head), critics and targets, optimisers, replay, schedule.
@@ -412,7 +415,8 @@ impl DrqV2 {
         self.critic_opt.minimize(&critic_loss);
 
         let detached = features.detach();
-        let mu = self.mean_action(&detached);
+        let pre_tanh = self.actor.head_output_of_features(&detached, None);
+        let mu = pre_tanh.tanh();
         let noise = tch::no_grad(|| (mu.randn_like() * std).clamp(-clip, clip));
         let action = self.to_bounds(&clamp_straight_through(&(mu + noise)));
         let (a1, a2) = self.critic.forward(&detached, &action);
@@ -430,6 +434,9 @@ impl DrqV2 {
             actor_loss: actor_loss.double_value(&[]),
             q_mean: tch::no_grad(|| q1.mean(Kind::Float).double_value(&[])),
             explore_std: std,
+            actor_pre_tanh: tch::no_grad(|| {
+                pre_tanh.abs().mean(Kind::Float).double_value(&[])
+            }),
         }
     }
 
@@ -533,6 +540,7 @@ impl Algorithm for DrqV2 {
             row.actor_loss = Some(self.last.actor_loss);
             row.q_mean = Some(self.last.q_mean);
             row.explore_std = Some(self.last.explore_std);
+            row.actor_pre_tanh = Some(self.last.actor_pre_tanh);
         }
     }
 

@@ -297,6 +297,10 @@ pub struct MetricsRow {
     /// DrQ-v2's exploration σ at the latest update.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub explore_std: Option<f64>,
+    /// DrQ-v2's mean |actor output before tanh| on the latest batch: above about 3 the tanh is
+    /// saturated and the actor's gradient vanishes (docs/benchmarks.md, issue 29).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actor_pre_tanh: Option<f64>,
     // PPO.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_loss: Option<f64>,
