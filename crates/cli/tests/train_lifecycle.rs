@@ -304,7 +304,11 @@ fn dagger_aac_and_drqv2_resume_after_a_kill_and_finish_with_each_round_once() {
     assert_eq!(r.last().unwrap().env_steps, 2_000);
     assert!(r.windows(2).all(|w| w[0].env_steps < w[1].env_steps));
     assert!(r.last().unwrap().explore_std.is_some());
-    let pre_tanh = r.last().unwrap().actor_pre_tanh.expect("the saturation gauge is logged");
+    let pre_tanh = r
+        .last()
+        .unwrap()
+        .actor_pre_tanh
+        .expect("the saturation gauge is logged");
     assert!(pre_tanh.is_finite() && pre_tanh >= 0.0, "{pre_tanh}");
 }
 

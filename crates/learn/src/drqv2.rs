@@ -434,9 +434,7 @@ impl DrqV2 {
             actor_loss: actor_loss.double_value(&[]),
             q_mean: tch::no_grad(|| q1.mean(Kind::Float).double_value(&[])),
             explore_std: std,
-            actor_pre_tanh: tch::no_grad(|| {
-                pre_tanh.abs().mean(Kind::Float).double_value(&[])
-            }),
+            actor_pre_tanh: tch::no_grad(|| pre_tanh.abs().mean(Kind::Float).double_value(&[])),
         }
     }
 
