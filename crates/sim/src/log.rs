@@ -16,23 +16,43 @@ use mujoco_rs::wrappers::mj_logging::{MjLogMessage, MjtLogLevel};
 static ROUTED: Once = Once::new();
 
 /// `Some`: warnings are queued here instead of printed (see [`queue_warnings`]).
-static QUEUE: Mutex<Option<Vec<String>>> = Mutex::new(None);
+static QUEUE: Mutex<Option<Queue>> = Mutex::new(None);
+
+/// At most this many warnings wait for the host; later ones are counted, not kept, so a host
+/// that drains rarely (or a model that warns every step) cannot grow memory without bound.
+const MAX_QUEUED: usize = 100;
+
+#[derive(Default)]
+struct Queue {
+    texts: Vec<String>,
+    dropped: usize,
+}
 
 /// Queue MuJoCo's warnings for [`take_queued_warnings`] (`true`) or print them to stderr
 /// (`false`, the default). Errors are always printed: MuJoCo ends the process after one.
 pub fn queue_warnings(on: bool) {
     let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
     match (on, q.is_some()) {
-        (true, false) => *q = Some(Vec::new()),
+        (true, false) => *q = Some(Queue::default()),
         (false, _) => *q = None,
         (true, true) => {}
     }
 }
 
-/// The warnings queued since the last call, oldest first (empty when not queueing).
+/// The warnings queued since the last call, oldest first (empty when not queueing), then, if
+/// more came than were kept, one line saying how many were dropped.
 pub fn take_queued_warnings() -> Vec<String> {
     let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
-    q.as_mut().map(std::mem::take).unwrap_or_default()
+    let Some(Queue { mut texts, dropped }) = q.as_mut().map(std::mem::take) else {
+        return Vec::new();
+    };
+    if dropped > 0 {
+        texts.push(format!(
+            "{dropped} more MuJoCo warning(s) since the last ones were dropped \
+             (at most {MAX_QUEUED} are kept between reads)"
+        ));
+    }
+    texts
 }
 
 /// Installs the stderr handler (idempotent). Model loading calls it, so no MuJoCo message can
@@ -59,7 +79,11 @@ fn to_stderr(message: &MjLogMessage) {
         if level == "warning" {
             let mut q = QUEUE.lock().unwrap_or_else(|p| p.into_inner());
             if let Some(q) = q.as_mut() {
-                q.push(text);
+                if q.texts.len() < MAX_QUEUED {
+                    q.texts.push(text);
+                } else {
+                    q.dropped += 1;
+                }
                 return;
             }
         }

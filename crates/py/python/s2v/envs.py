@@ -55,17 +55,18 @@ class MuJoCoWarning(UserWarning):
     `warnings.filterwarnings("ignore", category=s2v.MuJoCoWarning)`."""
 
 
-def _raise_mujoco_warnings() -> None:
-    """MuJoCo's queued warnings as Python warnings, attributed to the caller of make()."""
+def _raise_mujoco_warnings(stacklevel: int = 3) -> None:
+    """MuJoCo's queued warnings as Python warnings, attributed `stacklevel` frames up (the
+    default: the caller of the method that calls this)."""
     for text in _native.take_mujoco_warnings():
-        warnings.warn(text, MuJoCoWarning, stacklevel=4)
+        warnings.warn(text, MuJoCoWarning, stacklevel=stacklevel)
 
 
 def _base_spec(task: str) -> dict:
     """The task's spec without wrappers (built once per task, state only)."""
     if task not in _SPECS:
         probe = _native.NativeEnv(task, json.dumps({"pixels": None}))
-        _raise_mujoco_warnings()
+        _raise_mujoco_warnings(stacklevel=4)
         _SPECS[task] = json.loads(probe.spec_json())
     return _SPECS[task]
 
@@ -229,7 +230,7 @@ class S2VEnv(gym.Env):
         self._layout = _Layout(task, obs_mode, size, cameras, frame_stack, action_repeat, preset)
         self._owner = _OwnerThread(self._layout.task)
         self._native = _native.NativeEnv(self._layout.task, self._layout.options_json)
-        _raise_mujoco_warnings()
+        _raise_mujoco_warnings(stacklevel=4)
         self._layout.finish(json.loads(self._native.spec_json()))
         self.observation_space = self._layout.observation_space
         self.action_space = self._layout.action_space
@@ -276,6 +277,7 @@ class S2VEnv(gym.Env):
             )
         action = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
         (state, rgb, depth), reward, terminated, truncated, success = native.step(action)
+        _raise_mujoco_warnings()
         info = {}
         if success >= 0:
             info["success"] = bool(success)
@@ -329,7 +331,7 @@ class S2VVectorEnv(VectorEnv):
         self._owner = _OwnerThread(self.task)
         self._closed = False
         self._native = self._build()
-        _raise_mujoco_warnings()
+        _raise_mujoco_warnings(stacklevel=4)
         self._fresh = True
         self._layout.finish(json.loads(self._native.spec_json()))
         self.spec_s2v = self._layout.spec
@@ -386,6 +388,7 @@ class S2VVectorEnv(VectorEnv):
             raise ValueError(f"task {self.task}: actions of shape {given}, expected {expected}")
         actions = np.ascontiguousarray(actions, dtype=np.float64)
         obs, rewards, terminated, truncated, success, finals, episodes = native.step(actions)
+        _raise_mujoco_warnings()
         n = self.num_envs
         info: dict[str, Any] = {}
         if self._reports_success:
