@@ -106,7 +106,7 @@ fn parse_visual_method(name: &str) -> Result<Method, String> {
     Method::parse(name.trim())
         .filter(|m| m.is_visual_rl())
         .ok_or_else(|| {
-            let known: Vec<&str> = Method::VISUAL_RL.iter().map(|m| m.as_str()).collect();
+            let known: Vec<&str> = Method::visual_rl().map(Method::as_str).collect();
             format!(
                 "'{name}' is not a visual-RL method (expected {})",
                 known.join(" or ")

@@ -62,7 +62,7 @@ pub struct MethodInfo {
     pub palette: usize,
 }
 
-/// The method table, in [`Method`]'s order (a test checks it).
+/// The method table, in [`Method`]'s order (a test checks it; [`Method::info`] indexes it).
 pub const METHODS: [MethodInfo; 5] = [
     MethodInfo {
         method: Method::Sac,
@@ -127,16 +127,14 @@ impl Method {
     pub fn parse(name: &str) -> Option<Self> {
         METHODS.iter().find(|m| m.name == name).map(|m| m.method)
     }
-    pub const ALL: [Method; 5] = [
-        Method::Sac,
-        Method::Ppo,
-        Method::Dagger,
-        Method::Aac,
-        Method::Drqv2,
-    ];
-    /// The visual-RL methods S2V is compared with (the table's [`Role::VisualRl`] rows; a
-    /// test checks they agree).
-    pub const VISUAL_RL: [Method; 2] = [Method::Aac, Method::Drqv2];
+    /// The visual-RL methods S2V is compared with: the table's [`Role::VisualRl`] rows, in
+    /// table order.
+    pub fn visual_rl() -> impl Iterator<Item = Method> {
+        METHODS
+            .iter()
+            .filter(|r| r.role == Role::VisualRl)
+            .map(|r| r.method)
+    }
     pub fn role(self) -> Role {
         self.info().role
     }
@@ -471,8 +469,21 @@ mod tests {
 
     #[test]
     fn the_method_table_has_one_row_per_method_in_order_and_agrees_with_its_lists() {
-        assert_eq!(METHODS.len(), Method::ALL.len());
-        for (i, (row, m)) in METHODS.iter().zip(Method::ALL).enumerate() {
+        // Every variant (the match stops compiling when one is added) has its row, in order.
+        let all = [
+            Method::Sac,
+            Method::Ppo,
+            Method::Dagger,
+            Method::Aac,
+            Method::Drqv2,
+        ];
+        for m in all {
+            match m {
+                Method::Sac | Method::Ppo | Method::Dagger | Method::Aac | Method::Drqv2 => {}
+            }
+        }
+        assert_eq!(METHODS.len(), all.len());
+        for (i, (row, m)) in METHODS.iter().zip(all).enumerate() {
             assert_eq!(row.method, m, "row {i}");
             assert_eq!(m as usize, i);
             assert_eq!(Method::parse(row.name), Some(m));
@@ -480,11 +491,8 @@ mod tests {
             // The serialised name is the table's name.
             assert_eq!(serde_json::to_value(m).unwrap(), row.name);
         }
-        let visual: Vec<Method> = Method::ALL
-            .into_iter()
-            .filter(|m| m.is_visual_rl())
-            .collect();
-        assert_eq!(visual, Method::VISUAL_RL);
+        let visual: Vec<Method> = Method::visual_rl().collect();
+        assert_eq!(visual, [Method::Aac, Method::Drqv2]);
         let kinds: std::collections::BTreeSet<String> = METHODS
             .iter()
             .map(|r| format!("{:?}", r.checkpoint))

@@ -167,8 +167,7 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
         .collect();
     let (diff, difficulty_reason) = difficulty(&teacher_convergence, EASY_THRESHOLD_STEPS);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
-    let comparisons: Vec<Comparison> = Method::VISUAL_RL
-        .into_iter()
+    let comparisons: Vec<Comparison> = Method::visual_rl()
         .filter(|&m| m == Method::Aac || by_method.contains_key(&m))
         .map(|m| {
             let equal_wall_clock = match (find(Method::Dagger), by_method.get(&m)) {

@@ -233,8 +233,7 @@ fn runs_notes(md: &mut String, s: &ReportSummary) {
 /// The visual-RL methods a report has columns for: AAC always (the paper's), the others
 /// where some task has their runs.
 fn visual_methods(s: &ReportSummary) -> Vec<Method> {
-    Method::VISUAL_RL
-        .into_iter()
+    Method::visual_rl()
         .filter(|&m| m == Method::Aac || s.tasks.iter().any(|t| t.method(m).is_some()))
         .collect()
 }
