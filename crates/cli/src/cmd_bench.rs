@@ -23,6 +23,9 @@ enum What {
     Visual(crate::cmd_bench_visual::VisualArgs),
     /// PPO's state env steps/s on 1 and 2 threads and the collect / update split of an iteration.
     Ppo(crate::cmd_bench_ppo::Args),
+    /// End-to-end env steps/s and phase shares of real training configurations, against a
+    /// reference binary (`--against`), interleaved.
+    E2e(crate::cmd_bench_e2e::E2eArgs),
 }
 
 #[derive(clap::Args)]
@@ -42,6 +45,9 @@ pub struct EnvArgs {
     /// Environments in the vectorised measurements.
     #[arg(long, default_value_t = 8)]
     num_envs: usize,
+    /// Square frame sizes of the rendering measurement (every preset at each).
+    #[arg(long, value_delimiter = ',', default_value = "48,64,84")]
+    render_sizes: Vec<usize>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -50,6 +56,7 @@ pub fn run(args: Args) -> Result<()> {
         What::Sac(a) => crate::cmd_bench_sac::run(a),
         What::Visual(a) => crate::cmd_bench_visual::run(a),
         What::Ppo(a) => crate::cmd_bench_ppo::run(a),
+        What::E2e(a) => crate::cmd_bench_e2e::run(a),
     }
 }
 
@@ -184,34 +191,52 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         (1.0 / ratio.median - 1.0) * 100.0
     );
 
-    for preset in [
-        VisualPreset::Fast,
-        VisualPreset::FastAa,
-        VisualPreset::Reference,
-    ] {
-        let mut penv = s2v_envs::make_with(
-            &args.task,
-            &EnvOptions {
-                pixels: Some(pixels_84(preset)),
-                ..Default::default()
-            },
-        )?;
-        penv.reset(0)?;
-        for a in actions.iter().take(20) {
-            penv.step_state_only(a)?;
-        }
-        let mut render = || -> Result<f64> {
-            let t = Instant::now();
-            for _ in 0..args.frames {
-                penv.render()?;
+    // Every preset at each size, alternated within a size so that the ratios to `fast-aa`
+    // (the CPU presets' choice) are per pair, under the same load.
+    for &size in &args.render_sizes {
+        let mut envs = Vec::new();
+        for preset in VisualPreset::ALL {
+            let mut penv = s2v_envs::make_with(
+                &args.task,
+                &EnvOptions {
+                    pixels: Some(square_pixels(size, preset)),
+                    ..Default::default()
+                },
+            )?;
+            penv.reset(0)?;
+            for a in actions.iter().take(20) {
+                penv.step_state_only(a)?;
             }
-            Ok(args.frames as f64 / t.elapsed().as_secs_f64())
-        };
-        let fps = Spread::of(&alternate(args.repeats, &mut [&mut render])?[0]);
-        println!(
-            "  render 84x84 {:<10}        {fps:>30.1} frames/s",
-            preset.as_str()
-        );
+            envs.push(penv);
+        }
+        let frames = args.frames;
+        let mut renders: Vec<Box<dyn FnMut() -> Result<f64>>> = envs
+            .iter_mut()
+            .map(|penv| {
+                Box::new(move || -> Result<f64> {
+                    let t = Instant::now();
+                    for _ in 0..frames {
+                        penv.render()?;
+                    }
+                    Ok(frames as f64 / t.elapsed().as_secs_f64())
+                }) as Box<dyn FnMut() -> Result<f64>>
+            })
+            .collect();
+        let mut runs: Vec<&mut dyn FnMut() -> Result<f64>> =
+            renders.iter_mut().map(|r| r.as_mut() as _).collect();
+        let fps = alternate(args.repeats, &mut runs)?;
+        let aa = VisualPreset::ALL
+            .iter()
+            .position(|p| *p == VisualPreset::FastAa)
+            .expect("fast-aa is a preset");
+        for (preset, rates) in VisualPreset::ALL.iter().zip(&fps) {
+            let vs_aa = Spread::of(&ratios(rates, &fps[aa]));
+            println!(
+                "  render {size}x{size} {:<17} {:>24.1} frames/s   x{vs_aa:.2} of fast-aa (per pair)",
+                preset.as_str(),
+                Spread::of(rates)
+            );
+        }
     }
 
     let n = args.num_envs.max(1);
@@ -269,9 +294,13 @@ fn bench_env(args: EnvArgs) -> Result<()> {
 }
 
 fn pixels_84(preset: VisualPreset) -> PixelConfig {
+    square_pixels(84, preset)
+}
+
+fn square_pixels(size: usize, preset: VisualPreset) -> PixelConfig {
     PixelConfig {
-        width: 84,
-        height: 84,
+        width: size,
+        height: size,
         cameras: vec![],
         depth: false,
         preset,

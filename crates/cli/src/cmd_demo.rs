@@ -44,19 +44,25 @@ fn demo_camera(task: &str) -> Option<&'static str> {
     task.starts_with("dmc/cartpole-").then_some(DEMO_CAMERA)
 }
 
-/// The README's main job: a small but real S2V-vs-AAC comparison that fits a 2-core CPU in
-/// about ten minutes, then its report. Every setting is an ordinary override of the
-/// benchmark presets, listed in the report's scale note and in each run's config.toml.
-pub fn demo(a: DemoArgs) -> Result<()> {
+/// The demo's `--set` overrides for each stage (the exact settings `s2v demo` trains with,
+/// also `s2v bench e2e`'s demo configurations), and the phrase naming the camera.
+pub(crate) struct DemoSets {
+    pub sac: Vec<String>,
+    pub dagger: Vec<String>,
+    pub aac: Vec<String>,
+    pub camera_phrase: String,
+}
+
+pub(crate) fn demo_sets(task: &str) -> Result<DemoSets> {
     // Every evaluation has the benchmark's final-evaluation size (10 episodes on DMC), since
     // the report's final performance is the mean of the last three evaluations.
-    let episodes = s2v_exp::presets::eval_episodes(&a.task).map_err(anyhow::Error::msg)?;
+    let episodes = s2v_exp::presets::eval_episodes(task).map_err(anyhow::Error::msg)?;
     let sets = |list: &[&str]| {
         let mut v: Vec<String> = list.iter().map(|s| s.to_string()).collect();
         v.push(format!("eval.episodes={episodes}"));
         v
     };
-    let camera = demo_camera(&a.task);
+    let camera = demo_camera(task);
     let mut img = vec![
         format!("env.pixels.width={DEMO_IMAGE}"),
         format!("env.pixels.height={DEMO_IMAGE}"),
@@ -108,6 +114,24 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "run.log_every=1000",
         "run.checkpoint_every=0",
     ]);
+    Ok(DemoSets {
+        sac: set_sac,
+        dagger: set_dagger,
+        aac: set_aac,
+        camera_phrase,
+    })
+}
+
+/// The README's main job: a small but real S2V-vs-AAC comparison that fits a 2-core CPU in
+/// about ten minutes, then its report. Every setting is an ordinary override of the
+/// benchmark presets, listed in the report's scale note and in each run's config.toml.
+pub fn demo(a: DemoArgs) -> Result<()> {
+    let DemoSets {
+        sac: set_sac,
+        dagger: set_dagger,
+        aac: set_aac,
+        camera_phrase,
+    } = demo_sets(&a.task)?;
     let note = format!(
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run, {jobs} run(s) at once: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \

@@ -6,6 +6,7 @@
 //! it through the extension module (crates/py) instead of shipping a second native executable.
 
 mod cmd_bench;
+mod cmd_bench_e2e;
 mod cmd_bench_ppo;
 mod cmd_bench_sac;
 mod cmd_bench_visual;

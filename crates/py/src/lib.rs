@@ -399,6 +399,15 @@ impl NativeVecEnv {
     }
 }
 
+/// The visual presets' names, in `VisualPreset::ALL` order (Python validates against them).
+#[pyfunction]
+fn visual_presets() -> Vec<&'static str> {
+    s2v_sim::VisualPreset::ALL
+        .iter()
+        .map(|p| p.as_str())
+        .collect()
+}
+
 /// Every registered task as JSON: `[{id, aliases, spec}]`, in `s2v envs` order. Builds each
 /// task once (state only) to read its spec.
 #[pyfunction]
@@ -531,6 +540,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeEnv>()?;
     m.add_class::<NativeVecEnv>()?;
     m.add_function(wrap_pyfunction!(tasks_json, m)?)?;
+    m.add_function(wrap_pyfunction!(visual_presets, m)?)?;
     m.add_function(wrap_pyfunction!(registry_json, m)?)?;
     m.add_function(wrap_pyfunction!(canonical_id, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;

@@ -85,6 +85,11 @@ def test_bad_input_is_a_clear_error():
         s2v.make("dmc/walker-run", obs_mode="pixels")
     with pytest.raises(ValueError, match="frame_stack"):
         s2v.make("dmc/walker-run", frame_stack=3)
+    # The presets come from the renderer's own list (no second copy in Python).
+    with pytest.raises(ValueError, match="fast-aa-noshadow"):
+        s2v.make("dmc/walker-run", obs_mode="rgb", preset="blurry")
+    shadowless = s2v.make("dmc/cartpole-swingup", obs_mode="rgb", size=48, preset="fast-aa-noshadow")
+    assert shadowless.reset(seed=0)[0].shape == (3, 48, 48)
     env = s2v.make("dmc/walker-run", seed=0)
     with pytest.raises(RuntimeError, match="reset"):
         env.step(np.zeros(6))

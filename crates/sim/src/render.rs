@@ -37,29 +37,66 @@ pub enum VisualPreset {
     /// visual policy needs for fine balance at 64–84 px.
     #[serde(rename = "fast-aa")]
     FastAa,
+    /// `Fast` without shadows. On llvmpipe the shadow pass (a 512x512 depth map and a second
+    /// lit pass, drawn every frame whatever the frame's size) is most of a small frame's
+    /// cost (`docs/benchmarks.md`, issue 33). Shadows carry no state a policy needs; without
+    /// the shadow pass MuJoCo also lights the scene a little differently (a darker floor).
+    #[serde(rename = "fast-noshadow")]
+    FastNoShadow,
+    /// `FastAa` without shadows: at 48x48 a frame costs about 0.3 of `FastAa`'s.
+    #[serde(rename = "fast-aa-noshadow")]
+    FastAaNoShadow,
 }
 
 impl VisualPreset {
+    pub const ALL: [VisualPreset; 5] = [
+        VisualPreset::Reference,
+        VisualPreset::Fast,
+        VisualPreset::FastAa,
+        VisualPreset::FastNoShadow,
+        VisualPreset::FastAaNoShadow,
+    ];
+
     pub fn as_str(self) -> &'static str {
         match self {
             VisualPreset::Reference => "reference",
             VisualPreset::Fast => "fast",
             VisualPreset::FastAa => "fast-aa",
+            VisualPreset::FastNoShadow => "fast-noshadow",
+            VisualPreset::FastAaNoShadow => "fast-aa-noshadow",
         }
+    }
+
+    /// Whether shadow-casting lights draw their shadows.
+    fn shadows(self) -> bool {
+        !matches!(
+            self,
+            VisualPreset::FastNoShadow | VisualPreset::FastAaNoShadow
+        )
+    }
+
+    /// Whether MuJoCo's multisampling is kept.
+    fn multisampled(self) -> bool {
+        !matches!(self, VisualPreset::Fast | VisualPreset::FastNoShadow)
     }
 }
 
 impl std::str::FromStr for VisualPreset {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "reference" => Ok(Self::Reference),
-            "fast" => Ok(Self::Fast),
-            "fast-aa" => Ok(Self::FastAa),
-            other => Err(format!(
-                "unknown visual preset '{other}' (expected 'reference', 'fast' or 'fast-aa')"
-            )),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|p| p.as_str() == s)
+            .ok_or_else(|| {
+                let names: Vec<String> = Self::ALL
+                    .iter()
+                    .map(|p| format!("'{}'", p.as_str()))
+                    .collect();
+                format!(
+                    "unknown visual preset '{s}' (expected one of {})",
+                    names.join(", ")
+                )
+            })
     }
 }
 
@@ -234,22 +271,47 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Creates a renderer for `model` with the given visual preset.
+    /// Creates a renderer for `model` with the given visual preset. Its offscreen buffer
+    /// starts at the first frame's size and grows to the largest frame asked for: on
+    /// llvmpipe a buffer of the model's own `offwidth` x `offheight` (640x480 by default,
+    /// multisampled under `fast-aa`) costs every small frame about 0.5 ms more (measured,
+    /// issue 33). The pixels are the same at any buffer size (tested).
     pub fn new(model: Arc<Model>, preset: VisualPreset) -> Result<Self, SimError> {
+        Self::with_buffer(model, preset, None)
+    }
+
+    /// A renderer whose offscreen buffer starts at `width` x `height` (and grows from there
+    /// as in [`Renderer::new`]): `new` with the model's `offwidth` x `offheight` is how s2v
+    /// rendered before issue 33, which the pixel-equality test compares against.
+    pub fn with_offscreen_buffer(
+        model: Arc<Model>,
+        preset: VisualPreset,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, SimError> {
+        Self::with_buffer(model, preset, Some((width, height)))
+    }
+
+    fn with_buffer(
+        model: Arc<Model>,
+        preset: VisualPreset,
+        buffer: Option<(usize, usize)>,
+    ) -> Result<Self, SimError> {
         let gl = Gl::new()?;
         gl.make_current()?;
         let mut context_model = model.try_clone();
         if preset != VisualPreset::Reference {
             let quality = &mut context_model.raw_mut().vis.quality;
             quality.shadowsize = quality.shadowsize.min(FAST_SHADOW_SIZE);
-            if preset == VisualPreset::Fast {
+            if !preset.multisampled() {
                 quality.offsamples = 0;
             }
         }
-        let buffer = (
-            context_model.raw().vis.global.offwidth.max(1) as usize,
-            context_model.raw().vis.global.offheight.max(1) as usize,
-        );
+        // No buffer asked for: 1x1, grown to the first frame's size in `render_into`.
+        let (w, h) = buffer.unwrap_or((1, 1));
+        let global = &mut context_model.raw_mut().vis.global;
+        (global.offwidth, global.offheight) = (w.max(1) as i32, h.max(1) as i32);
+        let buffer = (global.offwidth as usize, global.offheight as usize);
         // SAFETY: the GL context is current on this thread; MuJoCo initialises the structs
         // with its default functions before use.
         let (context, scene, option, perturb, camera) = unsafe {
@@ -267,6 +329,9 @@ impl Renderer {
             ffi::mjv_makeScene(model.as_ptr(), scene.as_mut(), max_geom);
             if preset != VisualPreset::Reference {
                 scene.flags[ffi::mjtRndFlag::mjRND_REFLECTION as usize] = 0;
+            }
+            if !preset.shadows() {
+                scene.flags[ffi::mjtRndFlag::mjRND_SHADOW as usize] = 0;
             }
             let mut option: ffi::mjvOption = std::mem::zeroed();
             ffi::mjv_defaultOption(&mut option);

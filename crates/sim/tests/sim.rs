@@ -253,3 +253,67 @@ fn fast_aa_is_closer_to_a_supersampled_frame_than_fast() {
         .unwrap_err()
         .contains("fast-aa"));
 }
+
+/// Issue 33: the offscreen buffer now starts at the frame's size instead of the model's
+/// `offwidth` x `offheight`. The pixels (and depth) must be the same as with the model's
+/// buffer, the way s2v rendered before, for every preset, size and camera, including after
+/// the buffer grew for a larger frame.
+#[test]
+fn frames_are_the_same_at_any_offscreen_buffer_size() {
+    let model = cartpole();
+    let (w0, h0) = (
+        model.raw().vis.global.offwidth as usize,
+        model.raw().vis.global.offheight as usize,
+    );
+    let mut data = Data::new(model.clone());
+    data.qpos_mut()[0] = 0.2;
+    data.qpos_mut()[1] = 0.7;
+    data.forward();
+    for preset in VisualPreset::ALL {
+        let mut sized = Renderer::new(model.clone(), preset).unwrap();
+        let mut old = Renderer::with_offscreen_buffer(model.clone(), preset, w0, h0).unwrap();
+        for (w, h) in [(48, 48), (64, 64), (84, 84), (100, 60), (48, 48)] {
+            for camera in [Camera::Index(0), Camera::Name("lookatcart".into())] {
+                let a = sized.render(&mut data, &camera, w, h, true).unwrap();
+                let b = old.render(&mut data, &camera, w, h, true).unwrap();
+                assert!(
+                    a == b,
+                    "{preset:?} {w}x{h} {camera:?}: frames differ with the buffer's size"
+                );
+            }
+        }
+    }
+}
+
+/// `fast-aa-noshadow` is a preset of its own: the frames differ from `fast-aa`'s (cartpole's
+/// light casts shadows, and MuJoCo lights a scene without its shadow pass a little
+/// differently) and still show the scene.
+#[test]
+fn fast_aa_noshadow_drops_the_shadows_only() {
+    let model = cartpole();
+    let mut data = Data::new(model.clone());
+    data.qpos_mut()[1] = 0.4;
+    data.forward();
+    let camera = Camera::Name("lookatcart".into());
+    let mut render = |preset| {
+        Renderer::new(model.clone(), preset)
+            .unwrap()
+            .render(&mut data, &camera, 64, 64, false)
+            .unwrap()
+            .rgb
+    };
+    let (aa, flat) = (
+        render(VisualPreset::FastAa),
+        render(VisualPreset::FastAaNoShadow),
+    );
+    assert_ne!(aa, flat, "no pixel changed without shadows");
+    let (min, max) = (flat.iter().min().unwrap(), flat.iter().max().unwrap());
+    assert!(
+        max - min > 50,
+        "the frame without shadows looks blank ({min}..{max})"
+    );
+    assert_eq!(
+        "fast-aa-noshadow".parse::<VisualPreset>(),
+        Ok(VisualPreset::FastAaNoShadow)
+    );
+}

@@ -44,7 +44,7 @@ from . import _native
 from .registration import resolve_task
 
 OBS_MODES = ("state", "rgb", "rgbd", "state+rgb", "state+rgbd")
-PRESETS = ("fast", "fast-aa", "reference")
+PRESETS = tuple(_native.visual_presets())
 
 _SPECS: dict[str, dict] = {}
 

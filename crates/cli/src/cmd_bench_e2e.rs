@@ -1,0 +1,381 @@
+//! `s2v bench e2e`: end-to-end throughput of real training configurations, this binary
+//! against a reference binary (`--against`), runs interleaved so that a load change hits both.
+//!
+//! Each configuration is an ordinary `s2v train` command (the demo's DAgger and AAC, the AAC
+//! settings that learn cartpole-swingup, the pick-cube student of `docs/results/`), run for
+//! `--env-steps` with one final evaluation, one torch thread and one env thread. Its env
+//! steps/s and phase shares come from the run's own last `metrics.jsonl` row, and the two
+//! binaries' rows are compared with their timings removed: equal rows mean the change kept
+//! the results.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{bail, Context, Result};
+
+use crate::cmd_bench::Spread;
+
+#[derive(clap::Args)]
+pub struct E2eArgs {
+    /// The reference s2v binary, e.g. an installed copy of an older commit
+    /// (`make install PREFIX=DIR`, then `DIR/bin/s2v`).
+    #[arg(long)]
+    against: PathBuf,
+    /// Configurations to run (default: all of them).
+    #[arg(long, value_delimiter = ',', default_values_t = E2eConfig::ALL)]
+    configs: Vec<E2eConfig>,
+    /// Env steps per run (each run ends with one evaluation of its configuration's size).
+    #[arg(long, default_value_t = 4000)]
+    env_steps: u64,
+    /// Runs of each binary per configuration, alternating A B B A ...
+    #[arg(long, default_value_t = 2)]
+    repeats: usize,
+    /// Folder for the run directories (kept); by default a temporary folder, removed after.
+    #[arg(long)]
+    work: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum E2eConfig {
+    /// The demo's DAgger student on dmc/cartpole-balance (48x48 fast-aa lookatcart, tiny
+    /// CNN), taught by a short SAC run with the demo's teacher settings.
+    DemoDagger,
+    /// The demo's AAC on dmc/cartpole-balance.
+    DemoAac,
+    /// AAC on dmc/cartpole-swingup with the settings that reached the teacher (issue 29):
+    /// the visual-RL side of the campaign at CPU scale.
+    SwingupAac,
+    /// The pick-cube student of `docs/results/2026-12-16-cpu-three-benchmarks` (2x64x64
+    /// RGBD + state, scripted teacher): the campaign's ManiSkill student preset.
+    PickCubeDagger,
+}
+
+impl E2eConfig {
+    const ALL: [E2eConfig; 4] = [
+        E2eConfig::DemoDagger,
+        E2eConfig::DemoAac,
+        E2eConfig::SwingupAac,
+        E2eConfig::PickCubeDagger,
+    ];
+}
+
+impl std::fmt::Display for E2eConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use clap::ValueEnum;
+        let v = self.to_possible_value().expect("no skipped variants");
+        f.write_str(v.get_name())
+    }
+}
+
+/// One configuration as `s2v train` arguments (after `train`), and whether it needs the
+/// demo's SAC teacher.
+struct Recipe {
+    task: &'static str,
+    method: &'static str,
+    sets: Vec<String>,
+    teacher: Teacher,
+}
+
+enum Teacher {
+    None,
+    Scripted,
+    DemoSac,
+}
+
+fn recipe(config: E2eConfig) -> Result<Recipe> {
+    let demo = |task| crate::cmd_demo::demo_sets(task);
+    let list = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    Ok(match config {
+        E2eConfig::DemoDagger => Recipe {
+            task: "dmc/cartpole-balance",
+            method: "dagger",
+            sets: demo("dmc/cartpole-balance")?.dagger,
+            teacher: Teacher::DemoSac,
+        },
+        E2eConfig::DemoAac => Recipe {
+            task: "dmc/cartpole-balance",
+            method: "aac",
+            sets: demo("dmc/cartpole-balance")?.aac,
+            teacher: Teacher::None,
+        },
+        // docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh
+        E2eConfig::SwingupAac => Recipe {
+            task: "dmc/cartpole-swingup",
+            method: "aac",
+            sets: list(&[
+                "actor.encoder=tiny",
+                "actor.head.hidden=[256,256]",
+                "critic.hidden=[128,128]",
+                "env.num_envs=4",
+                "env.pixels.action_repeat=4",
+                "sac.batch_size=128",
+                "sac.buffer_size=100000",
+                "sac.learning_starts=2000",
+                "sac.utd=0.5",
+                "eval.episodes=10",
+                "env.pixels.width=48",
+                "env.pixels.height=48",
+                "env.pixels.preset=\"fast-aa\"",
+                "env.pixels.cameras=[\"lookatcart\"]",
+            ]),
+            teacher: Teacher::None,
+        },
+        // docs/results/2026-12-16-cpu-three-benchmarks/commands.sh, the DAgger side.
+        E2eConfig::PickCubeDagger => Recipe {
+            task: "maniskill/pick-cube-v1",
+            method: "dagger",
+            sets: list(&[
+                "env.num_envs=4",
+                "env.pixels.control_mode=\"pd_ee_delta_pose\"",
+                "eval.episodes=10",
+                "student.encoder=tiny",
+                "student.head.hidden=[256,256]",
+                "dagger.n_collect=500",
+                "dagger.batch_size=64",
+                "dagger.buffer_size=60000",
+                "dagger.learning_starts=1000",
+                "dagger.bc_threshold=0.002",
+            ]),
+            teacher: Teacher::Scripted,
+        },
+    })
+}
+
+/// What one run measured: its last metrics row, and that row without timings.
+struct Measured {
+    env_steps_per_s: f64,
+    shares: [f64; 4],
+    untimed: serde_json::Value,
+}
+
+const PHASES: [(&str, &str); 4] = [
+    ("collect", "time_collect_s"),
+    ("render", "time_render_s"),
+    ("update", "time_update_s"),
+    ("eval", "time_eval_s"),
+];
+
+fn measure(run_dir: &Path) -> Result<Measured> {
+    let path = run_dir.join("metrics.jsonl");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let last = text
+        .lines()
+        .rfind(|l| !l.trim().is_empty())
+        .with_context(|| format!("{} has no rows", path.display()))?;
+    let mut row: serde_json::Map<String, serde_json::Value> = serde_json::from_str(last)
+        .with_context(|| format!("the last row of {} is not JSON", path.display()))?;
+    let number = |k: &str| {
+        row.get(k)
+            .and_then(serde_json::Value::as_f64)
+            .with_context(|| format!("{}: the last row has no {k}", path.display()))
+    };
+    let (steps, wall) = (number("env_steps")?, number("wall_s")?);
+    if wall <= 0.0 {
+        bail!("{}: wall_s {wall} is not positive", path.display());
+    }
+    let mut shares = [0.0; 4];
+    for (share, (_, key)) in shares.iter_mut().zip(PHASES) {
+        *share = number(key)? / wall;
+    }
+    row.retain(|k, _| !(k == "wall_s" || k.starts_with("time_")));
+    Ok(Measured {
+        env_steps_per_s: steps / wall,
+        shares,
+        untimed: serde_json::Value::Object(row),
+    })
+}
+
+/// The bench's own temporary folder, removed however the bench ends.
+struct RemoveOnDrop(PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn run_checked(mut cmd: Command, what: &str) -> Result<()> {
+    let out = cmd
+        .output()
+        .with_context(|| format!("starting {what}: {cmd:?}"))?;
+    if !out.status.success() {
+        bail!(
+            "{what} failed ({}): {cmd:?}\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+                .lines()
+                .rev()
+                .take(15)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+    }
+    Ok(())
+}
+
+/// `s2v train METHOD` for one measurement: the recipe, the budget, one final evaluation,
+/// single-threaded, no progress line.
+fn train_command(
+    exe: &Path,
+    r: &Recipe,
+    teacher: Option<&Path>,
+    out: &Path,
+    env_steps: u64,
+) -> Command {
+    let mut c = Command::new(exe);
+    c.arg("train")
+        .arg(r.method)
+        .args(["--task", r.task, "--seed", "0", "--out"])
+        .arg(out);
+    match (&r.teacher, teacher) {
+        (Teacher::Scripted, _) => {
+            c.args(["--teacher", "scripted"]);
+        }
+        (Teacher::DemoSac, Some(t)) => {
+            c.arg("--teacher").arg(t);
+        }
+        _ => {}
+    }
+    let fixed = [
+        format!("run.total_env_steps={env_steps}"),
+        format!("eval.every={env_steps}"),
+        "run.log_every=1000".into(),
+        "run.checkpoint_every=0".into(),
+        "run.threads=1".into(),
+        "run.env_threads=1".into(),
+        "run.progress=false".into(),
+    ];
+    for s in r.sets.iter().filter(|s| {
+        // The bench's own budget, schedule and threads replace the recipe's.
+        let key = s.split('=').next().unwrap_or("");
+        !fixed.iter().any(|f| f.split('=').next() == Some(key))
+    }) {
+        c.args(["--set", s]);
+    }
+    for s in &fixed {
+        c.args(["--set", s]);
+    }
+    c
+}
+
+pub fn run(a: E2eArgs) -> Result<()> {
+    if !a.against.is_file() {
+        bail!(
+            "--against {}: not a file (give the reference s2v binary, e.g. DIR/bin/s2v of `make install PREFIX=DIR`)",
+            a.against.display()
+        );
+    }
+    if a.repeats == 0 || a.env_steps == 0 {
+        bail!("--repeats and --env-steps must be at least 1");
+    }
+    let this = crate::self_exe()?;
+    let _cleanup;
+    let work = match &a.work {
+        Some(w) => {
+            std::fs::create_dir_all(w).with_context(|| format!("creating {}", w.display()))?;
+            w.clone()
+        }
+        None => {
+            let w = std::env::temp_dir().join(format!("s2v-bench-e2e-{}", std::process::id()));
+            std::fs::create_dir(&w).with_context(|| format!("creating {}", w.display()))?;
+            _cleanup = RemoveOnDrop(w.clone());
+            w
+        }
+    };
+    println!(
+        "s2v bench e2e: this binary ({}) against {}; {} env steps per run, {} run(s) each, alternating; one torch and one env thread per run",
+        this.display(),
+        a.against.display(),
+        a.env_steps,
+        a.repeats
+    );
+    let mut teacher_dir: Option<PathBuf> = None;
+    for config in &a.configs {
+        let r = recipe(*config)?;
+        let dir = work.join(config.to_string());
+        if dir.exists() {
+            bail!(
+                "{} exists: give a new --work folder (runs are never overwritten)",
+                dir.display()
+            );
+        }
+        if matches!(r.teacher, Teacher::DemoSac) && teacher_dir.is_none() {
+            // One short teacher with the demo's settings, trained by this binary and read by
+            // both (the checkpoint format is the same): throughput, not its return, matters.
+            let t = work.join("teacher-demo-sac");
+            let mut c = Command::new(&this);
+            c.args(["train", "sac", "--task", r.task, "--seed", "0", "--out"])
+                .arg(&t);
+            for s in crate::cmd_demo::demo_sets(r.task)?.sac {
+                c.args(["--set", &s]);
+            }
+            c.args([
+                "--set",
+                "run.total_env_steps=4000",
+                "--set",
+                "eval.every=4000",
+                "--set",
+                "run.progress=false",
+            ]);
+            run_checked(c, "the demo teacher's SAC run")?;
+            teacher_dir = Some(t);
+        }
+        let mut measured: [Vec<Measured>; 2] = [Vec::new(), Vec::new()];
+        for rep in 0..a.repeats {
+            // A B, then B A: neither binary always runs first.
+            let order: [usize; 2] = if rep % 2 == 0 { [0, 1] } else { [1, 0] };
+            for side in order {
+                let (exe, label) = if side == 0 {
+                    (&this, "this")
+                } else {
+                    (&a.against, "against")
+                };
+                let out = dir.join(format!("{label}-{rep}"));
+                let cmd = train_command(exe, &r, teacher_dir.as_deref(), &out, a.env_steps);
+                run_checked(cmd, &format!("{config} ({label}, run {rep})"))?;
+                measured[side].push(measure(&out)?);
+            }
+        }
+        report(*config, &r, &measured);
+    }
+    Ok(())
+}
+
+fn report(config: E2eConfig, r: &Recipe, m: &[Vec<Measured>; 2]) {
+    println!("\n{config}: s2v train {} --task {}", r.method, r.task);
+    for (label, runs) in ["this", "against"].iter().zip(m) {
+        let rates: Vec<f64> = runs.iter().map(|x| x.env_steps_per_s).collect();
+        let shares: Vec<String> = PHASES
+            .iter()
+            .enumerate()
+            .map(|(i, (name, _))| {
+                let v: Vec<f64> = runs.iter().map(|x| 100.0 * x.shares[i]).collect();
+                format!("{name} {:.0}%", Spread::of(&v).median)
+            })
+            .collect();
+        println!(
+            "  {label:<8} {:>22.1} env steps/s   {}",
+            Spread::of(&rates),
+            shares.join(", ")
+        );
+    }
+    let ratio: Vec<f64> = m[0]
+        .iter()
+        .zip(&m[1])
+        .map(|(a, b)| a.env_steps_per_s / b.env_steps_per_s)
+        .collect();
+    println!("  this / against (per pair) {:.2}", Spread::of(&ratio));
+    let same = m[0].iter().zip(&m[1]).all(|(a, b)| a.untimed == b.untimed);
+    println!(
+        "  results (last metrics row, timings aside): {}",
+        if same {
+            "the same"
+        } else {
+            "differ (numerics changed between the binaries)"
+        }
+    );
+}
