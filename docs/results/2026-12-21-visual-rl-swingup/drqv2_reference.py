@@ -105,6 +105,7 @@ def main():
     p.add_argument("--eval-every", type=int, default=10000)
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--log-every", type=int, default=100, help="updates between log lines")
+    p.add_argument("--device", default="cpu", help="torch device of the agent (cpu or cuda)")
     p.add_argument("--init", choices=["orthogonal", "default"], default="orthogonal",
                    help="the official orthogonal init, or PyTorch's default init (as s2v)")
     args = p.parse_args()
@@ -122,7 +123,7 @@ def main():
     obs_shape, action_dim = (3 * stack, size, size), 1
     # cfgs/config.yaml and cfgs/task/easy.yaml of the official code.
     agent = drqv2.DrQV2Agent(
-        obs_shape=obs_shape, action_shape=(action_dim,), device="cpu", lr=1e-4, feature_dim=50,
+        obs_shape=obs_shape, action_shape=(action_dim,), device=args.device, lr=1e-4, feature_dim=50,
         hidden_dim=1024, critic_target_tau=0.01, num_expl_steps=2000, update_every_steps=2,
         stddev_schedule="linear(1.0,0.1,100000)", stddev_clip=0.3, use_tb=True,
     )
