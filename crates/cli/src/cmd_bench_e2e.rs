@@ -33,6 +33,14 @@ pub struct E2eArgs {
     /// Folder for the run directories (kept); by default a temporary folder, removed after.
     #[arg(long)]
     work: Option<PathBuf>,
+    /// An extra `--set KEY=VALUE` for this binary's runs (repeatable): with `--against`
+    /// this same binary, `--set` and `--against-set` compare two settings, e.g. two
+    /// `env.pixels.preset` values.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set_this: Vec<String>,
+    /// An extra `--set KEY=VALUE` for the reference binary's runs (repeatable).
+    #[arg(long, value_name = "KEY=VALUE")]
+    against_set: Vec<String>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -222,6 +230,7 @@ fn run_checked(mut cmd: Command, what: &str) -> Result<()> {
 fn train_command(
     exe: &Path,
     r: &Recipe,
+    extra: &[String],
     teacher: Option<&Path>,
     out: &Path,
     env_steps: u64,
@@ -249,14 +258,20 @@ fn train_command(
         "run.env_threads=1".into(),
         "run.progress=false".into(),
     ];
-    for s in r.sets.iter().filter(|s| {
-        // The bench's own budget, schedule and threads replace the recipe's.
-        let key = s.split('=').next().unwrap_or("");
-        !fixed.iter().any(|f| f.split('=').next() == Some(key))
-    }) {
+    let key = |s: &str| s.split('=').next().unwrap_or("").trim().to_string();
+    // The bench's own budget, schedule and threads replace the recipe's, and a user's
+    // `--set` / `--against-set` replaces both.
+    let replaced = |s: &String| fixed.iter().chain(extra).any(|f| key(f) == key(s));
+    for s in r.sets.iter().filter(|s| !replaced(s)) {
         c.args(["--set", s]);
     }
-    for s in &fixed {
+    for s in fixed
+        .iter()
+        .filter(|s| !extra.iter().any(|e| key(e) == key(s)))
+    {
+        c.args(["--set", s]);
+    }
+    for s in extra {
         c.args(["--set", s]);
     }
     c
@@ -271,6 +286,11 @@ pub fn run(a: E2eArgs) -> Result<()> {
     }
     if a.repeats == 0 || a.env_steps == 0 {
         bail!("--repeats and --env-steps must be at least 1");
+    }
+    for s in a.set_this.iter().chain(&a.against_set) {
+        if !s.contains('=') {
+            bail!("--set / --against-set '{s}': expected KEY=VALUE");
+        }
     }
     let this = crate::self_exe()?;
     let _cleanup;
@@ -293,6 +313,11 @@ pub fn run(a: E2eArgs) -> Result<()> {
         a.env_steps,
         a.repeats
     );
+    for (side, sets) in [("this", &a.set_this), ("against", &a.against_set)] {
+        if !sets.is_empty() {
+            println!("  {side} runs also get --set {}", sets.join(" --set "));
+        }
+    }
     let mut teacher_dir: Option<PathBuf> = None;
     for config in &a.configs {
         let r = recipe(*config)?;
@@ -329,13 +354,13 @@ pub fn run(a: E2eArgs) -> Result<()> {
             // A B, then B A: neither binary always runs first.
             let order: [usize; 2] = if rep % 2 == 0 { [0, 1] } else { [1, 0] };
             for side in order {
-                let (exe, label) = if side == 0 {
-                    (&this, "this")
+                let (exe, label, extra) = if side == 0 {
+                    (&this, "this", &a.set_this)
                 } else {
-                    (&a.against, "against")
+                    (&a.against, "against", &a.against_set)
                 };
                 let out = dir.join(format!("{label}-{rep}"));
-                let cmd = train_command(exe, &r, teacher_dir.as_deref(), &out, a.env_steps);
+                let cmd = train_command(exe, &r, extra, teacher_dir.as_deref(), &out, a.env_steps);
                 run_checked(cmd, &format!("{config} ({label}, run {rep})"))?;
                 measured[side].push(measure(&out)?);
             }

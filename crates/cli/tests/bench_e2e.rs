@@ -1,13 +1,12 @@
 //! `s2v bench e2e`: real `s2v train` runs of a configuration by this binary and by a
 //! reference binary, interleaved. Against itself the two sides' results are the same (the
-//! runs are deterministic); against a wrapper that changes the learning rate they differ, so
-//! the comparison can fail. No timing is asserted, only that both sides measured something.
+//! runs are deterministic); with `--against-set` changing the reference's learning rate they
+//! differ, so the comparison can fail. No timing is asserted, only that both sides measured something.
 
-use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 use std::process::Command;
 
-fn bench(against: &Path, work: &Path) -> String {
+fn bench(against: &Path, work: &Path, extra: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_s2v"))
         .env_remove("RUST_BACKTRACE")
         .env_remove("RUST_LIB_BACKTRACE")
@@ -23,6 +22,7 @@ fn bench(against: &Path, work: &Path) -> String {
         .arg(against)
         .arg("--work")
         .arg(work)
+        .args(extra)
         .output()
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
@@ -50,7 +50,7 @@ fn rate(text: &str, label: &str) -> f64 {
 fn bench_e2e_measures_both_binaries_and_compares_their_results() {
     let dir = tempfile::tempdir().unwrap();
     let this = Path::new(env!("CARGO_BIN_EXE_s2v"));
-    let same = bench(this, &dir.path().join("same"));
+    let same = bench(this, &dir.path().join("same"), &[]);
     assert!(
         rate(&same, "this") > 0.0 && rate(&same, "against") > 0.0,
         "{same}"
@@ -60,17 +60,15 @@ fn bench_e2e_measures_both_binaries_and_compares_their_results() {
     assert!(same.contains("render ") && same.contains("eval "), "{same}");
 
     // A reference whose numerics differ: the same binary with another learning rate.
-    let wrapper = dir.path().join("other-lr.sh");
-    std::fs::write(
-        &wrapper,
-        format!(
-            "#!/bin/sh\nexec '{}' \"$@\" --set sac.lr_critic=0.003\n",
-            this.display()
-        ),
-    )
-    .unwrap();
-    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let differ = bench(&wrapper, &dir.path().join("differ"));
+    let differ = bench(
+        this,
+        &dir.path().join("differ"),
+        &["--against-set", "sac.lr_critic=0.003"],
+    );
+    assert!(
+        differ.contains("against runs also get --set sac.lr_critic=0.003"),
+        "{differ}"
+    );
     assert!(differ.contains("timings aside): differ"), "{differ}");
 }
 
