@@ -37,6 +37,11 @@ const DEMO_IMAGE: usize = 48;
 /// default `fixed` camera 4 m away; at 48x48 the fixed view leaves a student at two thirds of
 /// its teacher, this one within a few percent (docs/benchmarks.md, the demo, session 6).
 const DEMO_CAMERA: &str = "lookatcart";
+/// Multisampled frames without MuJoCo's shadow pass, which is about two thirds of a 48x48
+/// frame's render time on llvmpipe; the demo's students learn the same with it (987.5 / 806.7
+/// against 990.1 / 837.0 with shadows at 24k / 18k env steps on the session-12 teachers;
+/// docs/benchmarks.md, "Shadowless frames for the demo's students").
+const DEMO_PRESET: &str = "fast-aa-noshadow";
 
 /// The camera the demo's visual policies see: `lookatcart` on cartpole tasks, the task's
 /// default camera on any other `--task`.
@@ -66,7 +71,7 @@ pub(crate) fn demo_sets(task: &str) -> Result<DemoSets> {
     let mut img = vec![
         format!("env.pixels.width={DEMO_IMAGE}"),
         format!("env.pixels.height={DEMO_IMAGE}"),
-        "env.pixels.preset=\"fast-aa\"".to_string(),
+        format!("env.pixels.preset=\"{DEMO_PRESET}\""),
     ];
     if let Some(c) = camera {
         img.push(format!("env.pixels.cameras=[\"{c}\"]"));
@@ -136,7 +141,7 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) on this machine's {cores} CPU cores, one core per run, {jobs} run(s) at once: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \
          AAC at least S2V's env steps ({aac}) and at least its seed's measured S2V wall-clock (stage 1 + 2; it starts after that seed's student), whichever it reaches first; \
-         visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 of {camera_phrase} (`fast-aa` rendering) through the 2-layer `tiny` CNN \
+         visual policies see {DEMO_IMAGE}x{DEMO_IMAGE} RGB frames x3 of {camera_phrase} (`{DEMO_PRESET}` rendering) through the 2-layer `tiny` CNN \
          and a 256x256 head, action repeat 4. The paper-scale presets (84x84 or 128x128 images, the paper's encoders, \
          millions of env steps) need a GPU: `s2v compare --suite paper --set-... run.device=cuda`.",
         task = a.task,
