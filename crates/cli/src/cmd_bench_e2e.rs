@@ -208,18 +208,23 @@ fn run_checked(mut cmd: Command, what: &str) -> Result<()> {
         .output()
         .with_context(|| format!("starting {what}: {cmd:?}"))?;
     if !out.status.success() {
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        // The trainer's own message (its `error:` line and what follows, before any
+        // backtrace), else the end of its output.
+        let lines: Vec<&str> = stderr.lines().collect();
+        let shown: Vec<&str> = match lines.iter().position(|l| l.starts_with("error:")) {
+            Some(i) => lines[i..]
+                .iter()
+                .take_while(|l| !l.starts_with("Stack backtrace:"))
+                .take(10)
+                .copied()
+                .collect(),
+            None => lines[lines.len().saturating_sub(15)..].to_vec(),
+        };
         bail!(
             "{what} failed ({}): {cmd:?}\n{}",
             out.status,
-            String::from_utf8_lossy(&out.stderr)
-                .lines()
-                .rev()
-                .take(15)
-                .collect::<Vec<_>>()
-                .into_iter()
-                .rev()
-                .collect::<Vec<_>>()
-                .join("\n")
+            shown.join("\n")
         );
     }
     Ok(())
