@@ -1,6 +1,6 @@
 """The SAC update of s2v-learn written in PyTorch, for `s2v bench sac` to compare against.
 
-Same shapes, losses and optimiser as crates/learn/src/sac.rs: tanh-Gaussian actor (log-std
+Same shapes, losses and optimiser as crates/learn/src/algos/sac/maths.rs: tanh-Gaussian actor (log-std
 squashed into [-5, 2]), twin critics with Polyak targets, Adam, temperature autotuned toward
 -|A| through alpha. Batches are drawn from a 100k-transition buffer. Prints one JSON line.
 

@@ -1,7 +1,7 @@
 """The student BC update of `s2v bench visual` written in PyTorch, for it to compare against.
 
-Same encoders as crates/learn/src/encoders.rs (layer for layer), the same 256x256 ReLU head with
-a tanh output scaled to the action bounds (crates/learn/src/visual.rs), the same loss (mean
+Same encoders as crates/learn/src/nets/encoders.rs (layer for layer), the same 256x256 ReLU head with
+a tanh output scaled to the action bounds (crates/learn/src/nets/visual.rs), the same loss (mean
 squared error to a zero target) and torch.optim.Adam with s2v's defaults (lr 3e-4). The input is
 the image s2v rendered, read from --input (raw little-endian f32, one [C, H, W] sample, already
 scaled to [0, 1]) and repeated over the batch as s2v does.

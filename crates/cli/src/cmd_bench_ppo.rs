@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2v_envs::VecEnv;
-use s2v_learn::ppo_teacher::train_ppo;
+use s2v_learn::algos::ppo::train_ppo;
 use s2v_learn::run_loop::RunOptions;
 
 use crate::cmd_bench::Spread;

@@ -10,10 +10,10 @@ use anyhow::Result;
 use crate::cmd_bench::Spread;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2v_learn::config::SacConfig;
+use s2v_learn::algos::sac::SacConfig;
+use s2v_learn::algos::sac::{AgentShape, SacAgent, UpdateStats};
+use s2v_learn::data::replay::ReplayBuffer;
 use s2v_learn::nets::{Activation, MlpConfig};
-use s2v_learn::replay::ReplayBuffer;
-use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};
 
 #[derive(clap::Args)]
 pub struct Args {

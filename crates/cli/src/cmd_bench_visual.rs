@@ -9,9 +9,10 @@ use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use s2v_learn::encoders::EncoderKind;
-use s2v_learn::visual::{
-    observations_to_input, PixelEnvConfig, VisualInput, VisualPolicy, VisualPolicyConfig,
+use s2v_learn::config::PixelEnvConfig;
+use s2v_learn::nets::encoders::EncoderKind;
+use s2v_learn::nets::visual::{
+    observations_to_input, VisualInput, VisualPolicy, VisualPolicyConfig,
 };
 
 use crate::cmd_bench::Spread;
@@ -315,7 +316,7 @@ pub fn run(a: VisualArgs) -> Result<()> {
             0,
             device,
         )?;
-        let mut opt = s2v_learn::adam::Adam::new(policy.params.tensors(), 3e-4);
+        let mut opt = s2v_learn::nets::adam::Adam::new(policy.params.tensors(), 3e-4);
         let x = VisualInput {
             pixels: observations_to_input(&vec![pixels; case.batch], device),
             state: None,

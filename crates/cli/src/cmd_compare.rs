@@ -13,11 +13,11 @@ use s2v_exp::compare::{
 };
 use s2v_exp::report::{write_report, ReportOptions};
 use s2v_exp::runs::Method;
-use s2v_learn::aac::AacConfig;
-use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::DaggerConfig;
-use s2v_learn::drqv2::DrqV2Config;
-use s2v_learn::ppo_teacher::PpoConfig;
+use s2v_learn::algos::aac::AacConfig;
+use s2v_learn::algos::dagger::DaggerConfig;
+use s2v_learn::algos::drqv2::DrqV2Config;
+use s2v_learn::algos::ppo::PpoConfig;
+use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::run_dir::DirLock;
 use s2v_learn::toml_config::TomlConfig;
 
@@ -298,10 +298,10 @@ fn requested(
     dagger.env.pixels.action_repeat = match (&ppo, teacher) {
         (Some(p), _) => p.env.action_repeat,
         (None, TeacherChoice::Scripted) => {
-            if !s2v_learn::dagger::state_function_tasks().contains(&task) {
+            if !s2v_learn::algos::dagger::state_function_tasks().contains(&task) {
                 bail!(
                     "compare --teacher scripted: {task} has no scripted solution that is a function of the state; tasks with one: {}",
-                    s2v_learn::dagger::state_function_tasks().join(", ")
+                    s2v_learn::algos::dagger::state_function_tasks().join(", ")
                 );
             }
             dagger.env.pixels.control_mode = Some(s2v_envs::maniskill::ControlMode::PdEeDeltaPose);
@@ -378,7 +378,7 @@ fn teacher_mismatch(job: &Job, jobs: &[Job]) -> Option<String> {
                 .unwrap_or(rec.to_path_buf())
                 .starts_with(&own)
         }
-        None => teacher == s2v_learn::dagger::SCRIPTED_TEACHER,
+        None => teacher == s2v_learn::algos::dagger::SCRIPTED_TEACHER,
     };
     (!ok).then(|| {
         format!(

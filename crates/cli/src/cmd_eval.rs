@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use s2v_envs::{Env, EnvOptions, Observation, PixelConfig};
+use s2v_learn::algos::sac::registry_factory;
 use s2v_learn::eval::{evaluate, evaluate_with};
+use s2v_learn::nets::visual::{observations_to_input, VisualInput};
 use s2v_learn::policy::StatePolicy;
-use s2v_learn::train::registry_factory;
-use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
+use s2v_learn::policy::VisualCheckpoint;
 use s2v_sim::VisualPreset;
 use tch::Tensor;
 
@@ -77,7 +78,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(msg) = &rt.fallback {
         eprintln!("warning: {msg}");
     }
-    if s2v_learn::visual::is_visual_checkpoint(&args.checkpoint) {
+    if s2v_learn::policy::is_visual_checkpoint(&args.checkpoint) {
         return run_visual(&args, rt.torch_device);
     }
     let policy = StatePolicy::load(&args.checkpoint, rt.torch_device)?;

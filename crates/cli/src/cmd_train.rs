@@ -7,13 +7,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use s2v_envs::maniskill::ControlMode;
-use s2v_learn::aac::train_aac;
-use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
-use s2v_learn::drqv2::train_drqv2;
+use s2v_learn::algos::aac::train_aac;
+use s2v_learn::algos::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
+use s2v_learn::algos::drqv2::train_drqv2;
+use s2v_learn::algos::sac::train;
+use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::run_loop::{Interruption, RunOptions, RunSummary, TrainConfig};
 use s2v_learn::toml_config::TomlConfig;
-use s2v_learn::train::train;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -546,7 +546,7 @@ fn ppo(a: SacArgs) -> Result<()> {
         "PPO",
         |task| s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg),
         |_| Ok(()),
-        |o| Ok((s2v_learn::ppo_teacher::train_ppo(o)?, String::new())),
+        |o| Ok((s2v_learn::algos::ppo::train_ppo(o)?, String::new())),
     )
 }
 

@@ -5,14 +5,14 @@
 
 use s2v_envs::maniskill::RewardMode;
 use s2v_envs::TaskSpec;
-use s2v_learn::aac::AacConfig;
-use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::DaggerConfig;
-use s2v_learn::drqv2::DrqV2Config;
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::algos::aac::AacConfig;
+use s2v_learn::algos::dagger::DaggerConfig;
+use s2v_learn::algos::drqv2::DrqV2Config;
+use s2v_learn::algos::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
+use s2v_learn::algos::ppo::{PpoConfig, PpoEnvConfig};
+use s2v_learn::algos::sac::SacConfig;
+use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
-use s2v_learn::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
-use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig};
 
 /// The benchmark a task belongs to, from its id prefix.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

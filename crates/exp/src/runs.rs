@@ -174,7 +174,7 @@ pub fn load_run(dir: &Path) -> Result<RunRecord> {
         scripted_teacher: meta
             .teacher
             .as_ref()
-            .is_some_and(|t| t.checkpoint == s2v_learn::dagger::SCRIPTED_TEACHER),
+            .is_some_and(|t| t.checkpoint == s2v_learn::algos::dagger::SCRIPTED_TEACHER),
         status,
     })
 }

@@ -1,7 +1,7 @@
-//! Loaded state policies: a [`Sidecar`]'s `PolicySpec` made into a network that acts. What
-//! `s2v eval` and a DAgger teacher load. The checkpoint format itself ([`crate::checkpoint`])
-//! knows no agent; this module is where a format meets the agents. (Visual policies load in
-//! [`crate::visual`].)
+//! Loaded policies: a [`Sidecar`]'s `PolicySpec` made into a network that acts, state
+//! ([`PolicyCheckpoint`], [`StatePolicy`]: what a DAgger teacher loads) and visual
+//! ([`VisualCheckpoint`]); what `s2v eval` loads. The checkpoint format itself
+//! ([`crate::checkpoint`]) knows no agent; this module is where a format meets the agents.
 
 use std::path::{Path, PathBuf};
 
@@ -10,8 +10,10 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{
     read_sidecar, resolve, CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar,
 };
+use crate::config::PixelEnvConfig;
+use crate::nets::visual::{VisualInput, VisualPolicy};
 use crate::nets::{init_rng, GaussianActor};
-use s2v_envs::TaskSpec;
+use s2v_envs::{BatchStep, TaskSpec};
 
 /// A trained state policy, ready to act: what `s2v eval` and a DAgger teacher load.
 pub struct PolicyCheckpoint {
@@ -74,7 +76,7 @@ pub struct StatePolicy {
 
 enum StateNet {
     Sac(Box<PolicyCheckpoint>),
-    Ppo(Box<crate::ppo::PpoAgent>),
+    Ppo(Box<crate::algos::ppo::PpoAgent>),
 }
 
 impl StatePolicy {
@@ -96,14 +98,15 @@ impl StatePolicy {
                 let PolicySpec::StatePpo { params } = &s.policy else {
                     return Err(loaded.corrupt("a PPO teacher without a state_ppo policy".into()));
                 };
-                let params: crate::ppo::PpoParams = serde_json::from_value(params.clone())
-                    .map_err(|e| loaded.corrupt(format!("policy.params: {e}")))?;
-                let shape = crate::sac::AgentShape {
+                let params: crate::algos::ppo::PpoParams =
+                    serde_json::from_value(params.clone())
+                        .map_err(|e| loaded.corrupt(format!("policy.params: {e}")))?;
+                let shape = crate::algos::sac::AgentShape {
                     obs_dim: s.state_dim,
                     action_low: s.action_low.clone(),
                     action_high: s.action_high.clone(),
                 };
-                let mut agent = crate::ppo::PpoAgent::new(&shape, &params, 0, device);
+                let mut agent = crate::algos::ppo::PpoAgent::new(&shape, &params, 0, device);
                 agent
                     .load_policy(&|n, shape| loaded.get(n, shape))
                     .map_err(|r| loaded.corrupt(r))?;
@@ -133,4 +136,87 @@ impl StatePolicy {
     pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
         self.sidecar.check_task(spec, &self.path)
     }
+}
+
+/// A loaded visual policy (DAgger student or AAC actor), ready to act on pixel observations.
+pub struct VisualCheckpoint {
+    pub sidecar: Sidecar,
+    pub path: PathBuf,
+    pub policy: VisualPolicy,
+    /// The pixels it was trained on.
+    pub pixels: PixelEnvConfig,
+    pub device: Device,
+}
+
+impl VisualCheckpoint {
+    /// Loads a visual policy (a state teacher is refused with what it is).
+    pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
+        let loaded = Loaded::open_kind(
+            path,
+            &[
+                CheckpointKind::DaggerStudent,
+                CheckpointKind::AacActor,
+                CheckpointKind::Drqv2Actor,
+            ],
+            "a visual policy (DAgger student, AAC or DrQ-v2 actor)",
+        )?;
+        let PolicySpec::Visual {
+            pixels,
+            policy,
+            gaussian,
+            state_inputs,
+        } = loaded.sidecar.policy.clone()
+        else {
+            return Err(loaded.corrupt("a visual policy without a visual policy spec".into()));
+        };
+        let cams = if pixels.cameras.is_empty() {
+            1
+        } else {
+            pixels.cameras.len()
+        };
+        let per_frame = 3 * cams + if pixels.depth { cams } else { 0 };
+        let input = (per_frame * pixels.frame_stack, pixels.height, pixels.width);
+        let s = &loaded.sidecar;
+        let net = VisualPolicy::new(
+            &policy,
+            input,
+            state_inputs,
+            &s.action_low,
+            &s.action_high,
+            gaussian,
+            0,
+            device,
+        )
+        .map_err(|e| loaded.corrupt(e.to_string()))?;
+        loaded.copy_into(&net.params)?;
+        Ok(Self {
+            sidecar: loaded.sidecar.clone(),
+            path: loaded.sidecar_path.clone(),
+            policy: net,
+            pixels,
+            device,
+        })
+    }
+
+    /// Refuses a checkpoint made for another task or other dims/bounds.
+    pub fn check_task(&self, spec: &TaskSpec) -> Result<(), CheckpointError> {
+        self.sidecar.check_task(spec, &self.path)
+    }
+
+    pub fn act(&self, batch: &BatchStep) -> Tensor {
+        let x = VisualInput::of_step(
+            batch,
+            self.sidecar.state_dim,
+            self.policy.state_inputs(),
+            self.device,
+        );
+        tch::no_grad(|| self.policy.act(&x))
+    }
+}
+
+/// Whether a checkpoint path holds a visual policy (as opposed to a state teacher).
+pub fn is_visual_checkpoint(path: &Path) -> bool {
+    crate::checkpoint::resolve(path)
+        .and_then(|p| crate::checkpoint::read_sidecar(&p))
+        .is_ok_and(|s| !s.kind.is_state_policy())
 }

@@ -8,8 +8,8 @@
 mod common;
 
 use common::reach_pixels::{factory, random_return, spec};
-use s2v_learn::aac::{train_aac, AacConfig};
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::algos::aac::{train_aac, AacConfig};
+use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::run_loop::RunOptions;
 
 fn config(seed: u64) -> AacConfig {

@@ -1,9 +1,9 @@
 //! Every float of every config is finite and every ranged key in range; errors name the key.
 
-use s2v_learn::aac::AacConfig;
-use s2v_learn::config::SacConfig;
-use s2v_learn::dagger::DaggerConfig;
-use s2v_learn::drqv2::DrqV2Config;
+use s2v_learn::algos::aac::AacConfig;
+use s2v_learn::algos::dagger::DaggerConfig;
+use s2v_learn::algos::drqv2::DrqV2Config;
+use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::toml_config::TomlConfig;
 
 mod common;
@@ -200,7 +200,7 @@ fn every_key_of_every_method_config_has_a_range_and_out_of_range_values_are_refu
 }
 
 /// A PPO config on `task` with every field set (the presets live in s2v-exp).
-fn ppo_config(task: &str) -> s2v_learn::ppo_teacher::PpoConfig {
+fn ppo_config(task: &str) -> s2v_learn::algos::ppo::PpoConfig {
     let mut cfg = common::reach::toy_config(SacConfig::defaults(task).run.total_env_steps);
     cfg.task = task.into();
     cfg

@@ -10,8 +10,8 @@
 mod common;
 
 use common::reach_pixels::{factory, random_return, spec};
-use s2v_learn::drqv2::{train_drqv2, DrqV2Config};
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::algos::drqv2::{train_drqv2, DrqV2Config};
+use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::run_loop::RunOptions;
 
 fn config(seed: u64) -> DrqV2Config {

@@ -1,8 +1,9 @@
 //! The image replay's spare frames (room for the first frame of each episode) are sized from
 //! the episode length in *agent* steps, which the action-repeat wrapper's spec already gives.
 
-use s2v_learn::image_replay::ImageReplayConfig;
-use s2v_learn::visual::{open_image_replay, PixelEnvConfig};
+use s2v_learn::config::PixelEnvConfig;
+use s2v_learn::data::image_replay::ImageReplayConfig;
+use s2v_learn::data::off_policy::open_image_replay;
 
 /// Spare frames of a config, from its public byte count: `required_bytes` is
 /// `frames * frame_bytes + capacity * per_transition`, and a hint of `usize::MAX` leaves

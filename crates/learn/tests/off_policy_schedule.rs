@@ -3,11 +3,11 @@
 //! env steps) crosses several `training_freq` boundaries. AAC used to run one burst per
 //! iteration there, a quarter of its configured updates-to-data ratio in this setting.
 
-use s2v_learn::aac::{train_aac, AacConfig};
-use s2v_learn::config::SacConfig;
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::algos::aac::{train_aac, AacConfig};
+use s2v_learn::algos::sac::train;
+use s2v_learn::algos::sac::SacConfig;
+use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::run_loop::RunOptions;
-use s2v_learn::train::train;
 
 const TASK: &str = "dmc/cartpole-swingup";
 const TOTAL: u64 = 256;

@@ -2,7 +2,7 @@
 //! own: libtorch's random generator is global to the process, so runs compared for equality
 //! must not share it with other tests running at the same time.
 
-use s2v_learn::ppo_teacher::{PpoConfig, PpoTeacher};
+use s2v_learn::algos::ppo::{PpoConfig, PpoTeacher};
 use s2v_learn::run_loop::{self, RunOptions};
 
 mod common;

@@ -7,11 +7,11 @@ use std::collections::HashMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2v_envs::VecEnv;
-use s2v_learn::ppo::{
+use s2v_learn::algos::ppo::PpoConfig;
+use s2v_learn::algos::ppo::{
     clipped_policy_loss, gae, value_loss, BootstrapAtDone, PpoAgent, PpoStats, Rollout,
     RolloutBuilder, RunningMeanStd,
 };
-use s2v_learn::ppo_teacher::PpoConfig;
 use tch::{Device, Kind, Tensor};
 
 mod common;

@@ -2,14 +2,14 @@
 //! (observation/reward normalisers, optimiser and counters restored exactly; CPU, one thread).
 //! Alone in its test binary: libtorch's generator is process-global.
 
-use s2v_learn::ppo::{PpoNetwork, PpoParams};
-use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig, PpoTeacher};
+use s2v_learn::algos::ppo::{PpoConfig, PpoEnvConfig, PpoTeacher};
+use s2v_learn::algos::ppo::{PpoNetwork, PpoParams};
 use s2v_learn::record::{read_metrics, MetricsRow};
 use s2v_learn::run_loop::{self, Interruption, RunOptions};
 
 fn config() -> PpoConfig {
     let task = "dmc/cartpole-balance";
-    let mut run = s2v_learn::config::SacConfig::defaults(task).run;
+    let mut run = s2v_learn::config::RunConfig::defaults();
     run.total_env_steps = 6 * 512;
     run.checkpoint_every = 2 * 512;
     run.log_every = 256;
@@ -48,7 +48,7 @@ fn config() -> PpoConfig {
             norm_obs: true,
             norm_reward: true,
             target_kl: None,
-            bootstrap_at_done: s2v_learn::ppo::BootstrapAtDone::Truncated,
+            bootstrap_at_done: s2v_learn::algos::ppo::BootstrapAtDone::Truncated,
             network: PpoNetwork {
                 actor: mlp.clone(),
                 critic: mlp,

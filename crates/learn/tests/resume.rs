@@ -4,9 +4,9 @@
 mod common;
 
 use common::tiny_config;
+use s2v_learn::algos::sac::train;
 use s2v_learn::record::{read_metrics, MetricsRow};
 use s2v_learn::run_loop::{Interruption, RunOptions};
-use s2v_learn::train::train;
 
 fn strip_timing(mut v: MetricsRow) -> MetricsRow {
     v.wall_s = 0.0;

@@ -6,14 +6,14 @@ mod common;
 use common::{tiny_config, two_state_factory, two_state_spec, Ending};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use s2v_learn::algos::sac::train;
+use s2v_learn::algos::sac::{AgentShape, SacAgent, UpdateStats};
 use s2v_learn::checkpoint::{self, CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar};
+use s2v_learn::data::replay::ReplayBuffer;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig, TwinCritic};
 use s2v_learn::policy::PolicyCheckpoint;
-use s2v_learn::replay::ReplayBuffer;
 use s2v_learn::run_loop::RunOptions;
-use s2v_learn::sac::{AgentShape, SacAgent, UpdateStats};
 use s2v_learn::toml_config::TomlConfig;
-use s2v_learn::train::train;
 use tch::{Device, Kind, Tensor};
 
 fn random_buffer(obs: usize, act: usize, n: usize, seed: u64) -> ReplayBuffer {
@@ -152,7 +152,7 @@ fn targets_move_by_tau() {
     }
 }
 
-fn q_values(run: &std::path::Path, cfg: &s2v_learn::config::SacConfig) -> (f64, f64) {
+fn q_values(run: &std::path::Path, cfg: &s2v_learn::algos::sac::SacConfig) -> (f64, f64) {
     let loaded = Loaded::open(&run.join("checkpoints")).unwrap();
     let mut agent = SacAgent::new(&shape(2, 1), cfg, Device::Cpu);
     agent.load_state(&|n, s| loaded.get(n, s)).unwrap();
@@ -204,7 +204,7 @@ fn truncation_bootstraps_and_termination_does_not() {
     }
 }
 
-fn saved_agent(dir: &std::path::Path, task: &str) -> (SacAgent, s2v_learn::config::SacConfig) {
+fn saved_agent(dir: &std::path::Path, task: &str) -> (SacAgent, s2v_learn::algos::sac::SacConfig) {
     let cfg = tiny_config(task);
     let spec = two_state_spec(task);
     let mut agent = SacAgent::new(&shape(2, 1), &cfg, Device::Cpu);

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use s2v_envs::maniskill::scripted::policy_for;
 use s2v_envs::maniskill::{make_with_options, ControlMode, ManiSkillOptions};
 use s2v_envs::Env;
-use s2v_learn::dagger::Teacher;
+use s2v_learn::algos::dagger::Teacher;
 use tch::{Device, Tensor};
 
 const TASK: &str = "maniskill/pick-cube-v1";

@@ -134,7 +134,7 @@ fn a_training_run_writes_events_tensorboard_reads() {
     cfg.eval.episodes = 1;
     cfg.sac.learning_starts = 100;
     let out = dir.path().join("run");
-    s2v_learn::train::train(s2v_learn::run_loop::RunOptions::new(cfg, &out)).unwrap();
+    s2v_learn::algos::sac::train(s2v_learn::run_loop::RunOptions::new(cfg, &out)).unwrap();
     let events = read_back(&out);
     let eval = &events["eval/return"];
     assert_eq!(

@@ -3,15 +3,17 @@
 use std::path::Path;
 
 use s2v_envs::{Env, TaskSpec, VecEnv};
-use s2v_learn::aac::{train_aac, Aac, AacConfig};
+use s2v_learn::algos::aac::{train_aac, Aac, AacConfig};
+use s2v_learn::algos::dagger::{train_dagger, BufferMode, DaggerConfig};
+use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::checkpoint::{self, CheckpointKind, PolicySpec, Sidecar};
-use s2v_learn::config::{NetworkConfig, SacConfig};
-use s2v_learn::dagger::{train_dagger, BufferMode, DaggerConfig};
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::nets::encoders::EncoderKind;
+use s2v_learn::nets::visual::{observations_to_input, VisualInput};
+use s2v_learn::nets::NetworkConfig;
 use s2v_learn::nets::{init_rng, Activation, GaussianActor, MlpConfig};
 use s2v_learn::policy::PolicyCheckpoint;
+use s2v_learn::policy::VisualCheckpoint;
 use s2v_learn::run_loop::RunOptions;
-use s2v_learn::visual::{observations_to_input, VisualCheckpoint, VisualInput};
 use tch::{Device, Kind, Tensor};
 
 const TASK: &str = "dmc/cartpole-swingup";

@@ -5,12 +5,13 @@
 
 use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{TaskSpec, VecEnv};
-use s2v_learn::aac::{train_aac, AacConfig};
-use s2v_learn::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
-use s2v_learn::encoders::EncoderKind;
+use s2v_learn::algos::aac::{train_aac, AacConfig};
+use s2v_learn::algos::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
+use s2v_learn::nets::encoders::EncoderKind;
+use s2v_learn::nets::visual::{VisualInput, VisualPolicy, VisualPolicyConfig};
 use s2v_learn::nets::{Activation, MlpConfig};
+use s2v_learn::policy::VisualCheckpoint;
 use s2v_learn::run_loop::RunOptions;
-use s2v_learn::visual::{VisualCheckpoint, VisualInput, VisualPolicy, VisualPolicyConfig};
 use tch::{Device, Kind, Tensor};
 
 const TASK: &str = "maniskill/pick-cube-v1";
@@ -104,7 +105,7 @@ fn state_input_is_refused_where_the_visual_mode_gives_no_state() {
     );
 }
 
-fn tiny_pixels(cfg: &mut s2v_learn::visual::VisualEnvConfig) {
+fn tiny_pixels(cfg: &mut s2v_learn::config::VisualEnvConfig) {
     cfg.num_envs = 2;
     cfg.pixels.width = 16;
     cfg.pixels.height = 16;

@@ -11,7 +11,7 @@ use s2v_envs::{
     CameraInfo, Env, EnvError, EnvFactory, ImageSpec, Observation, PhysicsState, Pixels, TaskSpec,
     TimeStep,
 };
-use s2v_learn::config::SacConfig;
+use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::nets::{Activation, MlpConfig};
 
 /// How the two-state MDP ends its episodes.

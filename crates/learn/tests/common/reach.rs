@@ -9,11 +9,11 @@ use s2v_envs::{
     CameraInfo, Env, EnvError, EnvFactory, ImageSpec, Observation, PhysicsState, Pixels, TaskSpec,
     TimeStep,
 };
+use s2v_learn::algos::ppo::{BootstrapAtDone, PpoAgent, PpoNetwork, PpoParams};
+use s2v_learn::algos::ppo::{PpoConfig, PpoEnvConfig, PpoTeacher};
+use s2v_learn::algos::sac::AgentShape;
 use s2v_learn::nets::{Activation, MlpConfig};
-use s2v_learn::ppo::{BootstrapAtDone, PpoAgent, PpoNetwork, PpoParams};
-use s2v_learn::ppo_teacher::{PpoConfig, PpoEnvConfig, PpoTeacher};
 use s2v_learn::run_loop::{self, RunOptions, RunSummary};
-use s2v_learn::sac::AgentShape;
 
 pub const EPISODE: usize = 20;
 
@@ -159,7 +159,7 @@ pub fn shape() -> AgentShape {
 
 /// A PPO teacher config on the toy task, for the shared run loop.
 pub fn toy_config(total_env_steps: u64) -> PpoConfig {
-    let mut run = s2v_learn::config::SacConfig::defaults("test/reach-1d").run;
+    let mut run = s2v_learn::config::RunConfig::defaults();
     run.total_env_steps = total_env_steps;
     run.threads = 1;
     run.env_threads = 1;

@@ -1,9 +1,9 @@
 """`load_policy(run_dir)`: an s2v checkpoint as a `torch.nn.Module`, in plain PyTorch.
 
 Why rebuilt here instead of loaded through libtorch: the `s2v` wheel stays free of libtorch;
-the checkpoint (safetensors + JSON sidecar, crates/learn/src/checkpoint.rs) says everything
-needed to rebuild the nets, which mirror crates/learn/src/nets.rs (MLP, tanh-Gaussian head),
-encoders.rs (the pixel encoders and their input scaling) and visual.rs (encoder + head).
+the checkpoint (safetensors + JSON sidecar, crates/learn/src/core/checkpoint.rs) says everything
+needed to rebuild the nets, which mirror crates/learn/src/nets/mod.rs (MLP, tanh-Gaussian head),
+nets/encoders.rs (the pixel encoders and their input scaling) and nets/visual.rs (encoder + head).
 The module's `forward` is the deterministic action `s2v eval` takes (no gradients), and
 `policy.env_kwargs` are the `s2v.make_vec` keywords of the observations it was trained on:
   state SAC teacher   float32 state [N, D] -> tanh(mean) scaled to the action bounds
@@ -99,7 +99,7 @@ def _make_modules(torch):
     nn = torch.nn
 
     class Mlp(nn.Module):
-        """crates/learn/src/nets.rs `Mlp`: Linear (+ LayerNorm) + activation, last layer plain."""
+        """crates/learn/src/nets/mod.rs `Mlp`: Linear (+ LayerNorm) + activation, last layer plain."""
 
         def __init__(self, input_dim: int, output_dim: int, cfg: dict):
             super().__init__()
@@ -136,7 +136,7 @@ def _make_modules(torch):
                 i += 1
 
     class Encoder(nn.Module):
-        """crates/learn/src/encoders.rs `Encoder`: conv (+ReLU) stages, a linear head, then
+        """crates/learn/src/nets/encoders.rs `Encoder`: conv (+ReLU) stages, a linear head, then
         LayerNorm (dmc84) or ReLU; DrQ-v2's (drqv2) shifts its input to [-0.5, 0.5] and has no
         linear head (its output is the flattened convs)."""
 

@@ -1,7 +1,7 @@
 """`load_runs(dir)`: every run's metrics under a folder as one pandas DataFrame.
 
 Why no path parsing: every metrics.jsonl row names its task, method and seed
-(crates/learn/src/record.rs), so the frame is the rows themselves plus the run's directory.
+(crates/learn/src/core/record.rs), so the frame is the rows themselves plus the run's directory.
 Runs are found as `s2v report` finds them (crates/exp/src/runs.rs): a folder holding both
 meta.json and metrics.jsonl is a run; `checkpoints/` and `report/` folders are not searched.
 """

@@ -1,28 +1,11 @@
-//! Every hyperparameter of a SAC run, as one typed TOML document. Presets per benchmark live
-//! in `s2v-exp`; a file (`--config`) and `--set key=value` overrides are applied on top.
+//! Every hyperparameter of a SAC run (the state teacher; AAC reuses [`SacParams`]), as one
+//! typed TOML document.
 
 use serde::{Deserialize, Serialize};
 
-use crate::nets::{Activation, MlpConfig};
+use crate::config::{ConfigError, EnvConfig, EvalConfig, RunConfig};
+use crate::nets::{Activation, MlpConfig, NetworkConfig};
 use crate::toml_config::TomlConfig;
-
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    #[error("reading config {path}: {source}")]
-    Read {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("config {origin}: {message}")]
-    Parse { origin: String, message: String },
-    #[error("--set {assignment}: {message}")]
-    Override { assignment: String, message: String },
-    #[error("config key {key}: {message}")]
-    Value { key: String, message: String },
-    #[error("invalid config: {0}")]
-    Invalid(String),
-}
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -34,47 +17,6 @@ pub struct SacConfig {
     pub sac: SacParams,
     pub network: NetworkConfig,
     pub eval: EvalConfig,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunConfig {
-    pub seed: u64,
-    /// Environment control steps (agent steps × action repeat) summed over all training
-    /// envs; every schedule (learning starts, bursts, logs, evals) counts these.
-    pub total_env_steps: u64,
-    /// Also stop (with a final evaluation and checkpoint, as at `total_env_steps`) once the
-    /// run's wall-clock reaches this many seconds; 0 = no limit. For budgets set in time
-    /// (a wall-clock-matched comparison, or what a machine allows); a run stopped by it is
-    /// complete but, unlike a step budget, not reproducible in length.
-    #[serde(default)]
-    pub max_wall_s: f64,
-    /// `cpu`, `cuda`, `cuda:N` (an error when CUDA is not usable) or `auto` (CUDA when usable,
-    /// else the CPU, said in the log and `meta.json`).
-    pub device: String,
-    /// libtorch intra-op threads; 0 = all cores.
-    pub threads: usize,
-    /// Threads stepping the training envs; 0 = one per core not used by torch (at least 1).
-    pub env_threads: usize,
-    /// Metrics line every this many env steps (plus one at every evaluation).
-    pub log_every: u64,
-    /// Checkpoint every this many env steps (and at the end); 0 = only at the end.
-    /// Training envs are rebuilt after each checkpoint (see `train`), so a multiple of
-    /// `num_envs * episode_len` cuts no episode short.
-    pub checkpoint_every: u64,
-    /// Save the replay buffer with each checkpoint so `--resume` continues exactly.
-    pub save_buffer: bool,
-    /// Progress bar on the terminal.
-    pub progress: bool,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EnvConfig {
-    /// Parallel training environments.
-    pub num_envs: usize,
-    /// Agent action repeat (1 = the suite's own control step).
-    pub action_repeat: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,58 +48,6 @@ pub struct SacParams {
     pub actor_update_every: u64,
     /// Polyak updates every this many critic updates.
     pub target_update_every: u64,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NetworkConfig {
-    pub actor: MlpConfig,
-    pub critic: MlpConfig,
-    pub log_std_min: f64,
-    pub log_std_max: f64,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EvalConfig {
-    /// Evaluate every this many env steps (and at the end); 0 = only at the end.
-    pub every: u64,
-    pub episodes: usize,
-    /// Eval envs are seeded from `run.seed + seed_offset`, apart from the training envs.
-    pub seed_offset: u64,
-}
-
-impl RunConfig {
-    /// Whether the run has used its budget: all its env steps, or its wall-clock limit.
-    pub fn budget_spent(&self, env_steps: u64, wall_s: f64) -> bool {
-        env_steps >= self.total_env_steps || (self.max_wall_s > 0.0 && wall_s >= self.max_wall_s)
-    }
-
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.total_env_steps == 0 {
-            return Err(ConfigError::Invalid(
-                "run.total_env_steps must be at least 1 (a run of 0 env steps does nothing)".into(),
-            ));
-        }
-        if !self.max_wall_s.is_finite() || self.max_wall_s < 0.0 {
-            return Err(ConfigError::Invalid(
-                "run.max_wall_s must be a non-negative number of seconds (0 = no limit)".into(),
-            ));
-        }
-        crate::runtime::parse_device(&self.device).map_err(ConfigError::Invalid)?;
-        Ok(())
-    }
-}
-
-impl EvalConfig {
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.episodes == 0 {
-            return Err(ConfigError::Invalid(
-                "eval.episodes must be at least 1".into(),
-            ));
-        }
-        Ok(())
-    }
 }
 
 impl SacParams {
@@ -247,18 +137,7 @@ impl SacConfig {
         };
         Self {
             task: task.to_string(),
-            run: RunConfig {
-                seed: 0,
-                total_env_steps: 1_000_000,
-                max_wall_s: 0.0,
-                device: "cpu".into(),
-                threads: 0,
-                env_threads: 0,
-                log_every: 5_000,
-                checkpoint_every: 100_000,
-                save_buffer: true,
-                progress: true,
-            },
+            run: RunConfig::defaults(),
             env: EnvConfig {
                 num_envs: 16,
                 action_repeat: 1,
@@ -287,11 +166,7 @@ impl SacConfig {
                 log_std_min: -5.0,
                 log_std_max: 2.0,
             },
-            eval: EvalConfig {
-                every: 20_000,
-                episodes: 10,
-                seed_offset: 1_000_000,
-            },
+            eval: EvalConfig::defaults(),
         }
     }
 }

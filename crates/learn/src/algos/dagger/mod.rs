@@ -35,11 +35,14 @@ use s2v_envs::maniskill::scripted::{self, ScriptedPolicy};
 use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{BatchStep, TaskSpec};
 
-use crate::adam::Adam;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
-use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::ImageReplay;
+use crate::config::{PixelEnvConfig, VisualEnvConfig};
+use crate::data::image_replay::ImageReplay;
+use crate::data::off_policy::open_image_replay;
+use crate::nets::adam::Adam;
+use crate::nets::encoders::{pixels_to_input, EncoderKind};
+use crate::nets::visual::{VisualInput, VisualPolicy, VisualPolicyConfig};
 use crate::nets::{Activation, MlpConfig};
 use crate::policy::StatePolicy;
 use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
@@ -47,10 +50,6 @@ use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::toml_config::TomlConfig;
-use crate::visual::{
-    open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
-    VisualPolicyConfig,
-};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -98,7 +97,7 @@ pub struct DaggerConfig {
 impl DaggerConfig {
     /// Generic defaults (the paper's Adroit column); presets in `s2v-exp` refine them.
     pub fn defaults(spec: &TaskSpec) -> Self {
-        let mut run = crate::config::SacConfig::defaults(&spec.id).run;
+        let mut run = RunConfig::defaults();
         run.total_env_steps = 1_000_000;
         run.save_buffer = false;
         Self {

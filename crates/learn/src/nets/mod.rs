@@ -8,10 +8,24 @@
 //! gives the same network on every machine and device. tch's own defaults differ and are not
 //! used.
 
+pub mod adam;
+pub mod encoders;
+pub mod visual;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, Tensor};
+
+/// The state actor and critic MLPs of a SAC agent, and the actor's log-std bounds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    pub actor: MlpConfig,
+    pub critic: MlpConfig,
+    pub log_std_min: f64,
+    pub log_std_max: f64,
+}
 
 /// An ordered list of named parameters; the names are the checkpoint's tensor names.
 #[derive(Default)]

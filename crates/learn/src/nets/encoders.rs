@@ -22,7 +22,7 @@
 //! * `drqv2`: DrQ-v2's encoder (facebookresearch/drqv2 `Encoder`): the input shifted to
 //!   [-0.5, 0.5], conv32 stride 2, three conv32 stride 1, no padding, flattened — **no linear
 //!   layer**: its output (32·35·35 at 84x84, 32·17·17 at 48x48) feeds the actor's and the
-//!   critics' own trunks ([`crate::visual::VisualPolicyConfig::trunk`]). Any size ≥ 15x15.
+//!   critics' own trunks ([`crate::nets::visual::VisualPolicyConfig::trunk`]). Any size ≥ 15x15.
 //!
 //! Parameters are initialised like the MLPs in [`crate::nets`]: U(±1/√fan_in), PyTorch's
 //! `nn.Conv2d`/`nn.Linear` default.

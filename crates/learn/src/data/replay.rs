@@ -67,7 +67,7 @@ impl ReplayBuffer {
             capacity,
             obs_dim,
             action_dim,
-            crate::image_replay::available_memory_bytes(),
+            crate::data::image_replay::available_memory_bytes(),
         )
     }
 

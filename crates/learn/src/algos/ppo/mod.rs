@@ -33,11 +33,13 @@ mod agent;
 mod maths;
 mod normalize;
 mod rollout;
+mod teacher;
 
 pub use agent::*;
 pub use maths::*;
 pub use normalize::*;
 pub use rollout::*;
+pub use teacher::*;
 
 /// Normalised observations (and scaled rewards) are clipped to ±this, as SB3's
 /// `VecNormalize` and gymnasium's normalisation wrappers in CleanRL.

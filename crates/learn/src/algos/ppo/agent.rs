@@ -9,9 +9,9 @@ use super::{
     clip_grad_norm, clipped_policy_loss, explained_variance, value_loss, BootstrapAtDone, PpoAct,
     PpoParams, RewardScaler, Rollout, RolloutBuilder, RunningMeanStd, ADAM_EPS, NORM_CLIP,
 };
-use crate::adam::{Adam, TensorLookup};
+use crate::algos::sac::AgentShape;
+use crate::nets::adam::{Adam, TensorLookup};
 use crate::nets::{gaussian_log_prob, init_rng, Mlp, Params};
-use crate::sac::AgentShape;
 
 /// Means over the minibatches of one update (the KL entries are of the last minibatch, as
 /// CleanRL logs them).

@@ -16,10 +16,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::config::NetworkConfig;
+use crate::config::PixelEnvConfig;
 use crate::fsutil::atomic_write_with;
+use crate::nets::visual::VisualPolicyConfig;
+use crate::nets::NetworkConfig;
 use crate::record::{Method, MethodInfo, METHODS};
-use crate::visual::{PixelEnvConfig, VisualPolicyConfig};
 use s2v_envs::TaskSpec;
 
 pub const FORMAT: &str = "s2v-checkpoint";

@@ -6,13 +6,13 @@
 //!   policy smoothing with the same σ, its noise clipped to ±`std_clip`;
 //! - **twin critics** with a clipped double-Q target over **n-step returns**
 //!   ([`ImageReplay::sample_n_step`]), target critics by Polyak averaging (`tau`);
-//! - **random-shift augmentation** ([`crate::augment::random_shift`]) of every replayed
+//! - **random-shift augmentation** ([`crate::data::augment::random_shift`]) of every replayed
 //!   observation and next observation;
 //! - a conv **encoder trained by the critic loss only**: the actor reads detached features.
 //!   Actor and critics each have their own trunk (linear → LayerNorm → tanh).
 //!
 //! The critics see only pixels (no state): DrQ-v2 is the symmetric visual-RL baseline, where
-//! AAC ([`crate::aac`]) gives its critics the privileged state.
+//! AAC ([`crate::algos::aac`]) gives its critics the privileged state.
 //!
 //! Where s2v differs from the official code, on purpose: weights start from PyTorch's default
 //! uniform init (as every s2v network), not orthogonal init; the actor and the critic's
@@ -30,22 +30,21 @@ use tch::{Device, Kind, Reduction, Tensor};
 
 use s2v_envs::{BatchStep, TaskSpec};
 
-use crate::adam::{Adam, TensorLookup};
-use crate::augment::random_shift;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
-use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::ImageBatch;
+use crate::config::{PixelEnvConfig, VisualEnvConfig};
+use crate::data::augment::random_shift;
+use crate::data::image_replay::ImageBatch;
+use crate::data::off_policy::OffPolicyImages;
+use crate::nets::adam::{Adam, TensorLookup};
+use crate::nets::encoders::{pixels_to_input, EncoderKind};
+use crate::nets::visual::{Trunk, VisualInput, VisualPolicy, VisualPolicyConfig};
 use crate::nets::{copy_params, init_rng, polyak, Activation, Mlp, MlpConfig, Params};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::toml_config::TomlConfig;
-use crate::visual::{
-    OffPolicyImages, PixelEnvConfig, Trunk, VisualEnvConfig, VisualInput, VisualPolicy,
-    VisualPolicyConfig,
-};
 
 /// DrQ-v2's learning hyperparameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -144,8 +143,7 @@ impl DrqV2Config {
     /// `cfgs/task/medium.yaml`; the paper's Table 1), at the task's own frame settings.
     /// Presets in `s2v-exp` refine them per benchmark and for the CPU.
     pub fn defaults(spec: &TaskSpec) -> Self {
-        let base = crate::config::SacConfig::defaults(&spec.id);
-        let mut run = base.run;
+        let mut run = RunConfig::defaults();
         run.save_buffer = false;
         let mut pixels = PixelEnvConfig::for_task(spec);
         pixels.frame_stack = 3;

@@ -1,5 +1,5 @@
 //! Stage 1: the state SAC teacher, as an [`Algorithm`] of the shared run loop — its collection
-//! rule and its update schedule; the maths is [`crate::sac`].
+//! rule and its update schedule; the maths is [`crate::algos::sac`].
 //!
 //! Collection and update schedule: the shared off-policy one ([`crate::schedule`]): uniform
 //! random actions for the first `sac.learning_starts` env steps, then the stochastic policy;
@@ -17,14 +17,14 @@ use tch::Tensor;
 
 use s2v_envs::{BatchStep, EnvFactory, EnvOptions};
 
+use super::config::SacConfig;
+use crate::algos::sac::{AgentShape, SacAgent, UpdateStats};
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
-use crate::config::SacConfig;
+use crate::data::replay::ReplayBuffer;
 use crate::record::{Method, MetricsRow, RunMeta};
-use crate::replay::ReplayBuffer;
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
-use crate::sac::{AgentShape, SacAgent, UpdateStats};
 use crate::schedule::{warmup_actions, OffPolicySchedule};
 
 /// The registry's task with the configured action repeat, state only.

@@ -1,5 +1,5 @@
 //! Stage 1 by PPO: the state teacher over many parallel envs, as an [`Algorithm`] of the shared
-//! run loop. The maths is [`crate::ppo`]; this file is the collection rule: act on every env,
+//! run loop. The maths is [`crate::algos::ppo`]; this file is the collection rule: act on every env,
 //! record the transitions into a rollout, and after `ppo.rollout_steps` vectorised steps run
 //! the minibatch epochs on it (learning rate annealed over the run's env-step budget when
 //! `ppo.anneal_lr`).
@@ -18,14 +18,14 @@ use std::sync::Arc;
 use s2v_envs::maniskill::{ControlMode, ManiSkillOptions, RewardMode};
 use s2v_envs::{ActionRepeat, BatchStep, Env, EnvError, EnvFactory, TimeLimit};
 
+use crate::algos::ppo::{PpoAct, PpoAgent, PpoParams, RolloutBuilder};
+use crate::algos::sac::AgentShape;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
-use crate::ppo::{PpoAct, PpoAgent, PpoParams, RolloutBuilder};
 use crate::record::{Method, MetricsRow};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
-use crate::sac::AgentShape;
 use crate::toml_config::TomlConfig;
 
 /// The state envs PPO trains and evaluates on. The three options beyond action repeat change

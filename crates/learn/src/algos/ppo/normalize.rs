@@ -4,7 +4,7 @@
 use tch::{Device, Kind, Tensor};
 
 use super::{NORM_CLIP, NORM_EPS};
-use crate::adam::TensorLookup;
+use crate::nets::adam::TensorLookup;
 
 /// Running mean and (population) variance per dimension, merged batch by batch with the
 /// parallel form of Welford's update (Chan et al.), in f64. Starts as SB3's `RunningMeanStd`:

@@ -5,10 +5,10 @@
 
 use tch::{Device, Kind, Reduction, Tensor};
 
-use crate::adam::{Adam, TensorLookup};
-use crate::config::{SacConfig, SacParams};
+use super::config::{SacConfig, SacParams};
+use crate::data::replay::Batch;
+use crate::nets::adam::{Adam, TensorLookup};
 use crate::nets::{init_rng, ActionSample, GaussianActor, Params, TwinCritic};
-use crate::replay::Batch;
 
 /// A policy SAC can train: reparameterised samples with their log-density.
 pub trait SacActor {
@@ -31,9 +31,9 @@ impl ActorObs for Tensor {
     }
 }
 
-impl ActorObs for crate::visual::VisualInput {
+impl ActorObs for crate::nets::visual::VisualInput {
     fn to_device(&self, device: Device) -> Self {
-        crate::visual::VisualInput::to_device(self, device)
+        crate::nets::visual::VisualInput::to_device(self, device)
     }
 }
 

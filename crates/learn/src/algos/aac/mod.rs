@@ -1,5 +1,5 @@
 //! The visual-RL baseline: Asymmetric Actor-Critic on SAC, as an [`Algorithm`] of the shared
-//! run loop. It is the same SAC as the teacher's ([`crate::sac::SacAgent`]) with a pixel actor
+//! run loop. It is the same SAC as the teacher's ([`crate::algos::sac::SacAgent`]) with a pixel actor
 //! ([`PixelActor`]: encoder + tanh-Gaussian head) and twin critics on the low-dimensional state:
 //! the critics' inputs are built from the batch's `states`, the actor's from its pixels, and
 //! neither network is ever handed the other's tensors. Entropy is autotuned toward −|A|.
@@ -17,20 +17,21 @@ use tch::{Device, Kind, Tensor};
 
 use s2v_envs::{BatchStep, TaskSpec};
 
+use crate::algos::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
+use crate::algos::sac::{SacConfig, SacParams};
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
-use crate::config::{ConfigError, EvalConfig, RunConfig, SacParams};
-use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::ImageBatch;
+use crate::config::{ConfigError, EvalConfig, RunConfig};
+use crate::config::{PixelEnvConfig, VisualEnvConfig};
+use crate::data::image_replay::ImageBatch;
+use crate::data::off_policy::OffPolicyImages;
+use crate::nets::encoders::{pixels_to_input, EncoderKind};
+use crate::nets::visual::{VisualInput, VisualPolicy, VisualPolicyConfig};
 use crate::nets::{ActionSample, Activation, MlpConfig, Params, SquashedGaussian, TwinCritic};
 use crate::record::{Method, MetricsRow, RunMeta};
 use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
-use crate::sac::{SacActor, SacAgent, SacBatch, UpdateStats};
 use crate::toml_config::TomlConfig;
-use crate::visual::{
-    OffPolicyImages, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy, VisualPolicyConfig,
-};
 
 /// Every hyperparameter of an AAC run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,7 +51,7 @@ pub struct AacConfig {
 impl AacConfig {
     /// Generic defaults (the paper's Adroit AAC column); presets in `s2v-exp` refine them.
     pub fn defaults(spec: &TaskSpec) -> Self {
-        let base = crate::config::SacConfig::defaults(&spec.id);
+        let base = SacConfig::defaults(&spec.id);
         let mut run = base.run;
         run.save_buffer = false;
         let mut sac = base.sac;
