@@ -13,11 +13,7 @@ use s2v_exp::compare::{
 };
 use s2v_exp::report::{write_report, ReportOptions};
 use s2v_exp::runs::Method;
-use s2v_learn::algos::aac::AacConfig;
-use s2v_learn::algos::dagger::DaggerConfig;
-use s2v_learn::algos::drqv2::DrqV2Config;
-use s2v_learn::algos::ppo::PpoConfig;
-use s2v_learn::algos::sac::SacConfig;
+use s2v_learn::record::Role;
 use s2v_learn::run_dir::DirLock;
 use s2v_learn::toml_config::TomlConfig;
 
@@ -114,6 +110,19 @@ fn parse_visual_method(name: &str) -> Result<Method, String> {
         })
 }
 
+/// Each method's `--set-<method>` overrides and `--budget-<method>` env steps. clap needs
+/// every flag as its own field, so this list is the one place the CLI pairs a method with
+/// its flags; everything else reads it (and the method table for what each method is).
+fn method_flags(args: &Args) -> [(Method, &[String], Option<u64>); 5] {
+    [
+        (Method::Sac, &args.set_sac, args.budget_sac),
+        (Method::Ppo, &args.set_ppo, args.budget_ppo),
+        (Method::Dagger, &args.set_dagger, args.budget_dagger),
+        (Method::Aac, &args.set_aac, args.budget_aac),
+        (Method::Drqv2, &args.set_drqv2, args.budget_drqv2),
+    ]
+}
+
 /// A compare option that applies to one kind of stage-1 teacher only.
 fn teacher_options(args: &Args) -> [(&'static str, bool, TeacherChoice); 4] {
     [
@@ -139,12 +148,16 @@ fn teacher_options(args: &Args) -> [(&'static str, bool, TeacherChoice); 4] {
 /// `--budget-*`, the threads given by `--threads`, and a matched AAC run's wall-clock.
 /// `--set-sac run.seed=5` used to train seed 5 as "seed 0", and a rerun took it as finished.
 fn check_options(args: &Args) -> Result<()> {
-    for (option, given, method) in [
-        ("--budget-aac", args.budget_aac.is_some(), Method::Aac),
-        ("--set-aac", !args.set_aac.is_empty(), Method::Aac),
-        ("--budget-drqv2", args.budget_drqv2.is_some(), Method::Drqv2),
-        ("--set-drqv2", !args.set_drqv2.is_empty(), Method::Drqv2),
-    ] {
+    let visual_flags = method_flags(args)
+        .into_iter()
+        .filter(|(m, _, _)| m.is_visual_rl())
+        .flat_map(|(m, sets, budget)| {
+            [
+                (format!("--budget-{m}"), budget.is_some(), m),
+                (format!("--set-{m}"), !sets.is_empty(), m),
+            ]
+        });
+    for (option, given, method) in visual_flags {
         if given && !args.methods.contains(&method) {
             bail!(
                 "{option} applies to {method} runs, but --methods does not include {method}:                  add it to --methods or drop {option} (nothing was started)"
@@ -174,32 +187,16 @@ fn check_options(args: &Args) -> Result<()> {
     if args.threads.is_some() {
         common.push(("run.threads", "from --threads".into()));
     }
-    let lists: [(&str, &[String], Option<u64>, &str); 5] = [
-        ("--set-sac", &args.set_sac, args.budget_sac, "--budget-sac"),
-        ("--set-ppo", &args.set_ppo, args.budget_ppo, "--budget-ppo"),
-        (
-            "--set-dagger",
-            &args.set_dagger,
-            args.budget_dagger,
-            "--budget-dagger",
-        ),
-        ("--set-aac", &args.set_aac, args.budget_aac, "--budget-aac"),
-        (
-            "--set-drqv2",
-            &args.set_drqv2,
-            args.budget_drqv2,
-            "--budget-drqv2",
-        ),
-    ];
-    for (option, sets, budget, budget_flag) in lists {
+    for (method, sets, budget) in method_flags(args) {
+        let option = format!("--set-{method}");
         let mut pinned = common.clone();
         if budget.is_some() {
-            pinned.push(("run.total_env_steps", format!("from {budget_flag}")));
+            pinned.push(("run.total_env_steps", format!("from --budget-{method}")));
         }
-        if option == "--set-dagger" {
+        if method.role() == Role::Student {
             pinned.push(("teacher", "its own seed's teacher run".into()));
         }
-        if matches!(option, "--set-aac" | "--set-drqv2") && args.aac_budget == AacBudget::Matched {
+        if method.is_visual_rl() && args.aac_budget == AacBudget::Matched {
             pinned.push((
                 "run.max_wall_s",
                 "from its S2V seed's measured wall-clock (--aac-budget matched; \
@@ -262,14 +259,20 @@ fn tree<C: TomlConfig>(c: &C) -> toml::Value {
 /// What each method's runs of one task will be: the configs every job resolves to, built
 /// here, before anything starts, with the same code `s2v train` uses; so a bad `--set-*` key
 /// or value of any method stops the whole compare before its first run.
-struct Requested {
-    sac: SacConfig,
-    /// With `--teacher ppo`.
-    ppo: Option<PpoConfig>,
-    dagger: DaggerConfig,
-    aac: AacConfig,
-    /// With `--methods` naming drqv2.
-    drqv2: Option<DrqV2Config>,
+/// Each method's resolved config as a TOML tree (PPO with `--teacher ppo`, a visual-RL method
+/// other than AAC when `--methods` names it).
+struct Requested(std::collections::BTreeMap<Method, toml::Value>);
+
+impl Requested {
+    fn tree(&self, m: Method) -> &toml::Value {
+        self.0
+            .get(&m)
+            .unwrap_or_else(|| panic!("planned without resolving {m}"))
+    }
+    /// A `run.*` value of a method's config.
+    fn run_value(&self, m: Method, key: &str) -> Option<&toml::Value> {
+        self.0.get(&m)?.get("run")?.get(key)
+    }
 }
 
 fn requested(
@@ -279,24 +282,26 @@ fn requested(
     visual: &[Method],
 ) -> Result<Requested> {
     let ctx = |m: &str| format!("compare: the {m} settings for {task}");
-    let sac = crate::cmd_train::resolve_config(task, None, None, &sets.sac)
+    let sac = crate::cmd_train::resolve_config(task, None, None, sets.of(Method::Sac))
         .with_context(|| ctx("stage-1 (--set-sac, --budget-sac)"))?;
     let ppo = match teacher {
         TeacherChoice::Ppo => {
             let preset = s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg)?;
             Some(
-                crate::cmd_train::layer(preset, task, None, None, &sets.ppo, |c, s| c.run.seed = s)
-                    .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
+                crate::cmd_train::layer(preset, task, None, None, sets.of(Method::Ppo), |c, s| {
+                    c.run.seed = s
+                })
+                .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
             )
         }
         _ => None,
     };
     let spec = s2v_envs::make(task)?.spec().clone();
     let mut dagger = s2v_exp::presets::dagger_preset(&spec).map_err(anyhow::Error::msg)?;
-    // As `s2v train dagger` does: the student repeats actions as long as its teacher; a
-    // scripted teacher acts at the env's own step, in the scripts' control mode.
-    dagger.env.pixels.action_repeat = match (&ppo, teacher) {
-        (Some(p), _) => p.env.action_repeat,
+    // As `s2v train dagger` does (DaggerConfig::follow_teacher): the student's control
+    // interval is its teacher's; a scripted teacher acts at the env's own step.
+    let teacher_repeat = match (&ppo, teacher) {
+        (Some(p), _) => Some(p.env.action_repeat),
         (None, TeacherChoice::Scripted) => {
             if !s2v_learn::algos::dagger::state_function_tasks().contains(&task) {
                 bail!(
@@ -304,45 +309,50 @@ fn requested(
                     s2v_learn::algos::dagger::state_function_tasks().join(", ")
                 );
             }
-            dagger.env.pixels.control_mode = Some(s2v_envs::maniskill::ControlMode::PdEeDeltaPose);
-            1
+            None
         }
-        (None, _) => sac.env.action_repeat,
+        (None, _) => Some(sac.env.action_repeat),
     };
-    let dagger = crate::cmd_train::layer(dagger, task, None, None, &sets.dagger, |c, s| {
+    dagger.follow_teacher(teacher_repeat);
+    let dagger =
+        crate::cmd_train::layer(dagger, task, None, None, sets.of(Method::Dagger), |c, s| {
+            c.run.seed = s
+        })
+        .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
+    let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
+    let aac = crate::cmd_train::layer(aac, task, None, None, sets.of(Method::Aac), |c, s| {
         c.run.seed = s
     })
-    .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
-    let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
-    let aac = crate::cmd_train::layer(aac, task, None, None, &sets.aac, |c, s| c.run.seed = s)
-        .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
+    .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
     let drqv2 = if visual.contains(&Method::Drqv2) {
         let preset = s2v_exp::presets::drqv2_preset(&spec).map_err(anyhow::Error::msg)?;
         Some(
-            crate::cmd_train::layer(preset, task, None, None, &sets.drqv2, |c, s| c.run.seed = s)
-                .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
+            crate::cmd_train::layer(preset, task, None, None, sets.of(Method::Drqv2), |c, s| {
+                c.run.seed = s
+            })
+            .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
         )
     } else {
         None
     };
-    Ok(Requested {
-        sac,
-        ppo,
-        dagger,
-        aac,
-        drqv2,
-    })
+    let mut trees = std::collections::BTreeMap::new();
+    trees.insert(Method::Sac, tree(&sac));
+    if let Some(p) = &ppo {
+        trees.insert(Method::Ppo, tree(p));
+    }
+    trees.insert(Method::Dagger, tree(&dagger));
+    trees.insert(Method::Aac, tree(&aac));
+    if let Some(d) = &drqv2 {
+        trees.insert(Method::Drqv2, tree(d));
+    }
+    Ok(Requested(trees))
 }
 
 /// The device a job's method runs on, as resolved for its task.
 fn device(r: &Requested, m: Method) -> &str {
-    match m {
-        Method::Sac => &r.sac.run.device,
-        Method::Ppo => r.ppo.as_ref().map_or(&r.sac.run.device, |p| &p.run.device),
-        Method::Dagger => &r.dagger.run.device,
-        Method::Aac => &r.aac.run.device,
-        Method::Drqv2 => r.drqv2.as_ref().map_or("cpu", |d| &d.run.device),
-    }
+    r.run_value(m, "device")
+        .and_then(toml::Value::as_str)
+        .unwrap_or("cpu")
 }
 
 fn job_index(jobs: &[Job], job: &Job) -> usize {
@@ -516,28 +526,14 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         bail!("{}; nothing was started", why.join("; "));
     }
     let tasks: Vec<String> = known.into_iter().filter_map(Result::ok).collect();
-    let mut sets = MethodSets {
-        sac: args.set_sac.clone(),
-        dagger: args.set_dagger.clone(),
-        aac: args.set_aac.clone(),
-        ppo: args.set_ppo.clone(),
-        drqv2: args.set_drqv2.clone(),
-    };
-    budget(&mut sets.sac, args.budget_sac);
-    budget(&mut sets.dagger, args.budget_dagger);
-    budget(&mut sets.aac, args.budget_aac);
-    budget(&mut sets.ppo, args.budget_ppo);
-    budget(&mut sets.drqv2, args.budget_drqv2);
-    for list in [
-        &mut sets.sac,
-        &mut sets.dagger,
-        &mut sets.aac,
-        &mut sets.ppo,
-        &mut sets.drqv2,
-    ] {
+    let mut sets = MethodSets::default();
+    for (method, given, steps) in method_flags(args) {
+        let mut list = given.to_vec();
+        budget(&mut list, steps);
         for (k, s) in thread_sets(args.jobs, args.threads).into_iter().enumerate() {
             list.insert(k, s);
         }
+        sets = sets.with(method, list);
     }
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
@@ -551,9 +547,13 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
     // (compare::Matched).
     let mut own_steps = compare::VisualBudgets::new();
     for (t, r) in &asked {
-        own_steps.insert((Method::Aac, t.clone()), r.aac.run.total_env_steps);
-        if let Some(d) = &r.drqv2 {
-            own_steps.insert((Method::Drqv2, t.clone()), d.run.total_env_steps);
+        for m in Method::visual_rl() {
+            if let Some(steps) = r
+                .run_value(m, "total_env_steps")
+                .and_then(|v| v.as_integer())
+            {
+                own_steps.insert((m, t.clone()), steps as u64);
+            }
         }
     }
     let matched = (args.aac_budget == AacBudget::Matched).then_some(&own_steps);
@@ -587,13 +587,7 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         .iter()
         .filter_map(|j| {
             let r = &asked[&j.task];
-            let mut t = match j.method {
-                Method::Sac => tree(&r.sac),
-                Method::Ppo => tree(r.ppo.as_ref().expect("planned with --teacher ppo")),
-                Method::Dagger => tree(&r.dagger),
-                Method::Aac => tree(&r.aac),
-                Method::Drqv2 => tree(r.drqv2.as_ref().expect("planned with --methods drqv2")),
-            };
+            let mut t = r.tree(j.method).clone();
             if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
                 run.insert("seed".into(), toml::Value::Integer(j.seed as i64));
                 if let Some(m) = &j.matched {

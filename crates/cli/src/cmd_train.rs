@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use s2v_envs::maniskill::ControlMode;
 use s2v_learn::algos::aac::train_aac;
 use s2v_learn::algos::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};
 use s2v_learn::algos::drqv2::train_drqv2;
@@ -487,20 +486,8 @@ fn dagger(a: DaggerArgs) -> Result<()> {
             let teacher = teacher_sidecar(a.teacher.as_deref().expect("clap requires --teacher"))?;
             let mut preset =
                 s2v_exp::presets::dagger_preset(&task_spec(task)?).map_err(anyhow::Error::msg)?;
-            if teacher == Path::new(SCRIPTED_TEACHER) {
-                // The scripts act in pd_ee_delta_pose at the env's own control step.
-                if s2v_envs::maniskill::lookup(task).is_ok() {
-                    preset.env.pixels.control_mode = Some(ControlMode::PdEeDeltaPose);
-                }
-                preset.env.pixels.action_repeat = 1;
-            } else {
-                // The student repeats each action as long as the teacher did, so that every
-                // label is the teacher's action for exactly that control interval; `--set`
-                // still wins.
-                preset.env.pixels.action_repeat =
-                    s2v_learn::checkpoint::read_sidecar(&teacher)?.action_repeat;
-            }
-            preset.teacher = teacher.display().to_string();
+            // The student's control interval follows its teacher's; `--set` still wins.
+            preset.set_teacher(&teacher)?;
             Ok(preset)
         },
         |cfg| check_teacher(&a, cfg),

@@ -9,7 +9,7 @@
 //! without a checkpoint is moved aside to `<dir>.interrupted-<n>` (nothing is deleted) and
 //! started again. DAgger waits for its seed's SAC run.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
@@ -55,27 +55,23 @@ pub fn suite(name: &str) -> Result<Vec<String>> {
     })
 }
 
-/// Per-method extra `--set` overrides (budgets, threads, sizes).
+/// Per-method extra `--set` overrides (budgets, threads, sizes), by method; a method without
+/// an entry gets none.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct MethodSets {
-    pub sac: Vec<String>,
-    pub dagger: Vec<String>,
-    pub aac: Vec<String>,
-    #[serde(default)]
-    pub ppo: Vec<String>,
-    #[serde(default)]
-    pub drqv2: Vec<String>,
-}
+#[serde(transparent)]
+pub struct MethodSets(pub BTreeMap<Method, Vec<String>>);
 
 impl MethodSets {
-    fn of(&self, m: Method) -> &[String] {
-        match m {
-            Method::Sac => &self.sac,
-            Method::Ppo => &self.ppo,
-            Method::Dagger => &self.dagger,
-            Method::Aac => &self.aac,
-            Method::Drqv2 => &self.drqv2,
-        }
+    /// `sets` for `m` (any earlier ones replaced).
+    pub fn with(mut self, m: Method, sets: Vec<String>) -> Self {
+        self.0.insert(m, sets);
+        self
+    }
+    pub fn of(&self, m: Method) -> &[String] {
+        self.0.get(&m).map_or(&[], Vec::as_slice)
+    }
+    pub fn of_mut(&mut self, m: Method) -> &mut Vec<String> {
+        self.0.entry(m).or_default()
     }
 }
 
@@ -656,10 +652,7 @@ mod tests {
             tmp.path(),
             &["dmc/cartpole-swingup".into()],
             &[3],
-            &MethodSets {
-                dagger: vec!["run.threads=1".into()],
-                ..Default::default()
-            },
+            &MethodSets::default().with(Method::Dagger, vec!["run.threads=1".into()]),
         );
         let dagger = &jobs[1];
         assert!(dagger
@@ -776,10 +769,7 @@ mod tests {
         ]
         .into_iter()
         .collect();
-        let sets = MethodSets {
-            drqv2: vec!["drq.n_step=1".into()],
-            ..Default::default()
-        };
+        let sets = MethodSets::default().with(Method::Drqv2, vec!["drq.n_step=1".into()]);
         let jobs = plan_with_teacher(
             tmp.path(),
             std::slice::from_ref(&task),

@@ -141,6 +141,37 @@ impl DaggerConfig {
     pub fn max_updates_per_round(&self) -> u64 {
         ((self.dagger.n_collect as f64 * self.dagger.utd).round() as u64).max(1)
     }
+
+    /// The one rule for the student's control interval (used by `s2v train dagger` and
+    /// `s2v compare`, before their `--set`s, which still win): with a teacher acting at
+    /// `Some(action_repeat)`, the student repeats each action as long, so that every label is
+    /// the teacher's action for exactly that control interval; with a scripted teacher
+    /// (`None`), it acts at the env's own control step, in the scripts' control mode
+    /// (`pd_ee_delta_pose` on ManiSkill).
+    pub fn follow_teacher(&mut self, teacher_action_repeat: Option<usize>) {
+        match teacher_action_repeat {
+            Some(repeat) => self.env.pixels.action_repeat = repeat,
+            None => {
+                if s2v_envs::maniskill::lookup(&self.task).is_ok() {
+                    self.env.pixels.control_mode = Some(ControlMode::PdEeDeltaPose);
+                }
+                self.env.pixels.action_repeat = 1;
+            }
+        }
+    }
+
+    /// Sets `teacher` (a checkpoint sidecar, or [`SCRIPTED_TEACHER`]) and the student's
+    /// control interval from it ([`Self::follow_teacher`]: the sidecar's action repeat).
+    pub fn set_teacher(&mut self, teacher: &Path) -> Result<(), crate::CheckpointError> {
+        let repeat = if teacher == Path::new(SCRIPTED_TEACHER) {
+            None
+        } else {
+            Some(crate::checkpoint::read_sidecar(teacher)?.action_repeat)
+        };
+        self.follow_teacher(repeat);
+        self.teacher = teacher.display().to_string();
+        Ok(())
+    }
 }
 
 impl TomlConfig for DaggerConfig {
