@@ -22,12 +22,16 @@ mod wrappers;
 
 pub use env::{validate_action, Env};
 pub use error::EnvError;
+pub use maniskill::scripted::{policy_for as scripted_policy, ScriptedPolicy};
+pub use maniskill::{real_asset_dirs, ControlMode, RewardMode};
 pub use obs::{Observation, PhysicsState, Pixels, TimeStep};
 pub use pixels::{render_seconds_on_this_thread, PixelRenderer};
 pub use registry::{
-    canonical_id, lookup, make, make_with, registry, wrap, Constructor, EnvOptions, TaskEntry,
+    canonical_id, check_task_option, lookup, make, make_with, make_with_task_options, registry,
+    suite_label, suite_of, takes_task_options, wrap, Constructor, EnvOptions, OptionsConstructor,
+    TaskEntry, TaskOptions,
 };
 pub use rng::{episode_seed, TaskRng};
-pub use spec::{CameraInfo, ImageSpec, PixelConfig, TaskSpec};
+pub use spec::{CameraInfo, ImageSpec, PixelConfig, Suite, TaskSpec};
 pub use vec_env::{BatchStep, EnvFactory, EpisodeStats, VecEnv};
 pub use wrappers::{ActionRepeat, FrameStack, TimeLimit};

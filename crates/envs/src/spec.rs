@@ -22,6 +22,34 @@ pub struct ImageSpec {
     pub action_repeat: usize,
 }
 
+/// A benchmark suite: where a task comes from, and whose defaults its presets follow.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Suite {
+    Dmc,
+    Adroit,
+    ManiSkill,
+}
+
+impl Suite {
+    /// The id prefix (`dmc`, `adroit`, `maniskill`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Suite::Dmc => "dmc",
+            Suite::Adroit => "adroit",
+            Suite::ManiSkill => "maniskill",
+        }
+    }
+    /// The name reports show (`DMControl`, `Adroit`, `ManiSkill`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Suite::Dmc => "DMControl",
+            Suite::Adroit => "Adroit",
+            Suite::ManiSkill => "ManiSkill",
+        }
+    }
+}
+
 /// What an environment promises: everything a learner needs to size its networks and buffers.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TaskSpec {

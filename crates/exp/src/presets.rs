@@ -1,10 +1,9 @@
 //! Per-benchmark presets of every method (SAC and PPO teachers, DAgger students, AAC, DrQ-v2), chosen
-//! from the task id's suite prefix. Values come from the paper's tables and the released code
+//! by the task's suite and facts as its registry entry declares them ([`s2v_envs::TaskEntry`]). Values come from the paper's tables and the released code
 //! (see each function); anything a preset does not set keeps the method's `defaults` (the
 //! released Adroit code's).
 
-use s2v_envs::maniskill::RewardMode;
-use s2v_envs::TaskSpec;
+use s2v_envs::{RewardMode, Suite as Benchmark, TaskEntry, TaskSpec};
 use s2v_learn::algos::aac::AacConfig;
 use s2v_learn::algos::dagger::DaggerConfig;
 use s2v_learn::algos::drqv2::DrqV2Config;
@@ -14,32 +13,21 @@ use s2v_learn::algos::sac::SacConfig;
 use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
 
-/// The benchmark a task belongs to, from its id prefix.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Benchmark {
-    Dmc,
-    Adroit,
-    ManiSkill,
+/// The registry entry of a task (its suite, name within it, mobile base).
+fn entry(task: &str) -> Result<&'static TaskEntry, String> {
+    s2v_envs::lookup(task).map_err(|e| e.to_string())
 }
 
-impl Benchmark {
-    pub fn of(task: &str) -> Result<Self, String> {
-        match task.split('/').next() {
-            Some("dmc") => Ok(Benchmark::Dmc),
-            Some("adroit") => Ok(Benchmark::Adroit),
-            Some("maniskill") => Ok(Benchmark::ManiSkill),
-            _ => Err(format!(
-                "task '{task}' has no known benchmark prefix (dmc/, adroit/, maniskill/)"
-            )),
-        }
-    }
+/// The benchmark suite a task belongs to, as its registry entry says.
+fn benchmark(task: &str) -> Result<Benchmark, String> {
+    s2v_envs::suite_of(task)
 }
 
 /// Episodes of every evaluation, the final one included: 10 on DMC (returns), 20 where the
 /// metric is a success rate (Adroit, ManiSkill), the least a reported final evaluation may
 /// rest on (a success rate from 10 episodes moves in steps of 10%).
 pub fn eval_episodes(task: &str) -> Result<usize, String> {
-    Ok(match Benchmark::of(task)? {
+    Ok(match benchmark(task)? {
         Benchmark::Dmc => 10,
         Benchmark::Adroit | Benchmark::ManiSkill => 20,
     })
@@ -49,7 +37,7 @@ pub fn eval_episodes(task: &str) -> Result<usize, String> {
 pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
     let task = s2v_envs::canonical_id(task).map_err(|e| e.to_string())?;
     let mut cfg = SacConfig::defaults(task);
-    match Benchmark::of(task)? {
+    match benchmark(task)? {
         Benchmark::Adroit => adroit(&mut cfg, task),
         Benchmark::ManiSkill => maniskill(&mut cfg, task)?,
         Benchmark::Dmc => dmc(&mut cfg, drq_action_repeat(task)?),
@@ -64,7 +52,7 @@ pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
 fn adroit(cfg: &mut SacConfig, task: &str) {
     cfg.run.total_env_steps = 20_000_000;
     cfg.sac.buffer_size = 20_000_000;
-    if task.contains("relocate") {
+    if entry(task).is_ok_and(|e| e.name == "relocate") {
         cfg.run.total_env_steps = 80_000_000;
         cfg.sac.buffer_size = 80_000_000;
         cfg.sac.reward_scale = 1.0;
@@ -76,8 +64,7 @@ fn adroit(cfg: &mut SacConfig, task: &str) {
 /// The first author's ManiSkill2 SAC recipe: gamma 0.8 (PegInsertion 0.9, TurnFaucet and
 /// OpenCabinetDrawer 0.95), UTD 0.5, batch 1024, 16 envs; the rest as the Adroit code.
 fn maniskill(cfg: &mut SacConfig, task: &str) -> Result<(), String> {
-    let (entry, _, _) = s2v_envs::maniskill::lookup(task).map_err(|e| e.to_string())?;
-    cfg.sac.gamma = match entry.name {
+    cfg.sac.gamma = match entry(task)?.name {
         "peg-insertion-side" => 0.9,
         "turn-faucet" | "open-cabinet-drawer" => 0.95,
         _ => 0.8,
@@ -136,7 +123,7 @@ fn dmc(cfg: &mut SacConfig, action_repeat: usize) {
 /// ManiSkill's 64x64 RGBD, see [`aac_preset`]).
 fn paper_encoder(spec: &TaskSpec) -> EncoderKind {
     let img = &spec.default_image;
-    match Benchmark::of(&spec.id) {
+    match benchmark(&spec.id) {
         Ok(Benchmark::Dmc) => EncoderKind::Dmc84,
         Ok(Benchmark::Adroit) => EncoderKind::Adroit128,
         _ if img.height == 50 => EncoderKind::ManiskillPanoramic,
@@ -161,9 +148,9 @@ pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
     let spec = &canonical_spec(spec)?;
     let mut cfg = DaggerConfig::defaults(spec);
     let d = &mut cfg.dagger;
-    match Benchmark::of(&spec.id)? {
+    match benchmark(&spec.id)? {
         Benchmark::ManiSkill => {
-            let mobile = s2v_envs::maniskill::is_mobile(&spec.id);
+            let mobile = entry(&spec.id)?.mobile;
             d.buffer_size = if mobile { 60_000 } else { 300_000 };
             (d.n_collect, d.batch_size, d.utd, d.bc_threshold) =
                 (64, if mobile { 64 } else { 128 }, 1.0, 0.01);
@@ -203,9 +190,9 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
         s.lr_alpha,
         s.autotune,
     ) = (512, 3e-4, 3e-4, 3e-4, true);
-    match Benchmark::of(&spec.id)? {
+    match benchmark(&spec.id)? {
         Benchmark::ManiSkill => {
-            s.buffer_size = if s2v_envs::maniskill::is_mobile(&spec.id) {
+            s.buffer_size = if entry(&spec.id)?.mobile {
                 200_000
             } else {
                 500_000
@@ -248,7 +235,7 @@ enum DrqTier {
 }
 
 fn drq_tier(task: &str) -> DrqTier {
-    let name = task.trim_start_matches("dmc/");
+    let name = entry(task).map_or(task, |e| e.name);
     const EASY: [&str; 9] = [
         "cartpole-balance",
         "cartpole-balance-sparse",
@@ -283,7 +270,7 @@ fn drq_tier(task: &str) -> DrqTier {
 pub fn drqv2_preset(spec: &TaskSpec) -> Result<DrqV2Config, String> {
     let spec = &canonical_spec(spec)?;
     let mut cfg = DrqV2Config::defaults(spec);
-    match Benchmark::of(&spec.id)? {
+    match benchmark(&spec.id)? {
         Benchmark::Dmc => {
             let (frames, schedule_agent_steps) = match drq_tier(&spec.id) {
                 DrqTier::Easy => (1_100_000, 100_000),
@@ -319,7 +306,7 @@ pub fn drqv2_preset(spec: &TaskSpec) -> Result<DrqV2Config, String> {
 /// The stage-1 PPO preset for `task` (`s2v train ppo`). What the preset does not say about
 /// the env (action repeat, control mode) comes from the env config as for SAC.
 pub fn ppo_preset(task: &str) -> Result<PpoParams, String> {
-    let params = match Benchmark::of(task)? {
+    let params = match benchmark(task)? {
         Benchmark::ManiSkill => ppo_maniskill(),
         Benchmark::Adroit => ppo_adroit(),
         Benchmark::Dmc => ppo_dmc(),
@@ -359,7 +346,7 @@ fn ppo_env(task: &str, action_repeat: usize) -> Result<PpoEnvConfig, String> {
         action_repeat,
         ..PpoEnvConfig::default()
     };
-    if Benchmark::of(task)? == Benchmark::ManiSkill {
+    if benchmark(task)? == Benchmark::ManiSkill {
         env.reward_mode = Some(RewardMode::NormalizedDense);
         env.time_limit = maniskill3_episode_steps(task);
     }
@@ -369,9 +356,7 @@ fn ppo_env(task: &str, action_repeat: usize) -> Result<PpoEnvConfig, String> {
 /// ManiSkill3's `max_episode_steps` of the tasks it has (PickCube-v1, StackCube-v1 50,
 /// PegInsertionSide-v1 100); `None`: keep the port's 200.
 fn maniskill3_episode_steps(task: &str) -> Option<usize> {
-    let name = task.strip_prefix("maniskill/")?;
-    let name = name.rsplit_once('-').map_or(name, |(n, _)| n);
-    match name {
+    match entry(task).ok()?.name {
         "pick-cube" | "stack-cube" => Some(50),
         "peg-insertion-side" => Some(100),
         _ => None,

@@ -398,7 +398,7 @@ fn bootstrap_at_done_is_a_checked_config_choice() {
 /// is refused off ManiSkill and for a mode that does not exist, and only in its own section.
 #[test]
 fn control_mode_can_be_set_from_the_command_line() {
-    use s2v_envs::maniskill::ControlMode;
+    use s2v_envs::ControlMode;
     use s2v_learn::toml_config::TomlConfig;
     let toy = toy_config(1024);
     let err = toy

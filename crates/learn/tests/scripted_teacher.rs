@@ -7,9 +7,9 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use s2v_envs::maniskill::scripted::policy_for;
-use s2v_envs::maniskill::{make_with_options, ControlMode, ManiSkillOptions};
-use s2v_envs::Env;
+use s2v_envs::{
+    make_with_task_options, scripted_policy as policy_for, ControlMode, Env, TaskOptions,
+};
 use s2v_learn::algos::dagger::Teacher;
 use tch::{Device, Tensor};
 
@@ -18,11 +18,12 @@ const TASK: &str = "maniskill/pick-cube-v1";
 const CUBE_Z: usize = 40;
 
 fn pose_env(task: &str) -> Box<dyn Env> {
-    make_with_options(
+    make_with_task_options(
         task,
-        ManiSkillOptions {
+        None,
+        &TaskOptions {
             control: Some(ControlMode::PdEeDeltaPose),
-            ..ManiSkillOptions::default()
+            ..TaskOptions::default()
         },
     )
     .unwrap()

@@ -3,7 +3,7 @@
 //! encoder's features, never the privileged rest, on every path (acting, replayed updates,
 //! evaluation, a reloaded checkpoint); a task without such state refuses the option.
 
-use s2v_envs::maniskill::ControlMode;
+use s2v_envs::ControlMode;
 use s2v_envs::{TaskSpec, VecEnv};
 use s2v_learn::algos::aac::{train_aac, AacConfig};
 use s2v_learn::algos::dagger::{train_dagger, DaggerConfig, SCRIPTED_TEACHER};

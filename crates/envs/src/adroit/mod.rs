@@ -100,16 +100,28 @@ macro_rules! adroit_entries {
                 id: concat!("adroit/", $task, "-v1"),
                 aliases: &[concat!("adroit/", $task)],
                 build: |id, p| entry($ctor, id, RewardVersion::DenseV1, p),
+                suite: crate::Suite::Adroit,
+                name: $task,
+                mobile: false,
+                with_options: None,
             },
             TaskEntry {
                 id: concat!("adroit/", $task, "-v2"),
                 aliases: &[],
                 build: |id, p| entry($ctor, id, RewardVersion::DenseV2, p),
+                suite: crate::Suite::Adroit,
+                name: $task,
+                mobile: false,
+                with_options: None,
             },
             TaskEntry {
                 id: concat!("adroit/", $task, "-sparse"),
                 aliases: &[],
                 build: |id, p| entry($ctor, id, RewardVersion::Sparse, p),
+                suite: crate::Suite::Adroit,
+                name: $task,
+                mobile: false,
+                with_options: None,
             },
         )*]
     };

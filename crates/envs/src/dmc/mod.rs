@@ -86,6 +86,10 @@ macro_rules! dmc_tasks {
                 id: $id,
                 aliases: &[],
                 build: |id, p| Ok(boxed($task, id, p)? as Box<dyn Env>),
+                suite: crate::Suite::Dmc,
+                name: $id.strip_prefix("dmc/").unwrap_or($id),
+                mobile: false,
+                with_options: None,
             },)*]
         }
 

@@ -737,17 +737,41 @@ fn entry(id: &'static str, pixels: Option<PixelConfig>) -> Result<Box<dyn Env>, 
     )
 }
 
+/// The registry's [`crate::OptionsConstructor`] of this suite: [`make_with_options`] with the
+/// task options (an unset reward mode is the task's default, dense).
+fn with_task_options(
+    id: &'static str,
+    pixels: Option<PixelConfig>,
+    o: &crate::TaskOptions,
+) -> Result<Box<dyn Env>, EnvError> {
+    make_with_options(
+        id,
+        ManiSkillOptions {
+            control: o.control,
+            reward_mode: o.reward_mode.unwrap_or_default(),
+            pixels,
+            goal_max_height: o.goal_max_height,
+            grasp_min_force: o.grasp_min_force,
+            ..ManiSkillOptions::default()
+        },
+    )
+}
+
 /// Registry entries of this suite, from [`TASKS`]: MuJoCo ports of ManiSkill2 tasks (contact
 /// dynamics differ from PhysX), each with its ManiSkill2 reward (`-v0`) and, where the
 /// Baselines changed it, the ManiSkill_Baselines reward (`-v1`).
 pub fn tasks() -> Vec<TaskEntry> {
     TASKS
         .iter()
-        .flat_map(|t| t.ids.iter())
-        .map(|&(_, id)| TaskEntry {
+        .flat_map(|t| t.ids.iter().map(move |&(_, id)| (t, id)))
+        .map(|(t, id)| TaskEntry {
             id,
             aliases: &[],
             build: entry,
+            suite: crate::Suite::ManiSkill,
+            name: t.name,
+            mobile: t.mobile,
+            with_options: Some(with_task_options),
         })
         .collect()
 }

@@ -358,12 +358,7 @@ impl RunNote {
 }
 
 fn benchmark_of(task: &str) -> String {
-    match task.split('/').next().unwrap_or("") {
-        "dmc" => "DMControl".into(),
-        "adroit" => "Adroit".into(),
-        "maniskill" => "ManiSkill".into(),
-        other => other.to_string(),
-    }
+    s2v_envs::suite_label(task)
 }
 
 fn slug(task: &str) -> String {

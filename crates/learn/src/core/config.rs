@@ -10,8 +10,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use s2v_envs::maniskill::{ControlMode, ManiSkillOptions};
-use s2v_envs::{EnvFactory, EnvOptions, PixelConfig, TaskSpec};
+use s2v_envs::{ControlMode, EnvFactory, EnvOptions, PixelConfig, TaskOptions, TaskSpec};
 use s2v_sim::VisualPreset;
 
 use crate::data::image_replay::FrameShape;
@@ -198,12 +197,12 @@ impl PixelEnvConfig {
         Arc::new(move |_| match control {
             None => s2v_envs::make_with(&task, &options),
             Some(mode) => {
-                let base = s2v_envs::maniskill::make_with_options(
+                let base = s2v_envs::make_with_task_options(
                     &task,
-                    ManiSkillOptions {
+                    options.pixels.clone(),
+                    &TaskOptions {
                         control: Some(mode),
-                        pixels: options.pixels.clone(),
-                        ..ManiSkillOptions::default()
+                        ..TaskOptions::default()
                     },
                 )?;
                 s2v_envs::wrap(base, &options)

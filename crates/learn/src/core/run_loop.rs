@@ -486,8 +486,7 @@ where
             versions: VERSIONS.to_json(),
             git_commit: git_commit(),
             machine: machine_info(),
-            real_assets: serde_json::to_value(s2v_envs::maniskill::real_asset_dirs())
-                .unwrap_or_default(),
+            real_assets: serde_json::to_value(s2v_envs::real_asset_dirs()).unwrap_or_default(),
             runtime: serde_json::to_value(&rt).unwrap_or_default(),
             env_threads,
             visual_preset: cfg.visual_preset(),

@@ -31,9 +31,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
-use s2v_envs::maniskill::scripted::{self, ScriptedPolicy};
-use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{BatchStep, TaskSpec};
+use s2v_envs::{ControlMode, ScriptedPolicy, Suite};
 
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
@@ -152,7 +151,7 @@ impl DaggerConfig {
         match teacher_action_repeat {
             Some(repeat) => self.env.pixels.action_repeat = repeat,
             None => {
-                if s2v_envs::maniskill::lookup(&self.task).is_ok() {
+                if s2v_envs::lookup(&self.task).is_ok_and(|e| e.suite == Suite::ManiSkill) {
                     self.env.pixels.control_mode = Some(ControlMode::PdEeDeltaPose);
                 }
                 self.env.pixels.action_repeat = 1;
@@ -256,7 +255,7 @@ impl Teacher {
     /// student's env does not act in the scripts' `pd_ee_delta_pose`.
     pub fn scripted(spec: &TaskSpec) -> Result<Self> {
         let task = &spec.id;
-        let script = scripted::policy_for(task)
+        let script = s2v_envs::scripted_policy(task)
             .with_context(|| format!("--teacher scripted: task {task} has no scripted solution"))?;
         if !script.is_state_function() {
             bail!(
@@ -318,7 +317,7 @@ pub fn state_function_tasks() -> Vec<&'static str> {
     s2v_envs::registry()
         .iter()
         .map(|e| e.id)
-        .filter(|id| scripted::policy_for(id).is_some_and(|p| p.is_state_function()))
+        .filter(|id| s2v_envs::scripted_policy(id).is_some_and(|p| p.is_state_function()))
         .collect()
 }
 

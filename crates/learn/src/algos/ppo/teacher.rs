@@ -15,8 +15,8 @@ use tch::Tensor;
 
 use std::sync::Arc;
 
-use s2v_envs::maniskill::{ControlMode, ManiSkillOptions, RewardMode};
 use s2v_envs::{ActionRepeat, BatchStep, Env, EnvError, EnvFactory, TimeLimit};
+use s2v_envs::{ControlMode, RewardMode, TaskOptions};
 
 use crate::algos::ppo::{PpoAct, PpoAgent, PpoParams, RolloutBuilder};
 use crate::algos::sac::AgentShape;
@@ -66,21 +66,14 @@ impl PpoEnvConfig {
     }
 
     fn build(&self, task: &str) -> Result<Box<dyn Env>, EnvError> {
-        let maniskill_options = self.control_mode.is_some()
-            || self.reward_mode.is_some()
-            || self.goal_max_height.is_some()
-            || self.grasp_min_force.is_some();
-        let mut base: Box<dyn Env> = if maniskill_options {
-            s2v_envs::maniskill::make_with_options(
-                task,
-                ManiSkillOptions {
-                    control: self.control_mode,
-                    reward_mode: self.reward_mode.unwrap_or_default(),
-                    goal_max_height: self.goal_max_height,
-                    grasp_min_force: self.grasp_min_force,
-                    ..ManiSkillOptions::default()
-                },
-            )?
+        let options = TaskOptions {
+            control: self.control_mode,
+            reward_mode: self.reward_mode,
+            goal_max_height: self.goal_max_height,
+            grasp_min_force: self.grasp_min_force,
+        };
+        let mut base: Box<dyn Env> = if !options.is_empty() {
+            s2v_envs::make_with_task_options(task, None, &options)?
         } else {
             s2v_envs::make(task)?
         };
@@ -146,7 +139,7 @@ impl TomlConfig for PpoConfig {
             }
             _ => {}
         }
-        let maniskill = self.task.starts_with("maniskill/");
+        let maniskill = s2v_envs::takes_task_options(&self.task);
         for (key, set) in [
             ("env.control_mode", self.env.control_mode.is_some()),
             ("env.reward_mode", self.env.reward_mode.is_some()),
@@ -165,7 +158,7 @@ impl TomlConfig for PpoConfig {
             ("grasp_min_force", self.env.grasp_min_force),
         ] {
             if let Some(v) = value {
-                s2v_envs::maniskill::check_pick_cube_option(&self.task, name, v)
+                s2v_envs::check_task_option(&self.task, name, v)
                     .map_err(|reason| ConfigError::Invalid(format!("env.{reason}")))?;
             }
         }
