@@ -288,10 +288,8 @@ fn requested(
         TeacherChoice::Ppo => {
             let preset = s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg)?;
             Some(
-                crate::cmd_train::layer(preset, task, None, None, sets.of(Method::Ppo), |c, s| {
-                    c.run.seed = s
-                })
-                .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
+                s2v_learn::layering::layer(preset, task, None, None, sets.of(Method::Ppo))
+                    .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
             )
         }
         _ => None,
@@ -314,23 +312,16 @@ fn requested(
         (None, _) => Some(sac.env.action_repeat),
     };
     dagger.follow_teacher(teacher_repeat);
-    let dagger =
-        crate::cmd_train::layer(dagger, task, None, None, sets.of(Method::Dagger), |c, s| {
-            c.run.seed = s
-        })
+    let dagger = s2v_learn::layering::layer(dagger, task, None, None, sets.of(Method::Dagger))
         .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
     let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
-    let aac = crate::cmd_train::layer(aac, task, None, None, sets.of(Method::Aac), |c, s| {
-        c.run.seed = s
-    })
-    .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
+    let aac = s2v_learn::layering::layer(aac, task, None, None, sets.of(Method::Aac))
+        .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
     let drqv2 = if visual.contains(&Method::Drqv2) {
         let preset = s2v_exp::presets::drqv2_preset(&spec).map_err(anyhow::Error::msg)?;
         Some(
-            crate::cmd_train::layer(preset, task, None, None, sets.of(Method::Drqv2), |c, s| {
-                c.run.seed = s
-            })
-            .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
+            s2v_learn::layering::layer(preset, task, None, None, sets.of(Method::Drqv2))
+                .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
         )
     } else {
         None
@@ -411,7 +402,7 @@ fn recorded_mismatch(job: &Job, asked: &toml::Value) -> Option<String> {
         return Some(format!("{}: unreadable", path.display()));
     };
     let mut diffs = Vec::new();
-    crate::cmd_train::differences(&toml::Value::Table(recorded), asked, "", &mut diffs);
+    s2v_learn::layering::differences(&toml::Value::Table(recorded), asked, "", &mut diffs);
     let lines: Vec<String> = diffs
         .into_iter()
         .filter(|(k, _, _)| !IGNORED_KEYS.contains(&k.as_str()))

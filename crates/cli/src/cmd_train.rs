@@ -94,106 +94,10 @@ pub fn resolve_config(
 ) -> Result<SacConfig> {
     let task = s2v_envs::canonical_id(task)?;
     let cfg = s2v_exp::presets::sac_preset(task).map_err(anyhow::Error::msg)?;
-    layer(cfg, task, file, seed, sets, |c, s| c.run.seed = s)
+    Ok(layer(cfg, task, file.map(PathBuf::as_path), seed, sets)?)
 }
 
-/// A config's task, from its TOML tree (every config has a top-level `task`).
-fn task_of<C: TomlConfig>(cfg: &C) -> String {
-    toml::Table::try_from(cfg)
-        .ok()
-        .and_then(|t| t.get("task").and_then(|v| v.as_str()).map(str::to_string))
-        .unwrap_or_default()
-}
-
-/// The value at a dotted key of a config's TOML tree (`run.seed`), if there is one.
-fn value_at<C: TomlConfig>(cfg: &C, key: &str) -> Option<toml::Value> {
-    let mut node = toml::Value::Table(toml::Table::try_from(cfg).ok()?);
-    for part in key.split('.') {
-        node = node.as_table_mut()?.remove(part)?;
-    }
-    Some(node)
-}
-
-/// The file over the preset, then the seed, then the `--set`s; a task named by the file or
-/// by `--set task=...` must be `--task`'s (the preset was chosen for it), and a `--set` may
-/// not change the seed `--seed` gave: `--seed 0 --set run.seed=5` used to train seed 5 (and
-/// write it where seed 0's run belongs); now it is an error naming both.
-pub fn layer<C: TomlConfig>(
-    mut cfg: C,
-    task: &str,
-    file: Option<&PathBuf>,
-    seed: Option<u64>,
-    sets: &[String],
-    set_seed: impl FnOnce(&mut C, u64),
-) -> Result<C> {
-    if let Some(f) = file {
-        cfg = cfg.merge_file(f)?;
-        let file_task = task_of(&cfg);
-        if file_task != task {
-            bail!(
-                "--config {} sets task = \"{file_task}\" but --task is {task}; the preset, action \
-                 repeat and budget follow --task, so make them agree (or drop the file's task line)",
-                f.display()
-            );
-        }
-    }
-    if let Some(s) = seed {
-        set_seed(&mut cfg, s);
-    }
-    for s in sets {
-        cfg = cfg.set(s)?;
-        if let Some(flag) = seed {
-            let now = value_at(&cfg, "run.seed");
-            if now != Some(toml::Value::Integer(flag as i64)) {
-                bail!(
-                    "--set {s} sets run.seed = {} but --seed is {flag}; give the seed once (with \
-                     --seed, or with --set run.seed=N and no --seed)",
-                    now.map(|v| v.to_string()).unwrap_or_else(|| "?".into())
-                );
-            }
-        }
-        let set_task = task_of(&cfg);
-        if set_task != task {
-            s2v_envs::make(&set_task).with_context(|| format!("--set {s}"))?;
-            bail!(
-                "--set {s} names task {set_task} but --task is {task}; pass --task {set_task} \
-                 instead (the preset depends on the task)"
-            );
-        }
-    }
-    Ok(cfg)
-}
-
-/// Dotted keys whose values differ between two TOML trees, with both values.
-pub fn differences(
-    a: &toml::Value,
-    b: &toml::Value,
-    path: &str,
-    out: &mut Vec<(String, String, String)>,
-) {
-    match (a, b) {
-        (toml::Value::Table(x), toml::Value::Table(y)) => {
-            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
-            for k in keys {
-                let p = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
-                match (x.get(k), y.get(k)) {
-                    (Some(u), Some(v)) => differences(u, v, &p, out),
-                    (u, v) => out.push((
-                        p,
-                        u.map(|u| u.to_string()).unwrap_or_else(|| "(unset)".into()),
-                        v.map(|v| v.to_string()).unwrap_or_else(|| "(unset)".into()),
-                    )),
-                }
-            }
-        }
-        (x, y) if x != y => out.push((path.to_string(), x.to_string(), y.to_string())),
-        _ => {}
-    }
-}
+use s2v_learn::layering::{differences, layer, task_of};
 
 /// The budget keys a `--resume` may change: extending a run is explicit and recorded.
 const RESUME_MAY_CHANGE: [&str; 2] = ["run.total_env_steps", "run.max_wall_s"];
@@ -313,14 +217,7 @@ where
         return Ok(Some(o));
     }
     let task = s2v_envs::canonical_id(a.task.as_deref().expect("clap requires --task"))?;
-    let cfg = layer(
-        preset(task)?,
-        task,
-        a.config.as_ref(),
-        a.seed,
-        &a.set,
-        |c: &mut C, s| c.run_mut().seed = s,
-    )?;
+    let cfg = layer(preset(task)?, task, a.config.as_deref(), a.seed, &a.set)?;
     check(&cfg)?;
     if a.print_config {
         print!("{}", cfg.to_toml());

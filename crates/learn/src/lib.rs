@@ -26,8 +26,8 @@ pub mod nets;
 pub mod policy;
 
 pub use crate::core::{
-    checkpoint, config, eval, fsutil, progress, record, run_dir, run_loop, runtime, schedule,
-    tensorboard, toml_config,
+    checkpoint, config, eval, fsutil, layering, progress, record, run_dir, run_loop, runtime,
+    schedule, tensorboard, toml_config,
 };
 
 pub use crate::core::checkpoint::CheckpointError;

@@ -31,6 +31,16 @@ pub enum ConfigError {
     Value { key: String, message: String },
     #[error("invalid config: {0}")]
     Invalid(String),
+    /// Config layers that disagree (a file's or a `--set`'s task or seed against the flags).
+    #[error("{0}")]
+    Layer(String),
+    /// A `--set task=...` naming a task that does not exist.
+    #[error("--set {assignment}")]
+    SetTask {
+        assignment: String,
+        #[source]
+        source: s2v_envs::EnvError,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -7,6 +7,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod eval;
 pub mod fsutil;
+pub mod layering;
 pub mod progress;
 pub mod record;
 pub mod run_dir;
