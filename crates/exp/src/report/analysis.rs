@@ -122,9 +122,8 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
     }
     .to_string();
     // The state teachers of the task: SAC or PPO runs (whichever `compare --teacher` ran).
-    let teachers: Vec<&RunRecord> = [Method::Sac, Method::Ppo]
-        .iter()
-        .filter_map(|m| by_method.get(m))
+    let teachers: Vec<&RunRecord> = Method::with_role(Role::Teacher)
+        .filter_map(|m| by_method.get(&m))
         .flatten()
         .copied()
         .collect();

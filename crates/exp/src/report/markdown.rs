@@ -8,8 +8,8 @@ use super::*;
 /// budget's end, † fewer than 3 evaluation points, ‡ the AAC seed ran shorter than its S2V
 /// seed (the value is its final one), * unfinished.
 pub fn seed_table(t: &TaskResult) -> String {
-    let teacher = t.method(Method::Sac).or(t.method(Method::Ppo));
-    let student = t.method(Method::Dagger);
+    let teacher = t.teacher();
+    let student = t.student();
     let aac = t.method(Method::Aac);
     let mut seeds: Vec<u64> = t
         .methods
@@ -268,10 +268,10 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             "| {} | {:?} | {} | {} | {} | {} | {} | {} | {} |",
             t.task,
             t.difficulty,
-            cell(t.method(Method::Dagger)),
+            cell(t.student()),
             names(&|m| cell(t.method(m))),
-            cell(t.method(Method::Sac).or(t.method(Method::Ppo))),
-            of_cell(t.method(Method::Dagger)),
+            cell(t.teacher()),
+            of_cell(t.student()),
             names(&|m| of_cell(t.method(m))),
             paper.map(|p| fmt(p.s2v)).unwrap_or_else(|| "—".into()),
             paper.map(|p| fmt(p.aac)).unwrap_or_else(|| "—".into()),
@@ -343,7 +343,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
             t.task,
             t.threshold,
             short_baseline(&t.baseline),
-            reach_cell(t.method(Method::Dagger)),
+            reach_cell(t.student()),
             names(&|m| reach_cell(t.method(m))),
         );
     }

@@ -41,7 +41,9 @@ use crate::metrics::{
 };
 use crate::paper::paper_result;
 use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, StackRow, PALETTE};
-use crate::runs::{load_runs, warn_left_out, LoadOptions, Method, RunRecord, RunSet, RunStatus};
+use crate::runs::{
+    load_runs, warn_left_out, LoadOptions, Method, Role, RunRecord, RunSet, RunStatus,
+};
 use crate::stats::{self, BootstrapCi, BOOTSTRAP_REPS, BOOTSTRAP_SEED};
 
 mod analysis;
@@ -277,6 +279,17 @@ pub struct Comparison {
 impl TaskResult {
     pub fn method(&self, m: Method) -> Option<&MethodResult> {
         self.methods.iter().find(|r| r.method == m)
+    }
+
+    /// The task's stage-1 teacher results: the first teacher row of the method table with
+    /// runs (SAC, else PPO: whichever `compare --teacher` ran).
+    pub fn teacher(&self) -> Option<&MethodResult> {
+        Method::with_role(Role::Teacher).find_map(|m| self.method(m))
+    }
+
+    /// The S2V student's results.
+    pub fn student(&self) -> Option<&MethodResult> {
+        self.method(Method::student())
     }
 
     /// S2V against `visual`, if the task has that comparison.

@@ -130,10 +130,20 @@ impl Method {
     /// The visual-RL methods S2V is compared with: the table's [`Role::VisualRl`] rows, in
     /// table order.
     pub fn visual_rl() -> impl Iterator<Item = Method> {
+        Self::with_role(Role::VisualRl)
+    }
+    /// The table's rows of one role, in table order (the stage-1 teachers: SAC, PPO).
+    pub fn with_role(role: Role) -> impl Iterator<Item = Method> {
         METHODS
             .iter()
-            .filter(|r| r.role == Role::VisualRl)
+            .filter(move |r| r.role == role)
             .map(|r| r.method)
+    }
+    /// The S2V student: the table's one [`Role::Student`] row.
+    pub fn student() -> Method {
+        Self::with_role(Role::Student)
+            .next()
+            .expect("the method table has a student row")
     }
     pub fn role(self) -> Role {
         self.info().role
