@@ -365,7 +365,7 @@ const IGNORED_KEYS: [&str; 4] = ["run.threads", "run.env_threads", "run.progress
 /// teacher). `--set-dagger teacher=...` is refused now, but a folder from before may hold
 /// such a run.
 fn teacher_mismatch(job: &Job, jobs: &[Job]) -> Option<String> {
-    if job.method != Method::Dagger {
+    if job.method != Method::student() {
         return None;
     }
     let text = std::fs::read_to_string(job.dir.join("config.toml")).ok()?;

@@ -354,7 +354,7 @@ fn dagger(a: DaggerArgs) -> Result<()> {
     let common = &a.common;
     let is_dagger_run = |dir: &Path| {
         s2v_learn::record::RunMeta::read(dir)
-            .is_ok_and(|m| m.method == s2v_learn::record::Method::Dagger)
+            .is_ok_and(|m| m.method == s2v_learn::record::Method::student())
     };
     if let (Some(dir), Some(t)) = (
         common.resume.as_ref().filter(|d| is_dagger_run(d)),

@@ -321,16 +321,16 @@ pub fn plan_with_teacher(
             jobs.push(Job {
                 task: task.clone(),
                 seed,
-                method: Method::Dagger,
-                dir: dir(Method::Dagger),
+                method: Method::student(),
+                dir: dir(Method::student()),
                 after,
-                args: args(Method::Dagger, vec!["--teacher".into(), teacher_arg]),
+                args: args(Method::student(), vec!["--teacher".into(), teacher_arg]),
                 matched: None,
             });
             let student = jobs.len() - 1;
             for &m in visual {
                 let matched = matched.map(|budgets| Matched {
-                    student: dir(Method::Dagger),
+                    student: dir(Method::student()),
                     env_steps: budgets.get(&(m, task.clone())).copied().unwrap_or(1),
                 });
                 jobs.push(Job {
@@ -403,7 +403,7 @@ pub fn invocation(job: &Job, state: &JobState) -> Vec<String> {
                 "--resume".into(),
                 job.dir.display().to_string(),
             ];
-            if job.method == Method::Dagger {
+            if job.method == Method::student() {
                 // The teacher is recorded in the run; nothing else may change on resume.
                 let i = job.args.iter().position(|x| x == "--teacher").unwrap();
                 a.extend(job.args[i..i + 2].iter().cloned());

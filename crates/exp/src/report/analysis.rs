@@ -169,7 +169,7 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
     let comparisons: Vec<Comparison> = Method::visual_rl()
         .filter(|&m| m == Method::Aac || by_method.contains_key(&m))
         .map(|m| {
-            let equal_wall_clock = match (find(Method::Dagger), by_method.get(&m)) {
+            let equal_wall_clock = match (find(Method::student()), by_method.get(&m)) {
                 (Some(s), Some(runs)) if s.seeds > 0 => {
                     equal_wall_clock(m, s, runs, &baseline, reports_success)
                 }
@@ -177,7 +177,7 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
             };
             let verdict = recommend(
                 &baseline,
-                find(Method::Dagger),
+                find(Method::student()),
                 find(m),
                 equal_wall_clock.as_ref(),
             );
@@ -261,7 +261,7 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
     let both: Vec<&TaskResult> = tasks
         .iter()
         .filter(|t| {
-            [Method::Dagger, Method::Aac]
+            [Method::student(), Method::Aac]
                 .iter()
                 .all(|m| t.method(*m).is_some_and(|r| !r.per_seed.is_empty()))
         })
@@ -272,7 +272,7 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
             .collect()
     };
     let taus = stats::tau_grid(0.0, 1.0, 101);
-    let methods = [Method::Dagger, Method::Aac]
+    let methods = [Method::student(), Method::Aac]
         .iter()
         .map(|&m| {
             let s = scores(m, |x| x.normalised);
@@ -287,7 +287,7 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
         .collect();
     // Raw task units: P(X > Y) within a task does not depend on the normalisation.
     let p = stats::probability_of_improvement_ci(
-        &scores(Method::Dagger, |x| x.asymptotic),
+        &scores(Method::student(), |x| x.asymptotic),
         &scores(Method::Aac, |x| x.asymptotic),
         BOOTSTRAP_REPS,
         BOOTSTRAP_SEED,

@@ -390,14 +390,16 @@ fn task_maximum(reports_success: bool) -> f64 {
 /// A run's curve as S2V counts it: stage-2 points shifted by the teacher's cost.
 fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
     match (r.method, r.teacher_cost) {
-        (Method::Dagger, Some((steps, wall))) => offset_curve(&r.curve, steps, wall),
+        (m, Some((steps, wall))) if m.role() == Role::Student => {
+            offset_curve(&r.curve, steps, wall)
+        }
         _ => r.curve.clone(),
     }
 }
 
 fn counted_total(r: &RunRecord) -> (u64, f64) {
     match (r.method, r.teacher_cost) {
-        (Method::Dagger, Some((s, w))) => (r.total_env_steps + s, r.wall_s + w),
+        (m, Some((s, w))) if m.role() == Role::Student => (r.total_env_steps + s, r.wall_s + w),
         _ => (r.total_env_steps, r.wall_s),
     }
 }
@@ -405,7 +407,7 @@ fn counted_total(r: &RunRecord) -> (u64, f64) {
 /// Stage 1 (for S2V), the run's phase timers, and the wall-clock they leave unaccounted.
 fn counted_phases(r: &RunRecord) -> BTreeMap<String, f64> {
     let mut out = BTreeMap::new();
-    if let (Method::Dagger, Some((_, w))) = (r.method, r.teacher_cost) {
+    if let (Role::Student, Some((_, w))) = (r.method.role(), r.teacher_cost) {
         out.insert(STAGE1.to_string(), w);
     }
     let mut timed = 0.0;

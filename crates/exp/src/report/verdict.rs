@@ -23,7 +23,7 @@ pub(super) fn separated(a: &Interval, b: &Interval) -> Option<bool> {
 
 /// The method whose CI lies wholly above the other's: S2V (its interval first) or `other`.
 pub(super) fn ahead(s2v: &Interval, visual: &Interval, other: Method) -> Option<Method> {
-    separated(s2v, visual).map(|s2v_above| if s2v_above { Method::Dagger } else { other })
+    separated(s2v, visual).map(|s2v_above| if s2v_above { Method::student() } else { other })
 }
 
 pub(super) fn seeds_phrase(s: &MethodResult, a: &MethodResult) -> String {
@@ -174,7 +174,7 @@ pub fn recommend(
         ),
         Some(m) => format!(
             "higher final performance ({final_nums}; 95% CIs separate at {seeds})",
-            final_nums = if m == Method::Dagger {
+            final_nums = if m == Method::student() {
                 final_nums.clone()
             } else {
                 format!(
@@ -198,7 +198,7 @@ pub fn recommend(
         (Some(sw), Some(aw)) if s.reached == s.seeds && a.reached == a.seeds => {
             match separated(aw, sw) {
                 Some(true) => (
-                    Some(Method::Dagger),
+                    Some(Method::student()),
                     format!("S2V reaches {goal} sooner: {} (stage 1 + 2) vs {} for {v}", secs(sw), secs(aw)),
                 ),
                 Some(false) => (
@@ -216,7 +216,7 @@ pub fn recommend(
             }
         }
         (Some(sw), _) if all(s) && none(a) => (
-            Some(Method::Dagger),
+            Some(Method::student()),
             format!(
                 "{v} never reaches {goal} (0/{} seeds) while S2V does in all {} ({} with stage 1 + 2)",
                 a.seeds,
@@ -254,7 +254,7 @@ pub fn recommend(
         (Some(e), None) => {
             let winner = ahead(&e.s2v, &e.visual, a.method);
             let verdict = match winner {
-                Some(Method::Dagger) => "S2V ahead, 95% CIs separate".to_string(),
+                Some(m) if m == Method::student() => "S2V ahead, 95% CIs separate".to_string(),
                 Some(_) => format!("{v} ahead, 95% CIs separate"),
                 None => "no significant difference".to_string(),
             };
