@@ -28,11 +28,11 @@ use super::math::{self, Pose, V3};
 use super::robot;
 use crate::rng::task_rng;
 use crate::{
-    validate_action, CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig,
-    PixelRenderer, Pixels, TaskRng, TaskSpec, TimeStep,
+    CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig, PixelRenderer,
+    Pixels, TaskRng, TaskSpec, TimeStep,
 };
 
-pub const EPISODE_STEPS: usize = 200;
+pub const EPISODE_STEPS: usize = super::EPISODE_STEPS;
 pub const SUBSTEPS: usize = 25;
 /// Base velocity bounds: ego-centric vx, vy (m/s), yaw rate (rad/s), torso (m/s). ManiSkill
 /// writes 3.14, not π.
@@ -752,25 +752,19 @@ impl<T: MobileTask> Env for MobileEnv<T> {
     }
 
     fn step_state_only(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
-        if self.needs_reset {
-            return Err(EnvError::NotReset {
-                task: self.spec.id.clone(),
-            });
-        }
-        validate_action(&self.spec, action)?;
+        super::episode::check_step(self.needs_reset, &self.spec, action)?;
         self.last_action = action.to_vec();
         self.sim.robot.apply_action(&mut self.sim.data, action);
         self.simulate(SUBSTEPS, true);
         self.steps += 1;
         let ctx = self.ctx();
         let eval = self.task.evaluate(&ctx);
-        let reward = match self.reward_mode {
-            super::RewardMode::Sparse => f64::from(u8::from(eval.success)),
-            super::RewardMode::Dense => self.task.dense_reward(&ctx, &eval),
-            super::RewardMode::NormalizedDense => {
-                self.task.dense_reward(&ctx, &eval) / self.task.reward_scale()
-            }
-        };
+        let reward = super::episode::reward(
+            self.reward_mode,
+            eval.success,
+            || self.task.dense_reward(&ctx, &eval),
+            || self.task.reward_scale(),
+        );
         let ctx = MobileCtx {
             data: &self.sim.data,
             robot: &self.sim.robot,
@@ -778,8 +772,7 @@ impl<T: MobileTask> Env for MobileEnv<T> {
             action: &self.last_action,
         };
         self.task.end_step(&ctx);
-        let terminated = eval.success;
-        let truncated = !terminated && self.steps >= EPISODE_STEPS;
+        let (terminated, truncated) = super::episode::end(eval.success, self.steps);
         self.needs_reset = terminated || truncated;
         Ok(TimeStep {
             obs: Observation {
@@ -794,10 +787,7 @@ impl<T: MobileTask> Env for MobileEnv<T> {
     }
 
     fn render(&mut self) -> Result<Option<Pixels>, EnvError> {
-        match self.sim.pixels.as_mut() {
-            Some(p) => p.render(&mut self.sim.data).map(Some),
-            None => Ok(None),
-        }
+        super::episode::render(self.sim.pixels.as_mut(), &mut self.sim.data)
     }
 
     fn physics_state(&self) -> PhysicsState {

@@ -45,8 +45,8 @@ use serde::{Deserialize, Serialize};
 use crate::registry::TaskEntry;
 use crate::rng::task_rng;
 use crate::{
-    validate_action, CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig,
-    PixelRenderer, Pixels, TaskRng, TaskSpec, TimeStep,
+    CameraInfo, Env, EnvError, ImageSpec, Observation, PhysicsState, PixelConfig, PixelRenderer,
+    Pixels, TaskRng, TaskSpec, TimeStep,
 };
 pub use controllers::ControlMode;
 use math::V3;
@@ -457,6 +457,63 @@ fn observe_into<T: ManiTask>(task: &T, sim: &Sim, state_mode: bool, out: &mut Ve
     task.extra_obs(&ctx, state_mode, out);
 }
 
+/// What the `Env` impls of the fixed-base ([`ManiSkillEnv`]) and mobile
+/// ([`mobile::MobileEnv`]) Pandas share, written once: the step guard, the reward by
+/// [`RewardMode`], the episode's end and rendering. Their resets and observations differ (the
+/// mobile scene is rebuilt every episode; the robots differ).
+pub(crate) mod episode {
+    use super::{RewardMode, EPISODE_STEPS};
+    use crate::{validate_action, EnvError, PixelRenderer, Pixels, TaskSpec};
+    use s2v_sim::Data;
+
+    /// Refuses a step before `reset` (or after the episode ended) and an action that does
+    /// not fit `spec`.
+    pub(crate) fn check_step(
+        needs_reset: bool,
+        spec: &TaskSpec,
+        action: &[f64],
+    ) -> Result<(), EnvError> {
+        if needs_reset {
+            return Err(EnvError::NotReset {
+                task: spec.id.clone(),
+            });
+        }
+        validate_action(spec, action)
+    }
+
+    /// A step's reward: success as 0/1, the dense reward, or the dense reward over the task's
+    /// constant (`dense` is computed only where the mode uses it).
+    pub(crate) fn reward(
+        mode: RewardMode,
+        success: bool,
+        dense: impl FnOnce() -> f64,
+        scale: impl FnOnce() -> f64,
+    ) -> f64 {
+        match mode {
+            RewardMode::Sparse => f64::from(u8::from(success)),
+            RewardMode::Dense => dense(),
+            RewardMode::NormalizedDense => dense() / scale(),
+        }
+    }
+
+    /// `(terminated, truncated)` after `steps` control steps: success ends the episode, the
+    /// time limit truncates one that has not succeeded.
+    pub(crate) fn end(success: bool, steps: usize) -> (bool, bool) {
+        (success, !success && steps >= EPISODE_STEPS)
+    }
+
+    /// The current frame, where the env renders.
+    pub(crate) fn render(
+        pixels: Option<&mut PixelRenderer>,
+        data: &mut Data,
+    ) -> Result<Option<Pixels>, EnvError> {
+        match pixels {
+            Some(p) => p.render(data).map(Some),
+            None => Ok(None),
+        }
+    }
+}
+
 impl<T: ManiTask> Env for ManiSkillEnv<T> {
     fn spec(&self) -> &TaskSpec {
         &self.spec
@@ -509,12 +566,7 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
     }
 
     fn step_state_only(&mut self, action: &[f64]) -> Result<TimeStep, EnvError> {
-        if self.needs_reset {
-            return Err(EnvError::NotReset {
-                task: self.spec.id.clone(),
-            });
-        }
-        validate_action(&self.spec, action)?;
+        episode::check_step(self.needs_reset, &self.spec, action)?;
         let sim = &mut self.sim;
         sim.controller.set_action(&sim.robot, &sim.data, action);
         sim.controller.apply(&sim.robot, &mut sim.data);
@@ -522,15 +574,13 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
         self.steps += 1;
         let ctx = self.ctx();
         let eval = self.task.evaluate(&ctx);
-        let reward = match self.options.reward_mode {
-            RewardMode::Sparse => f64::from(u8::from(eval.success)),
-            RewardMode::Dense => self.task.dense_reward(&ctx, &eval, self.version),
-            RewardMode::NormalizedDense => {
-                self.task.dense_reward(&ctx, &eval, self.version) / self.task.reward_scale()
-            }
-        };
-        let terminated = eval.success;
-        let truncated = !terminated && self.steps >= EPISODE_STEPS;
+        let reward = episode::reward(
+            self.options.reward_mode,
+            eval.success,
+            || self.task.dense_reward(&ctx, &eval, self.version),
+            || self.task.reward_scale(),
+        );
+        let (terminated, truncated) = episode::end(eval.success, self.steps);
         self.needs_reset = terminated || truncated;
         Ok(TimeStep {
             obs: self.observe(None),
@@ -542,10 +592,7 @@ impl<T: ManiTask> Env for ManiSkillEnv<T> {
     }
 
     fn render(&mut self) -> Result<Option<Pixels>, EnvError> {
-        match self.sim.pixels.as_mut() {
-            Some(p) => p.render(&mut self.sim.data).map(Some),
-            None => Ok(None),
-        }
+        episode::render(self.sim.pixels.as_mut(), &mut self.sim.data)
     }
 
     fn physics_state(&self) -> PhysicsState {
