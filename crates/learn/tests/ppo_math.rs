@@ -7,11 +7,11 @@ use std::collections::HashMap;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use s2v_envs::VecEnv;
-use s2v_learn::ppo::{
+use s2v_learn::algos::ppo::PpoConfig;
+use s2v_learn::algos::ppo::{
     clipped_policy_loss, gae, value_loss, BootstrapAtDone, PpoAgent, PpoStats, Rollout,
     RolloutBuilder, RunningMeanStd,
 };
-use s2v_learn::ppo_teacher::PpoConfig;
 use tch::{Device, Kind, Tensor};
 
 mod common;
@@ -398,7 +398,7 @@ fn bootstrap_at_done_is_a_checked_config_choice() {
 /// is refused off ManiSkill and for a mode that does not exist, and only in its own section.
 #[test]
 fn control_mode_can_be_set_from_the_command_line() {
-    use s2v_envs::maniskill::ControlMode;
+    use s2v_envs::ControlMode;
     use s2v_learn::toml_config::TomlConfig;
     let toy = toy_config(1024);
     let err = toy

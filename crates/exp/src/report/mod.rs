@@ -41,7 +41,9 @@ use crate::metrics::{
 };
 use crate::paper::paper_result;
 use crate::plots::{self, BarChart, BarGroup, Figure, LineChart, Series, StackRow, PALETTE};
-use crate::runs::{load_runs, warn_left_out, LoadOptions, Method, RunRecord, RunSet, RunStatus};
+use crate::runs::{
+    load_runs, warn_left_out, LoadOptions, Method, Role, RunRecord, RunSet, RunStatus,
+};
 use crate::stats::{self, BootstrapCi, BOOTSTRAP_REPS, BOOTSTRAP_SEED};
 
 mod analysis;
@@ -279,6 +281,17 @@ impl TaskResult {
         self.methods.iter().find(|r| r.method == m)
     }
 
+    /// The task's stage-1 teacher results: the first teacher row of the method table with
+    /// runs (SAC, else PPO: whichever `compare --teacher` ran).
+    pub fn teacher(&self) -> Option<&MethodResult> {
+        Method::with_role(Role::Teacher).find_map(|m| self.method(m))
+    }
+
+    /// The S2V student's results.
+    pub fn student(&self) -> Option<&MethodResult> {
+        self.method(Method::student())
+    }
+
     /// S2V against `visual`, if the task has that comparison.
     pub fn comparison(&self, visual: Method) -> Option<&Comparison> {
         self.comparisons.iter().find(|c| c.visual == visual)
@@ -358,12 +371,7 @@ impl RunNote {
 }
 
 fn benchmark_of(task: &str) -> String {
-    match task.split('/').next().unwrap_or("") {
-        "dmc" => "DMControl".into(),
-        "adroit" => "Adroit".into(),
-        "maniskill" => "ManiSkill".into(),
-        other => other.to_string(),
-    }
+    s2v_envs::suite_label(task)
 }
 
 fn slug(task: &str) -> String {
@@ -382,14 +390,16 @@ fn task_maximum(reports_success: bool) -> f64 {
 /// A run's curve as S2V counts it: stage-2 points shifted by the teacher's cost.
 fn counted_curve(r: &RunRecord) -> Vec<EvalPoint> {
     match (r.method, r.teacher_cost) {
-        (Method::Dagger, Some((steps, wall))) => offset_curve(&r.curve, steps, wall),
+        (m, Some((steps, wall))) if m.role() == Role::Student => {
+            offset_curve(&r.curve, steps, wall)
+        }
         _ => r.curve.clone(),
     }
 }
 
 fn counted_total(r: &RunRecord) -> (u64, f64) {
     match (r.method, r.teacher_cost) {
-        (Method::Dagger, Some((s, w))) => (r.total_env_steps + s, r.wall_s + w),
+        (m, Some((s, w))) if m.role() == Role::Student => (r.total_env_steps + s, r.wall_s + w),
         _ => (r.total_env_steps, r.wall_s),
     }
 }
@@ -397,7 +407,7 @@ fn counted_total(r: &RunRecord) -> (u64, f64) {
 /// Stage 1 (for S2V), the run's phase timers, and the wall-clock they leave unaccounted.
 fn counted_phases(r: &RunRecord) -> BTreeMap<String, f64> {
     let mut out = BTreeMap::new();
-    if let (Method::Dagger, Some((_, w))) = (r.method, r.teacher_cost) {
+    if let (Role::Student, Some((_, w))) = (r.method.role(), r.teacher_cost) {
         out.insert(STAGE1.to_string(), w);
     }
     let mut timed = 0.0;

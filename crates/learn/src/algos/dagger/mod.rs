@@ -31,15 +31,17 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
-use s2v_envs::maniskill::scripted::{self, ScriptedPolicy};
-use s2v_envs::maniskill::ControlMode;
 use s2v_envs::{BatchStep, TaskSpec};
+use s2v_envs::{ControlMode, ScriptedPolicy, Suite};
 
-use crate::adam::Adam;
 use crate::checkpoint::{CheckpointKind, Loaded, PolicySpec};
 use crate::config::{ConfigError, EvalConfig, RunConfig};
-use crate::encoders::{pixels_to_input, EncoderKind};
-use crate::image_replay::ImageReplay;
+use crate::config::{PixelEnvConfig, VisualEnvConfig};
+use crate::data::image_replay::ImageReplay;
+use crate::data::off_policy::open_image_replay;
+use crate::nets::adam::Adam;
+use crate::nets::encoders::{pixels_to_input, EncoderKind};
+use crate::nets::visual::{VisualInput, VisualPolicy, VisualPolicyConfig};
 use crate::nets::{Activation, MlpConfig};
 use crate::policy::StatePolicy;
 use crate::record::{Method, MetricsRow, RunMeta, TeacherInfo};
@@ -47,10 +49,6 @@ use crate::run_loop::{
     AlgoState, Algorithm, BuildCtx, RngPosition, RunOptions, RunSummary, StepCtx, TrainConfig,
 };
 use crate::toml_config::TomlConfig;
-use crate::visual::{
-    open_image_replay, PixelEnvConfig, VisualEnvConfig, VisualInput, VisualPolicy,
-    VisualPolicyConfig,
-};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -98,7 +96,7 @@ pub struct DaggerConfig {
 impl DaggerConfig {
     /// Generic defaults (the paper's Adroit column); presets in `s2v-exp` refine them.
     pub fn defaults(spec: &TaskSpec) -> Self {
-        let mut run = crate::config::SacConfig::defaults(&spec.id).run;
+        let mut run = RunConfig::defaults();
         run.total_env_steps = 1_000_000;
         run.save_buffer = false;
         Self {
@@ -141,6 +139,37 @@ impl DaggerConfig {
     /// Updates allowed in one round.
     pub fn max_updates_per_round(&self) -> u64 {
         ((self.dagger.n_collect as f64 * self.dagger.utd).round() as u64).max(1)
+    }
+
+    /// The one rule for the student's control interval (used by `s2v train dagger` and
+    /// `s2v compare`, before their `--set`s, which still win): with a teacher acting at
+    /// `Some(action_repeat)`, the student repeats each action as long, so that every label is
+    /// the teacher's action for exactly that control interval; with a scripted teacher
+    /// (`None`), it acts at the env's own control step, in the scripts' control mode
+    /// (`pd_ee_delta_pose` on ManiSkill).
+    pub fn follow_teacher(&mut self, teacher_action_repeat: Option<usize>) {
+        match teacher_action_repeat {
+            Some(repeat) => self.env.pixels.action_repeat = repeat,
+            None => {
+                if s2v_envs::lookup(&self.task).is_ok_and(|e| e.suite == Suite::ManiSkill) {
+                    self.env.pixels.control_mode = Some(ControlMode::PdEeDeltaPose);
+                }
+                self.env.pixels.action_repeat = 1;
+            }
+        }
+    }
+
+    /// Sets `teacher` (a checkpoint sidecar, or [`SCRIPTED_TEACHER`]) and the student's
+    /// control interval from it ([`Self::follow_teacher`]: the sidecar's action repeat).
+    pub fn set_teacher(&mut self, teacher: &Path) -> Result<(), crate::CheckpointError> {
+        let repeat = if teacher == Path::new(SCRIPTED_TEACHER) {
+            None
+        } else {
+            Some(crate::checkpoint::read_sidecar(teacher)?.action_repeat)
+        };
+        self.follow_teacher(repeat);
+        self.teacher = teacher.display().to_string();
+        Ok(())
     }
 }
 
@@ -226,7 +255,7 @@ impl Teacher {
     /// student's env does not act in the scripts' `pd_ee_delta_pose`.
     pub fn scripted(spec: &TaskSpec) -> Result<Self> {
         let task = &spec.id;
-        let script = scripted::policy_for(task)
+        let script = s2v_envs::scripted_policy(task)
             .with_context(|| format!("--teacher scripted: task {task} has no scripted solution"))?;
         if !script.is_state_function() {
             bail!(
@@ -288,7 +317,7 @@ pub fn state_function_tasks() -> Vec<&'static str> {
     s2v_envs::registry()
         .iter()
         .map(|e| e.id)
-        .filter(|id| scripted::policy_for(id).is_some_and(|p| p.is_state_function()))
+        .filter(|id| s2v_envs::scripted_policy(id).is_some_and(|p| p.is_state_function()))
         .collect()
 }
 
