@@ -40,6 +40,16 @@ impl Suite {
             Suite::ManiSkill => "maniskill",
         }
     }
+    /// The range every episode return of the suite's tasks lies in, where the suite fixes
+    /// one: DeepMind Control's rewards lie in [0, 1] per control step and its episodes are
+    /// 1000 control steps (however many an action repeat groups), so returns lie in
+    /// [0, 1000]. Adroit's shaped rewards and ManiSkill's have no such bound.
+    pub fn return_range(self) -> Option<(f64, f64)> {
+        match self {
+            Suite::Dmc => Some((0.0, 1000.0)),
+            Suite::Adroit | Suite::ManiSkill => None,
+        }
+    }
     /// The name reports show (`DMControl`, `Adroit`, `ManiSkill`).
     pub fn label(self) -> &'static str {
         match self {

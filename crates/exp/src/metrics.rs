@@ -175,6 +175,17 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// The interval cut to `[lo, hi]`, the range the quantity can take: the true mean lies
+    /// in it, so the cut keeps the interval's coverage and no bound claims the impossible
+    /// (a Student-t interval over 2 seeds of DMC returns reached [-267, 1946]).
+    pub fn within(&self, lo: f64, hi: f64) -> Interval {
+        Interval {
+            lo: self.lo.map(|x| x.clamp(lo, hi)),
+            hi: self.hi.map(|x| x.clamp(lo, hi)),
+            ..*self
+        }
+    }
+
     /// The same interval in another unit (`x · factor`, for a positive factor).
     pub fn scaled(&self, factor: f64) -> Interval {
         Interval {

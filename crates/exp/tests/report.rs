@@ -773,3 +773,55 @@ fn a_seed_with_fewer_than_three_evaluations_is_named() {
         "{md}"
     );
 }
+
+#[test]
+fn return_intervals_stay_inside_the_suites_return_range() {
+    // Two DMC seeds far apart: the Student-t interval (t = 12.7 at 1 degree of freedom) of
+    // 990 and 600 is about [-1632, 3222]; DMC returns lie in [0, 1000], so the report's
+    // interval is cut to that range. An Adroit return (no fixed range) keeps its t interval.
+    let root = tempfile::tempdir().unwrap();
+    let r = root.path();
+    for (task, dir) in [
+        ("dmc/cartpole-balance", "dmc"),
+        ("adroit/hammer-v1", "adroit"),
+    ] {
+        for (seed, last) in [(0u64, 990.0), (1, 600.0)] {
+            let shape = Shape {
+                value: &move |i| last * i.min(10) as f64 / 10.0,
+                rows: 21,
+                episodes: Some(10),
+            };
+            write_shaped(
+                &r.join(format!("{dir}/dagger/seed{seed}")),
+                "dagger",
+                task,
+                false,
+                seed,
+                5_000,
+                Some((1_000, 10.0)),
+                &shape,
+            );
+        }
+    }
+    let summary = write_report(r, &r.join("report"), &ReportOptions::default()).unwrap();
+    let interval = |task: &str| {
+        summary
+            .tasks
+            .iter()
+            .find(|t| t.task == task)
+            .unwrap()
+            .method(Method::Dagger)
+            .unwrap()
+            .asymptotic
+    };
+    let dmc = interval("dmc/cartpole-balance");
+    assert_eq!(dmc.format(1), "795.0 [0.0, 1000.0]");
+    let adroit = interval("adroit/hammer-v1");
+    assert!(
+        adroit.lo.unwrap() < -1000.0 && adroit.hi.unwrap() > 3000.0,
+        "{}",
+        adroit.format(1)
+    );
+    let md = std::fs::read_to_string(r.join("report/report.md")).unwrap();
+    assert!(md.contains("795.00 [0.00, 1000.00]"), "{md}");
+}

@@ -33,9 +33,11 @@ pub(super) fn seed_result(r: &RunRecord, baseline: &Baseline) -> Option<SeedResu
 }
 
 /// The interval of a method's per-seed values in the task's unit: Wilson + bootstrap for a
-/// success rate (percent), Student t for a return (see `stats`).
+/// success rate (percent), Student t for a return (see `stats`), cut to the range returns
+/// can take where the task's suite fixes one (`Suite::return_range`).
 pub(super) fn unit_interval(
     reports_success: bool,
+    return_range: Option<(f64, f64)>,
     values: &[f64],
     episodes: &[Option<usize>],
 ) -> Interval {
@@ -43,8 +45,18 @@ pub(super) fn unit_interval(
         let rates: Vec<f64> = values.iter().map(|v| v / 100.0).collect();
         stats::success_rate_ci(&rates, episodes).scaled(100.0)
     } else {
-        mean_ci95(values)
+        let ci = mean_ci95(values);
+        match return_range {
+            Some((lo, hi)) => ci.within(lo, hi),
+            None => ci,
+        }
     }
+}
+
+/// The return range of the runs' task (see [`unit_interval`]).
+fn return_range_of(runs: &[&RunRecord]) -> Option<(f64, f64)> {
+    let task = &runs.first()?.task;
+    s2v_envs::suite_of(task).ok()?.return_range()
 }
 
 pub(super) fn method_result(
@@ -70,7 +82,12 @@ pub(super) fn method_result(
         }
     }
     let episodes: Vec<Option<usize>> = per_seed.iter().map(|s| s.episodes).collect();
-    let asym = unit_interval(reports_success, &col(|s| s.asymptotic), &episodes);
+    let asym = unit_interval(
+        reports_success,
+        return_range_of(runs),
+        &col(|s| s.asymptotic),
+        &episodes,
+    );
     let max = task_maximum(reports_success);
     let rises: Vec<f64> = per_seed.iter().filter_map(|s| s.rise).collect();
     let rise = (!rises.is_empty()).then(|| mean(&rises));
@@ -239,7 +256,8 @@ pub(super) fn equal_wall_clock(
         method,
         wall_s: s2v.wall_s,
         s2v: s2v.of_baseline,
-        visual: unit_interval(reports_success, &in_unit, &episodes).scaled(1.0 / baseline.value),
+        visual: unit_interval(reports_success, return_range_of(runs), &in_unit, &episodes)
+            .scaled(1.0 / baseline.value),
         visual_shorter: per_seed.iter().filter(|s| s.visual_shorter).count(),
         per_seed,
     })
