@@ -152,6 +152,10 @@ fn recipe(config: E2eConfig) -> Result<Recipe> {
 /// What one run measured: its last metrics row, and that row without timings.
 struct Measured {
     env_steps_per_s: f64,
+    /// Optimiser steps taken, and ms per step: DAgger's early stopping makes the count
+    /// depend on the numerics, so env steps/s alone can hide faster updates.
+    updates: f64,
+    update_ms: f64,
     shares: [f64; 4],
     untimed: serde_json::Value,
 }
@@ -186,9 +190,17 @@ fn measure(run_dir: &Path) -> Result<Measured> {
     for (share, (_, key)) in shares.iter_mut().zip(PHASES) {
         *share = number(key)? / wall;
     }
+    let updates = number("updates")?;
+    let update_ms = if updates > 0.0 {
+        1000.0 * number("time_update_s")? / updates
+    } else {
+        f64::NAN
+    };
     row.retain(|k, _| !(k == "wall_s" || k.starts_with("time_")));
     Ok(Measured {
         env_steps_per_s: steps / wall,
+        updates,
+        update_ms,
         shares,
         untimed: serde_json::Value::Object(row),
     })
@@ -387,10 +399,14 @@ fn report(config: E2eConfig, r: &Recipe, m: &[Vec<Measured>; 2]) {
                 format!("{name} {:.0}%", Spread::of(&v).median)
             })
             .collect();
+        let updates: Vec<f64> = runs.iter().map(|x| x.updates).collect();
+        let update_ms: Vec<f64> = runs.iter().map(|x| x.update_ms).collect();
         println!(
-            "  {label:<8} {:>22.1} env steps/s   {}",
+            "  {label:<8} {:>22.1} env steps/s   {}   {:.0} updates at {:.1} ms",
             Spread::of(&rates),
-            shares.join(", ")
+            shares.join(", "),
+            Spread::of(&updates).median,
+            Spread::of(&update_ms).median
         );
     }
     let ratio: Vec<f64> = m[0]
