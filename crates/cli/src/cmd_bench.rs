@@ -242,7 +242,10 @@ fn bench_env(args: EnvArgs) -> Result<()> {
     let n = args.num_envs.max(1);
     for (label, pixels) in [
         ("state only", None),
-        ("pixels 84x84 fast", Some(pixels_84(VisualPreset::Fast))),
+        (
+            "pixels 84x84 fast",
+            Some(square_pixels(84, VisualPreset::Fast)),
+        ),
     ] {
         let task = args.task.clone();
         let options = EnvOptions {
@@ -291,10 +294,6 @@ fn bench_env(args: EnvArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn pixels_84(preset: VisualPreset) -> PixelConfig {
-    square_pixels(84, preset)
 }
 
 fn square_pixels(size: usize, preset: VisualPreset) -> PixelConfig {

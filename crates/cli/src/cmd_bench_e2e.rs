@@ -87,23 +87,26 @@ struct Recipe {
 enum Teacher {
     None,
     Scripted,
-    DemoSac,
+    /// A short SAC run with the demo's teacher settings (these `--set`s).
+    DemoSac(Vec<String>),
 }
 
 fn recipe(config: E2eConfig) -> Result<Recipe> {
-    let demo = |task| crate::cmd_demo::demo_sets(task);
     let list = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     Ok(match config {
-        E2eConfig::DemoDagger => Recipe {
-            task: "dmc/cartpole-balance",
-            method: "dagger",
-            sets: demo("dmc/cartpole-balance")?.dagger,
-            teacher: Teacher::DemoSac,
-        },
+        E2eConfig::DemoDagger => {
+            let demo = crate::cmd_demo::demo_sets("dmc/cartpole-balance")?;
+            Recipe {
+                task: "dmc/cartpole-balance",
+                method: "dagger",
+                sets: demo.dagger,
+                teacher: Teacher::DemoSac(demo.sac),
+            }
+        }
         E2eConfig::DemoAac => Recipe {
             task: "dmc/cartpole-balance",
             method: "aac",
-            sets: demo("dmc/cartpole-balance")?.aac,
+            sets: crate::cmd_demo::demo_sets("dmc/cartpole-balance")?.aac,
             teacher: Teacher::None,
         },
         // docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh
@@ -167,6 +170,12 @@ const PHASES: [(&str, &str); 4] = [
     ("eval", "time_eval_s"),
 ];
 
+/// The fields of a metrics row that measure time rather than results: `time_*` phases and
+/// every `*wall_s` (the run's own, and DAgger's `s2v_total_wall_s` with its teacher's).
+fn is_timing(key: &str) -> bool {
+    key.starts_with("time_") || key.ends_with("wall_s")
+}
+
 fn measure(run_dir: &Path) -> Result<Measured> {
     let path = run_dir.join("metrics.jsonl");
     let text =
@@ -196,7 +205,7 @@ fn measure(run_dir: &Path) -> Result<Measured> {
     } else {
         f64::NAN
     };
-    row.retain(|k, _| !(k == "wall_s" || k.starts_with("time_")));
+    row.retain(|k, _| !is_timing(k));
     Ok(Measured {
         env_steps_per_s: steps / wall,
         updates,
@@ -248,7 +257,7 @@ fn train_command(
     exe: &Path,
     r: &Recipe,
     extra: &[String],
-    teacher: Option<&Path>,
+    teacher: Option<&std::ffi::OsStr>,
     out: &Path,
     env_steps: u64,
 ) -> Command {
@@ -257,14 +266,8 @@ fn train_command(
         .arg(r.method)
         .args(["--task", r.task, "--seed", "0", "--out"])
         .arg(out);
-    match (&r.teacher, teacher) {
-        (Teacher::Scripted, _) => {
-            c.args(["--teacher", "scripted"]);
-        }
-        (Teacher::DemoSac, Some(t)) => {
-            c.arg("--teacher").arg(t);
-        }
-        _ => {}
+    if let Some(t) = teacher {
+        c.arg("--teacher").arg(t);
     }
     let fixed = [
         format!("run.total_env_steps={env_steps}"),
@@ -345,15 +348,15 @@ pub fn run(a: E2eArgs) -> Result<()> {
                 dir.display()
             );
         }
-        if matches!(r.teacher, Teacher::DemoSac) && teacher_dir.is_none() {
+        if let (Teacher::DemoSac(sac_sets), None) = (&r.teacher, &teacher_dir) {
             // One short teacher with the demo's settings, trained by this binary and read by
             // both (the checkpoint format is the same): throughput, not its return, matters.
             let t = work.join("teacher-demo-sac");
             let mut c = Command::new(&this);
             c.args(["train", "sac", "--task", r.task, "--seed", "0", "--out"])
                 .arg(&t);
-            for s in crate::cmd_demo::demo_sets(r.task)?.sac {
-                c.args(["--set", &s]);
+            for s in sac_sets {
+                c.args(["--set", s]);
             }
             c.args([
                 "--set",
@@ -366,6 +369,11 @@ pub fn run(a: E2eArgs) -> Result<()> {
             run_checked(c, "the demo teacher's SAC run")?;
             teacher_dir = Some(t);
         }
+        let teacher: Option<&std::ffi::OsStr> = match &r.teacher {
+            Teacher::None => None,
+            Teacher::Scripted => Some("scripted".as_ref()),
+            Teacher::DemoSac(_) => teacher_dir.as_deref().map(Path::as_os_str),
+        };
         let mut measured: [Vec<Measured>; 2] = [Vec::new(), Vec::new()];
         for rep in 0..a.repeats {
             // A B, then B A: neither binary always runs first.
@@ -377,7 +385,7 @@ pub fn run(a: E2eArgs) -> Result<()> {
                     (&a.against, "against", &a.against_set)
                 };
                 let out = dir.join(format!("{label}-{rep}"));
-                let cmd = train_command(exe, &r, extra, teacher_dir.as_deref(), &out, a.env_steps);
+                let cmd = train_command(exe, &r, extra, teacher, &out, a.env_steps);
                 run_checked(cmd, &format!("{config} ({label}, run {rep})"))?;
                 measured[side].push(measure(&out)?);
             }
@@ -424,4 +432,25 @@ fn report(config: E2eConfig, r: &Recipe, m: &[Vec<Measured>; 2]) {
             "differ (numerics changed between the binaries)"
         }
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_timing;
+
+    #[test]
+    fn every_wall_clock_field_is_a_timing_and_results_are_not() {
+        for k in ["wall_s", "s2v_total_wall_s", "time_eval_s", "time_render_s"] {
+            assert!(is_timing(k), "{k}");
+        }
+        for k in [
+            "env_steps",
+            "updates",
+            "eval_return",
+            "bc_loss",
+            "eval_episodes",
+        ] {
+            assert!(!is_timing(k), "{k}");
+        }
+    }
 }
