@@ -250,11 +250,15 @@ fn one_seed_never_names_a_winner_and_no_teacher_means_the_task_maximum() {
 #[test]
 fn aggregates_of_constructed_runs() {
     let (runs, _) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
-    let (tasks, agg) = analyse(&runs);
+    let (tasks, aggs) = analyse(&runs);
     assert_eq!(tasks.len(), 1);
+    // Without DrQ-v2 runs, S2V is aggregated against AAC only.
+    assert_eq!(aggs.len(), 1);
+    let agg = &aggs[0];
+    assert_eq!(agg.visual, Method::Aac);
     assert_eq!(agg.tasks, vec![TASK.to_string()]);
     // Every S2V run beats every AAC run: P = 1, in every resample too.
-    let p = agg.p_s2v_over_aac.unwrap();
+    let p = agg.p_s2v_over_visual.unwrap();
     assert_eq!((p.estimate, p.lo, p.hi), (1.0, 1.0, 1.0));
     // IQM of 0.78, 0.79, 0.80 (n = 3: nothing trimmed) = 0.79.
     let s2v = agg
@@ -277,6 +281,30 @@ fn aggregates_of_constructed_runs() {
         .find(|m| m.method == Method::Aac)
         .unwrap();
     assert_eq!(aac.profile.as_ref().unwrap()[at].estimate, 0.0);
+}
+
+#[test]
+fn each_visual_rl_method_gets_its_own_aggregates() {
+    // S2V {780, 790, 800} against AAC {300, 320, 340} on the task, and against DrQ-v2 runs
+    // that win two of three seeds: 850, 850, 700.
+    let (mut runs, _) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
+    for (seed, v) in [850.0, 850.0, 700.0].iter().enumerate() {
+        runs.push(run(TASK, Method::Drqv2, seed as u64, *v, 300.0));
+    }
+    let (_, aggs) = analyse(&runs);
+    let visual: Vec<Method> = aggs.iter().map(|a| a.visual).collect();
+    assert_eq!(visual, [Method::Aac, Method::Drqv2]);
+    let drq = &aggs[1];
+    assert_eq!(drq.tasks, vec![TASK.to_string()]);
+    let methods: Vec<Method> = drq.methods.iter().map(|m| m.method).collect();
+    assert_eq!(methods, [Method::Dagger, Method::Drqv2]);
+    // P(S2V > DrQ-v2) over the 9 seed pairs: each S2V run beats only the 700 run: 3/9.
+    let p = drq.p_s2v_over_visual.unwrap();
+    assert!((p.estimate - 1.0 / 3.0).abs() < 1e-12, "{p:?}");
+    // AAC's aggregates are unchanged by the DrQ-v2 runs.
+    assert_eq!(aggs[0].p_s2v_over_visual.unwrap().estimate, 1.0);
+    // DrQ-v2's IQM of 0.70, 0.85, 0.85 (nothing trimmed at n = 3) = 0.8.
+    assert!((drq.methods[1].iqm.unwrap().estimate - 0.8).abs() < 1e-12);
 }
 
 #[test]

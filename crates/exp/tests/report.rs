@@ -176,8 +176,8 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     for name in [
         "overview",
         "wallclock_breakdown",
-        "performance_profile",
-        "aggregates",
+        "performance_profile_aac",
+        "aggregates_aac",
         "curves_steps_dmc_cartpole-swingup",
         "curves_wall_adroit_hammer-v1",
     ] {
@@ -236,9 +236,14 @@ fn report_from_synthetic_runs_has_figures_table_and_metrics() {
     assert_eq!(cart.difficulty, s2v_exp::metrics::Difficulty::Easy);
     // Aggregates over both tasks. Hammer: S2V {90, 91, 92} vs AAC {85, 86, 87}, cartpole:
     // {780, 781, 782} vs {301, 302, 303}: S2V wins all 9 pairs of each task, P = 1.
-    let p = summary.aggregates.p_s2v_over_aac.unwrap();
+    let aac = summary.aggregates_vs(Method::Aac).unwrap();
+    let p = aac.p_s2v_over_visual.unwrap();
     assert_eq!(p.estimate, 1.0);
-    assert_eq!(summary.aggregates.tasks.len(), 2);
+    assert_eq!(aac.tasks.len(), 2);
+    assert!(
+        summary.aggregates_vs(Method::Drqv2).is_none(),
+        "no DrQ-v2 runs here"
+    );
 
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     let rows: Vec<&str> = md

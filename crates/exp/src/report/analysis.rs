@@ -274,13 +274,22 @@ fn episodes_at(curve: &[EvalPoint], wall_s: f64) -> Option<usize> {
         .and_then(|p| p.episodes)
 }
 
-/// rliable's aggregates over the tasks with both S2V and AAC results.
-pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
+/// The visual-RL methods a report compares S2V with: AAC always (the paper's baseline, so
+/// every report has its recommendation), the others where some task has their runs.
+pub fn reported_visual_methods(tasks: &[TaskResult]) -> Vec<Method> {
+    Method::visual_rl()
+        .filter(|&m| m == Method::Aac || tasks.iter().any(|t| t.method(m).is_some()))
+        .collect()
+}
+
+/// rliable's aggregates of S2V and the visual-RL method `visual` over the tasks with results
+/// of both.
+pub fn aggregate(tasks: &[TaskResult], visual: Method) -> Aggregates {
+    let pair = [Method::student(), visual];
     let both: Vec<&TaskResult> = tasks
         .iter()
         .filter(|t| {
-            [Method::student(), Method::Aac]
-                .iter()
+            pair.iter()
                 .all(|m| t.method(*m).is_some_and(|r| !r.per_seed.is_empty()))
         })
         .collect();
@@ -290,7 +299,7 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
             .collect()
     };
     let taus = stats::tau_grid(0.0, 1.0, 101);
-    let methods = [Method::student(), Method::Aac]
+    let methods = pair
         .iter()
         .map(|&m| {
             let s = scores(m, |x| x.normalised);
@@ -306,14 +315,15 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
     // Raw task units: P(X > Y) within a task does not depend on the normalisation.
     let p = stats::probability_of_improvement_ci(
         &scores(Method::student(), |x| x.asymptotic),
-        &scores(Method::Aac, |x| x.asymptotic),
+        &scores(visual, |x| x.asymptotic),
         BOOTSTRAP_REPS,
         BOOTSTRAP_SEED,
     );
     Aggregates {
+        visual,
         tasks: both.iter().map(|t| t.task.clone()).collect(),
         methods,
-        p_s2v_over_aac: p,
+        p_s2v_over_visual: p,
         taus,
         bootstrap_reps: BOOTSTRAP_REPS,
         bootstrap_seed: BOOTSTRAP_SEED,
@@ -321,7 +331,7 @@ pub fn aggregate(tasks: &[TaskResult]) -> Aggregates {
 }
 
 /// Per-task results and aggregates of a set of runs (no files written).
-pub fn analyse(runs: &[RunRecord]) -> (Vec<TaskResult>, Aggregates) {
+pub fn analyse(runs: &[RunRecord]) -> (Vec<TaskResult>, Vec<Aggregates>) {
     let mut by_task: BTreeMap<&str, Vec<&RunRecord>> = BTreeMap::new();
     for r in runs {
         by_task.entry(&r.task).or_default().push(r);
@@ -330,6 +340,9 @@ pub fn analyse(runs: &[RunRecord]) -> (Vec<TaskResult>, Aggregates) {
         .iter()
         .map(|(task, rs)| analyse_task(task, rs))
         .collect();
-    let agg = aggregate(&tasks);
+    let agg = reported_visual_methods(&tasks)
+        .into_iter()
+        .map(|m| aggregate(&tasks, m))
+        .collect();
     (tasks, agg)
 }

@@ -127,7 +127,7 @@ pub(super) fn curve_figures(
             series.push(Series {
                 name: format!("{} (n={})", method.label(), runs.len()),
                 color: method_color(*method),
-                dashed: *method == Method::Sac,
+                dashed: method.is_teacher(),
                 points,
                 band,
             });
@@ -163,8 +163,14 @@ pub(super) fn short_baseline(b: &Baseline) -> &'static str {
     }
 }
 
-pub(super) const OVERVIEW_METHODS: [Method; 4] =
-    [Method::Dagger, Method::Aac, Method::Drqv2, Method::Sac];
+/// The overview's methods in drawing order, from the method table: the student, the visual-RL
+/// methods, then the teachers.
+pub(super) fn overview_methods() -> Vec<Method> {
+    [Role::Student, Role::VisualRl, Role::Teacher]
+        .into_iter()
+        .flat_map(Method::with_role)
+        .collect()
+}
 
 /// Groups of the overview: each benchmark, each difficulty; a group whose tasks are exactly
 /// those of an earlier group is merged into it (one label, drawn once).
@@ -240,7 +246,7 @@ pub(super) fn overview_bar(ts: &[&TaskResult], m: Method) -> Option<plots::Bar> 
 }
 
 pub(super) fn overview_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
-    let present: Vec<Method> = OVERVIEW_METHODS
+    let present: Vec<Method> = overview_methods()
         .iter()
         .copied()
         .filter(|m| tasks.iter().any(|t| t.method(*m).is_some()))
@@ -311,6 +317,16 @@ pub(super) fn breakdown_figure(out: &Path, tasks: &[TaskResult]) -> Result<()> {
     )
 }
 
+/// The file name (no extension) of the performance profile of S2V against `visual`.
+pub(super) fn profile_figure_name(visual: Method) -> String {
+    format!("performance_profile_{}", visual.as_str())
+}
+
+/// The file name (no extension) of the mean / IQM bars of S2V against `visual`.
+pub(super) fn aggregates_figure_name(visual: Method) -> String {
+    format!("aggregates_{}", visual.as_str())
+}
+
 pub(super) fn profile_figure(out: &Path, agg: &Aggregates) -> Result<()> {
     let series: Vec<Series> = agg
         .methods
@@ -337,12 +353,13 @@ pub(super) fn profile_figure(out: &Path, agg: &Aggregates) -> Result<()> {
         })
         .collect();
     let title = format!(
-        "Performance profile over {} task(s) (95% stratified-bootstrap band)",
+        "Performance profile, S2V and {}, over {} task(s) (95% stratified-bootstrap band)",
+        Method::short(agg.visual),
         agg.tasks.len()
     );
     plots::save(
         out,
-        "performance_profile",
+        &profile_figure_name(agg.visual),
         &Figure::Lines(LineChart {
             title: &title,
             x_label: "normalised score τ",
@@ -373,12 +390,13 @@ pub(super) fn aggregates_figure(out: &Path, agg: &Aggregates) -> Result<()> {
         },
     ];
     let title = format!(
-        "Aggregate normalised score over {} task(s) (95% stratified-bootstrap CI)",
+        "Aggregate normalised score, S2V and {}, over {} task(s) (95% stratified-bootstrap CI)",
+        Method::short(agg.visual),
         agg.tasks.len()
     );
     plots::save(
         out,
-        "aggregates",
+        &aggregates_figure_name(agg.visual),
         &Figure::Bars(BarChart {
             title: &title,
             y_label: "success rate or return / 1000",

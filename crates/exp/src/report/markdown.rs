@@ -146,28 +146,31 @@ pub(super) fn figures(s: &ReportSummary) -> Vec<(String, String)> {
                 .to_string(),
         ),
         (
-            "performance_profile.svg".to_string(),
-            format!(
-                "Performance profile (rliable): fraction of runs whose normalised score exceeds τ, over the {} task(s) \
-                 run with both methods; shaded: 95% stratified-bootstrap band.",
-                s.aggregates.tasks.len()
-            ),
-        ),
-        (
-            "aggregates.svg".to_string(),
-            format!(
-                "Mean and interquartile mean (IQM, rliable) of the normalised scores of all runs of the {} task(s) \
-                 run with both methods; whiskers: 95% stratified-bootstrap CI.",
-                s.aggregates.tasks.len()
-            ),
-        ),
-        (
             "wallclock_breakdown.svg".to_string(),
             "Wall-clock by phase, mean over seeds; S2V's bar starts with its teacher's whole run (stage 1); \
              dots: each seed's total, joined by its min–max range; phases that are zero everywhere are left out."
                 .to_string(),
         ),
     ];
+    for a in &s.aggregates {
+        let v = Method::short(a.visual);
+        out.push((
+            format!("{}.svg", profile_figure_name(a.visual)),
+            format!(
+                "Performance profile (rliable) of S2V and {v}: fraction of runs whose normalised score exceeds τ, \
+                 over the {} task(s) run with both methods; shaded: 95% stratified-bootstrap band.",
+                a.tasks.len()
+            ),
+        ));
+        out.push((
+            format!("{}.svg", aggregates_figure_name(a.visual)),
+            format!(
+                "Mean and interquartile mean (IQM, rliable) of the normalised scores of S2V and {v}, all runs of the \
+                 {} task(s) run with both methods; whiskers: 95% stratified-bootstrap CI.",
+                a.tasks.len()
+            ),
+        ));
+    }
     for t in &s.tasks {
         for axis in &CURVE_AXES {
             out.push((
@@ -230,14 +233,6 @@ fn runs_notes(md: &mut String, s: &ReportSummary) {
     }
 }
 
-/// The visual-RL methods a report has columns for: AAC always (the paper's), the others
-/// where some task has their runs.
-fn visual_methods(s: &ReportSummary) -> Vec<Method> {
-    Method::visual_rl()
-        .filter(|&m| m == Method::Aac || s.tasks.iter().any(|t| t.method(m).is_some()))
-        .collect()
-}
-
 pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# {}\n", opts.title);
@@ -247,7 +242,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
     let _ = writeln!(md, "{} runs, {} tasks. Final (asymptotic) performance of a run = mean of its evaluation points in the last 3% of env steps, and at least of its last {MIN_ASYMPTOTIC_POINTS}; mean over seeds [95% CI: Student t for returns, cut to the range a return can take where the suite fixes one ([0, 1000] on DMC); for success rates the hull of the Wilson score interval of the pooled evaluation episodes and the seeds' percentile bootstrap, inside [0, 100]; for times the percentile bootstrap, never below 0]. \"of teacher\" divides by the state teacher's (SAC or PPO run) mean final performance on the task (by the task's maximum where no teacher ran). A method is *still rising* (↑) where its seeds' final window averages more than {:.0}% of their curves' range (and {:.0}% of the task's maximum) above the stretch of env steps of the same length before it; no final-performance ranking is made for it.\n", s.runs, s.tasks.len(), 100.0 * crate::metrics::RISING_TOLERANCE, 100.0 * crate::metrics::RISING_FLOOR);
     runs_notes(&mut md, s);
     // AAC's columns always; DrQ-v2's where some task has DrQ-v2 runs.
-    let visual = visual_methods(s);
+    let visual = reported_visual_methods(&s.tasks);
     let names = |f: &dyn Fn(Method) -> String| -> String {
         visual.iter().map(|&m| f(m)).collect::<Vec<_>>().join(" | ")
     };
@@ -400,29 +395,8 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         }
     }
 
-    let a = &s.aggregates;
-    let _ = writeln!(md, "\n## Aggregates over tasks (rliable): S2V and AAC\n");
-    if a.tasks.is_empty() {
-        let _ = writeln!(
-            md,
-            "No task has both S2V and AAC runs: nothing to aggregate.\n"
-        );
-    } else {
-        let _ = writeln!(md, "Over {} task(s) with both methods ({}), normalised scores (success rate or return / 1000), runs of all tasks pooled; 95% percentile CIs from {} stratified-bootstrap resamples (runs resampled within each task, seed {}). IQM = mean of the middle 50% of runs (scipy's `trim_mean(x, 0.25)`, as rliable: ⌊n/4⌋ runs dropped at each end). Following Agarwal et al., \"Deep RL at the Edge of the Statistical Precipice\", NeurIPS 2021.\n", a.tasks.len(), a.tasks.join(", "), a.bootstrap_reps, a.bootstrap_seed);
-        let _ = writeln!(md, "| Method | Runs | Mean | IQM |");
-        let _ = writeln!(md, "|---|---|---|---|");
-        let f = |c: &Option<BootstrapCi>| c.map(|c| c.format(3)).unwrap_or_else(|| "—".into());
-        for m in &a.methods {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} |",
-                m.method.label(),
-                m.runs,
-                f(&m.mean),
-                f(&m.iqm)
-            );
-        }
-        let _ = writeln!(md, "\nProbability of improvement P(S2V > AAC) = {} (per task over all pairs of seeds, ties ½, averaged over tasks; > 0.5 favours S2V).\n", f(&a.p_s2v_over_aac));
+    for a in &s.aggregates {
+        aggregates_section(&mut md, a);
     }
 
     let _ = writeln!(md, "## Cost\n");
@@ -467,4 +441,32 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         let _ = writeln!(md, "*Figure {}: {caption}*\n", i + 1);
     }
     md
+}
+
+/// The rliable section of S2V against one visual-RL method.
+fn aggregates_section(md: &mut String, a: &Aggregates) {
+    let v = Method::short(a.visual);
+    let _ = writeln!(md, "\n## Aggregates over tasks (rliable): S2V and {v}\n");
+    if a.tasks.is_empty() {
+        let _ = writeln!(
+            md,
+            "No task has both S2V and {v} runs: nothing to aggregate.\n"
+        );
+        return;
+    }
+    let _ = writeln!(md, "Over {} task(s) with both methods ({}), normalised scores (success rate or return / 1000), runs of all tasks pooled; 95% percentile CIs from {} stratified-bootstrap resamples (runs resampled within each task, seed {}). IQM = mean of the middle 50% of runs (scipy's `trim_mean(x, 0.25)`, as rliable: ⌊n/4⌋ runs dropped at each end). Following Agarwal et al., \"Deep RL at the Edge of the Statistical Precipice\", NeurIPS 2021.\n", a.tasks.len(), a.tasks.join(", "), a.bootstrap_reps, a.bootstrap_seed);
+    let _ = writeln!(md, "| Method | Runs | Mean | IQM |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    let f = |c: &Option<BootstrapCi>| c.map(|c| c.format(3)).unwrap_or_else(|| "—".into());
+    for m in &a.methods {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} |",
+            m.method.label(),
+            m.runs,
+            f(&m.mean),
+            f(&m.iqm)
+        );
+    }
+    let _ = writeln!(md, "\nProbability of improvement P(S2V > {v}) = {} (per task over all pairs of seeds, ties ½, averaged over tasks; > 0.5 favours S2V).\n", f(&a.p_s2v_over_visual));
 }

@@ -53,7 +53,7 @@ mod html;
 mod markdown;
 mod verdict;
 
-pub use analysis::{aggregate, analyse, analyse_task};
+pub use analysis::{aggregate, analyse, analyse_task, reported_visual_methods};
 pub use csv::{csv_text, CSV_HEADER};
 pub use markdown::seed_table;
 pub use verdict::recommend;
@@ -309,7 +309,8 @@ impl TaskResult {
     }
 }
 
-/// rliable-style aggregates of one method over the tasks both S2V and AAC were run on.
+/// rliable-style aggregates of one method over the tasks both S2V and the visual-RL method
+/// of its [`Aggregates`] were run on.
 #[derive(Clone, Debug, Serialize)]
 pub struct MethodAggregate {
     pub method: Method,
@@ -321,13 +322,18 @@ pub struct MethodAggregate {
     pub profile: Option<Vec<BootstrapCi>>,
 }
 
+/// S2V against one visual-RL method over the tasks both were run on (one per visual-RL method
+/// in the report: AAC always, the others where they have runs).
 #[derive(Clone, Debug, Serialize)]
 pub struct Aggregates {
-    /// Tasks with both S2V and AAC runs: the only ones aggregated.
+    /// The visual-RL method S2V is aggregated against.
+    pub visual: Method,
+    /// Tasks with both S2V and `visual` runs: the only ones aggregated.
     pub tasks: Vec<String>,
+    /// S2V's, then `visual`'s.
     pub methods: Vec<MethodAggregate>,
-    /// P(S2V > AAC): per task over all seed pairs, averaged over tasks.
-    pub p_s2v_over_aac: Option<BootstrapCi>,
+    /// P(S2V > `visual`): per task over all seed pairs, averaged over tasks.
+    pub p_s2v_over_visual: Option<BootstrapCi>,
     pub taus: Vec<f64>,
     pub bootstrap_reps: usize,
     pub bootstrap_seed: u64,
@@ -337,7 +343,8 @@ pub struct Aggregates {
 pub struct ReportSummary {
     pub out_dir: PathBuf,
     pub tasks: Vec<TaskResult>,
-    pub aggregates: Aggregates,
+    /// S2V against each visual-RL method, AAC's first ([`ReportSummary::aggregates_vs`]).
+    pub aggregates: Vec<Aggregates>,
     /// Runs reported.
     pub runs: usize,
     /// Runs reported although unfinished (`LoadOptions::include_unfinished`).
@@ -346,6 +353,13 @@ pub struct ReportSummary {
     pub left_out: Vec<RunNote>,
     /// `compare`'s moved-aside earlier attempts (`<dir>.interrupted-<n>`), not read.
     pub set_aside: Vec<PathBuf>,
+}
+
+impl ReportSummary {
+    /// The aggregates of S2V against the visual-RL method `m`, where the report has them.
+    pub fn aggregates_vs(&self, m: Method) -> Option<&Aggregates> {
+        self.aggregates.iter().find(|a| a.visual == m)
+    }
 }
 
 /// A run the report names outside its tables, and why.
@@ -481,8 +495,10 @@ pub fn write_report_with(
     }
     overview_figure(out, &tasks)?;
     breakdown_figure(out, &tasks)?;
-    profile_figure(out, &aggregates)?;
-    aggregates_figure(out, &aggregates)?;
+    for agg in &aggregates {
+        profile_figure(out, agg)?;
+        aggregates_figure(out, agg)?;
+    }
     write_csv_rows(&out.join("runs.csv"), runs, &tasks)?;
     let summary = ReportSummary {
         out_dir: out.to_path_buf(),
