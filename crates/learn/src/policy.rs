@@ -169,13 +169,13 @@ impl VisualCheckpoint {
         else {
             return Err(loaded.corrupt("a visual policy without a visual policy spec".into()));
         };
-        let cams = if pixels.cameras.is_empty() {
-            1
-        } else {
-            pixels.cameras.len()
-        };
-        let per_frame = 3 * cams + if pixels.depth { cams } else { 0 };
-        let input = (per_frame * pixels.frame_stack, pixels.height, pixels.width);
+        // The trainer's own rule (the task's default cameras where none are named), so a
+        // policy is rebuilt with the input it was trained on.
+        let spec = s2v_envs::make(&loaded.sidecar.task_id)
+            .map_err(|e| loaded.corrupt(format!("its task: {e}")))?
+            .spec()
+            .clone();
+        let input = pixels.input_shape(&spec);
         let s = &loaded.sidecar;
         let net = VisualPolicy::new(
             &policy,

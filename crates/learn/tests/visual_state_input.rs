@@ -167,3 +167,33 @@ fn dagger_and_aac_train_with_state_input_and_their_checkpoints_keep_it() {
         );
     }
 }
+
+#[test]
+fn a_policy_of_the_tasks_default_cameras_reloads_with_its_training_input() {
+    // `cameras = []` means the task's defaults: two on pick-cube. The loader must rebuild the
+    // input the trainer used (both cameras' channels), not one camera's.
+    let spec = spec();
+    assert_eq!(spec.default_image.cameras.len(), 2);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut a = AacConfig::defaults(&spec);
+    a.run.total_env_steps = 80;
+    (a.run.progress, a.run.threads, a.run.env_threads) = (false, 1, 1);
+    (a.run.log_every, a.run.checkpoint_every) = (100, 0);
+    tiny_pixels(&mut a.env);
+    a.env.pixels.cameras.clear();
+    a.actor = policy_config(false);
+    a.critic.hidden = vec![16];
+    (a.sac.batch_size, a.sac.learning_starts, a.sac.buffer_size) = (8, 32, 1000);
+    (a.sac.training_freq, a.sac.utd) = (8, 0.5);
+    (a.eval.every, a.eval.episodes) = (0, 1);
+    let out = tmp.path().join("aac");
+    train_aac(RunOptions::new(a.clone(), out.clone())).unwrap();
+    let ckpt = VisualCheckpoint::load(&out.join("checkpoints"), Device::Cpu).unwrap();
+    assert!(ckpt.pixels.cameras.is_empty());
+    let (c, _, _) = a.env.pixels.input_shape(&spec);
+    let per_camera = 3 + usize::from(a.env.pixels.depth);
+    assert_eq!(c, 2 * per_camera * a.env.pixels.frame_stack);
+    let mut venv = VecEnv::new(a.env.pixels.factory(TASK), 2, 1, 7).unwrap();
+    let action = ckpt.act(&venv.reset().unwrap());
+    assert_eq!(action.size(), vec![2, venv.spec().action_dim as i64]);
+}

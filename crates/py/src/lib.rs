@@ -399,6 +399,32 @@ impl NativeVecEnv {
     }
 }
 
+/// The method table (`s2v_learn::record::METHODS`) as JSON, in table order:
+/// `[{name, label, role, checkpoint_kind, checkpoint_holds}]`. `load_policy` dispatches on it
+/// (and on the sidecar's policy type) instead of naming methods.
+#[pyfunction]
+fn methods_json() -> String {
+    use s2v_learn::record::{Role, METHODS};
+    let rows: Vec<serde_json::Value> = METHODS
+        .iter()
+        .map(|m| {
+            let role = match m.role {
+                Role::Teacher => "teacher",
+                Role::Student => "student",
+                Role::VisualRl => "visual_rl",
+            };
+            serde_json::json!({
+                "name": m.name,
+                "label": m.label,
+                "role": role,
+                "checkpoint_kind": m.checkpoint,
+                "checkpoint_holds": m.checkpoint_holds,
+            })
+        })
+        .collect();
+    serde_json::Value::Array(rows).to_string()
+}
+
 /// The visual presets' names, in `VisualPreset::ALL` order (Python validates against them).
 #[pyfunction]
 fn visual_presets() -> Vec<&'static str> {
@@ -541,6 +567,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeVecEnv>()?;
     m.add_function(wrap_pyfunction!(tasks_json, m)?)?;
     m.add_function(wrap_pyfunction!(visual_presets, m)?)?;
+    m.add_function(wrap_pyfunction!(methods_json, m)?)?;
     m.add_function(wrap_pyfunction!(registry_json, m)?)?;
     m.add_function(wrap_pyfunction!(canonical_id, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;

@@ -96,6 +96,27 @@ def test_load_policy_refuses_what_it_cannot_load(tmp_path, sac_run):
         s2v.load_policy(bad)
 
 
+def test_load_policy_dispatches_on_the_method_table(tmp_path, sac_run):
+    kinds = s2v.policy.checkpoint_kinds()
+    # One row per method of the Rust table, each with the kind its runs write.
+    assert {row["name"] for row in kinds.values()} == {"sac", "ppo", "dagger", "aac", "drqv2"}
+    assert kinds["drqv2_actor"]["role"] == "visual_rl"
+    ckpt = sac_run / "checkpoints"
+    latest = json.loads((ckpt / "latest.json").read_text())
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / latest["weights"]).write_bytes((ckpt / latest["weights"]).read_bytes())
+    # A kind outside the table is refused, naming it and the known ones.
+    (bad / "latest.json").write_text(json.dumps({**latest, "kind": "dreamer_actor"}))
+    with pytest.raises(ValueError, match=r"unknown kind 'dreamer_actor' \(known: sac_teacher, "):
+        s2v.load_policy(bad)
+    # A PPO policy is refused with what the table says it holds.
+    ppo = {**latest, "kind": "ppo_teacher", "policy": {"type": "state_ppo", "params": {}}}
+    (bad / "latest.json").write_text(json.dumps(ppo))
+    with pytest.raises(ValueError, match="holds a state PPO teacher; load_policy rebuilds"):
+        s2v.load_policy(bad)
+
+
 def test_load_policy_without_torch_says_so(monkeypatch, sac_run):
     monkeypatch.setitem(sys.modules, "torch", None)
     with pytest.raises(ImportError, match="needs PyTorch"):

@@ -322,6 +322,22 @@ def _make_modules(torch):
     return StateSacPolicy, VisualPolicyModule
 
 
+def checkpoint_kinds() -> dict[str, dict[str, str]]:
+    """The method table's rows (crates/learn/src/core/record.rs) by the checkpoint kind each
+    method writes: `{kind: {name, label, role, checkpoint_kind, checkpoint_holds}}`."""
+    from . import _native
+
+    return {row["checkpoint_kind"]: row for row in json.loads(_native.methods_json())}
+
+
+def _policy_type(sidecar: dict, path: Path) -> str:
+    """How the acting policy is rebuilt (`PolicySpec`'s tag): state_sac, state_ppo or visual."""
+    policy = sidecar.get("policy")
+    if not isinstance(policy, dict) or not isinstance(policy.get("type"), str):
+        raise ValueError(f"checkpoint {path}: its sidecar has no policy type")
+    return policy["type"]
+
+
 def load_policy(run_dir: str | Path, device: str = "cpu"):
     """The trained policy of a run directory (or checkpoint path) as a `torch.nn.Module` in
     eval mode, with `.sidecar` (the checkpoint's JSON) and `.task` (the s2v task id)."""
@@ -350,15 +366,22 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     for name, arr in tensors.items():
         if arr.dtype.kind == "f" and not np.isfinite(arr).all():
             raise ValueError(f"checkpoint {weights}: tensor {name!r} holds NaN or infinite values")
+    kinds = checkpoint_kinds()
+    if kind not in kinds:
+        raise ValueError(f"checkpoint {path}: unknown kind {kind!r} (known: {', '.join(kinds)})")
+    policy_type = _policy_type(sidecar, path)
     StateSacPolicy, VisualPolicyModule = _make_modules(torch)
-    if kind == "sac_teacher":
+    if policy_type == "state_sac":
         module = StateSacPolicy(sidecar)
-    elif kind in ("dagger_student", "aac_actor", "drqv2_actor"):
+    elif policy_type == "visual":
         module = VisualPolicyModule(sidecar)
-    elif kind == "ppo_teacher":
-        raise ValueError(f"checkpoint {path} is a state PPO teacher; load_policy rebuilds SAC teachers and visual policies")
+    elif policy_type == "state_ppo":
+        raise ValueError(
+            f"checkpoint {path} holds {kinds[kind]['checkpoint_holds']}; load_policy rebuilds "
+            "state SAC and visual policies (a PPO policy's normalised state is not rebuilt here)"
+        )
     else:
-        raise ValueError(f"checkpoint {path}: unknown kind {kind!r}")
+        raise ValueError(f"checkpoint {path}: unknown policy type {policy_type!r}")
 
     used: set[str] = set()
 
@@ -377,7 +400,7 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
             param.copy_(torch.from_numpy(src.copy()))
         used.add(name)
 
-    if kind == "sac_teacher":
+    if policy_type == "state_sac":
         module.actor.load("actor", tensors, take)
     else:
         module.encoder.load(tensors, take)
@@ -399,7 +422,7 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
 
 def _env_kwargs(sidecar: dict) -> dict[str, Any]:
     """The `make`/`make_vec` keywords whose observations this policy was trained on."""
-    if sidecar["kind"] == "sac_teacher":
+    if sidecar["policy"]["type"] != "visual":
         return {"obs_mode": "state", "action_repeat": sidecar["action_repeat"]}
     pixels = sidecar["policy"]["pixels"]
     images = "rgbd" if pixels["depth"] else "rgb"
