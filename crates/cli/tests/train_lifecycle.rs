@@ -459,3 +459,43 @@ fn cuda_that_is_not_usable_is_an_error_not_a_cpu_run() {
     assert_eq!(meta.runtime["device"], "cpu");
     assert_eq!(meta.runtime["requested"], "auto");
 }
+
+#[test]
+fn final_points_add_evaluations_in_the_asymptotic_window_and_leave_training_alone() {
+    // 2048 env steps, 8 per loop step, evaluation only at the end unless final points are on:
+    // then also at 2048 − round(0.03 × 2048 × k/3) for k = 2, 1 (2007 and 2028), taken at
+    // the first loop steps past them (2008, 2032). Separate processes: libtorch's RNG is
+    // process-wide, so in-process runs beside other tests would not be comparable.
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |final_points: u32| {
+        let out = tmp.path().join(format!("fp{final_points}"));
+        let mut c = s2v();
+        c.args(["train", "sac", "--task", TASK, "--seed", "3", "--out"])
+            .arg(&out);
+        with_sets(&mut c, &tiny_sac(2048));
+        with_sets(&mut c, &[format!("eval.final_points={final_points}")]);
+        run_ok(&mut c);
+        rows(&out)
+    };
+    let (plain, dense) = (run(0), run(3));
+    let eval_steps = |rows: &[MetricsRow]| -> Vec<u64> {
+        rows.iter()
+            .filter(|r| r.eval_return.is_some())
+            .map(|r| r.env_steps)
+            .collect()
+    };
+    assert_eq!(eval_steps(&plain), [2048]);
+    assert_eq!(eval_steps(&dense), [2008, 2032, 2048]);
+    // The extra evaluations change no training row and not the final evaluation.
+    let training = |rows: &[MetricsRow]| -> Vec<(u64, u64, Option<f64>, Option<f64>)> {
+        rows.iter()
+            .filter(|r| r.eval_return.is_none() || r.env_steps == 2048)
+            .map(|r| (r.env_steps, r.updates, r.critic_loss, r.actor_loss))
+            .collect()
+    };
+    assert_eq!(training(&plain), training(&dense));
+    assert_eq!(
+        plain.last().unwrap().eval_return,
+        dense.last().unwrap().eval_return
+    );
+}

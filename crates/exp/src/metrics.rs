@@ -49,8 +49,9 @@ pub struct EvalPoint {
     pub episodes: Option<usize>,
 }
 
-/// The paper's asymptotic window: the last 3% of env steps.
-pub const ASYMPTOTIC_WINDOW: f64 = 0.03;
+/// The paper's asymptotic window: the last 3% of env steps (where `eval.final_points` puts its
+/// evaluations).
+pub const ASYMPTOTIC_WINDOW: f64 = s2v_learn::config::FINAL_EVAL_WINDOW;
 /// The fewest evaluation points an asymptotic value averages (where the run has them).
 pub const MIN_ASYMPTOTIC_POINTS: usize = 3;
 /// A rise (last window over the stretch before) above this fraction of the curve's range is

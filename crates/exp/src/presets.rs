@@ -10,6 +10,7 @@ use s2v_learn::algos::drqv2::DrqV2Config;
 use s2v_learn::algos::ppo::{BootstrapAtDone, PpoNetwork, PpoParams};
 use s2v_learn::algos::ppo::{PpoConfig, PpoEnvConfig};
 use s2v_learn::algos::sac::SacConfig;
+use s2v_learn::config::EvalConfig;
 use s2v_learn::nets::encoders::EncoderKind;
 use s2v_learn::nets::{Activation, MlpConfig};
 
@@ -33,6 +34,18 @@ pub fn eval_episodes(task: &str) -> Result<usize, String> {
     })
 }
 
+/// Evaluations inside the asymptotic window (the last 3% of env steps), the final one
+/// included: the asymptote is their mean, the paper's rule, rather than one noisy point.
+pub const FINAL_EVAL_POINTS: usize = 3;
+
+/// The protocol's evaluation of every preset: [`eval_episodes`] episodes each time and
+/// [`FINAL_EVAL_POINTS`] evaluations in the asymptotic window.
+fn protocol_eval(eval: &mut EvalConfig, task: &str) -> Result<(), String> {
+    eval.episodes = eval_episodes(task)?;
+    eval.final_points = FINAL_EVAL_POINTS;
+    Ok(())
+}
+
 /// The stage-1 (state SAC) preset for `task`, an id or alias; the config holds the canonical id.
 pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
     let task = s2v_envs::canonical_id(task).map_err(|e| e.to_string())?;
@@ -42,7 +55,7 @@ pub fn sac_preset(task: &str) -> Result<SacConfig, String> {
         Benchmark::ManiSkill => maniskill(&mut cfg, task)?,
         Benchmark::Dmc => dmc(&mut cfg, drq_action_repeat(task)?),
     }
-    cfg.eval.episodes = eval_episodes(task)?;
+    protocol_eval(&mut cfg.eval, task)?;
     Ok(cfg)
 }
 
@@ -173,7 +186,7 @@ pub fn dagger_preset(spec: &TaskSpec) -> Result<DaggerConfig, String> {
     d.lr = 3e-4;
     d.learning_starts = 4_000;
     cfg.student.encoder = paper_encoder(spec);
-    cfg.eval.episodes = eval_episodes(&spec.id)?;
+    protocol_eval(&mut cfg.eval, &spec.id)?;
     Ok(cfg)
 }
 
@@ -220,7 +233,7 @@ pub fn aac_preset(spec: &TaskSpec) -> Result<AacConfig, String> {
             cfg.run.total_env_steps = 10_000_000;
         }
     }
-    cfg.eval.episodes = eval_episodes(&spec.id)?;
+    protocol_eval(&mut cfg.eval, &spec.id)?;
     Ok(cfg)
 }
 
@@ -299,7 +312,7 @@ pub fn drqv2_preset(spec: &TaskSpec) -> Result<DrqV2Config, String> {
     }
     cfg.run.log_every = 5_000;
     cfg.eval.every = 20_000;
-    cfg.eval.episodes = eval_episodes(&spec.id)?;
+    protocol_eval(&mut cfg.eval, &spec.id)?;
     Ok(cfg)
 }
 
@@ -672,7 +685,7 @@ mod ppo_tests {
     }
 
     #[test]
-    fn every_preset_evaluates_on_enough_episodes() {
+    fn every_preset_evaluates_on_enough_episodes_and_points_in_the_asymptotic_window() {
         let spec = |id: &str| s2v_envs::make(id).unwrap().spec().clone();
         for (task, want) in [
             ("dmc/cartpole-swingup", 10),
@@ -680,14 +693,16 @@ mod ppo_tests {
             ("maniskill/pick-cube-v1", 20),
         ] {
             let s = spec(task);
-            let got = [
-                sac_preset(task).unwrap().eval.episodes,
-                ppo_config(task).unwrap().eval.episodes,
-                dagger_preset(&s).unwrap().eval.episodes,
-                aac_preset(&s).unwrap().eval.episodes,
-                drqv2_preset(&s).unwrap().eval.episodes,
+            let evals = [
+                sac_preset(task).unwrap().eval,
+                ppo_config(task).unwrap().eval,
+                dagger_preset(&s).unwrap().eval,
+                aac_preset(&s).unwrap().eval,
+                drqv2_preset(&s).unwrap().eval,
             ];
-            assert_eq!(got, [want; 5], "{task}");
+            let got: Vec<(usize, usize)> =
+                evals.iter().map(|e| (e.episodes, e.final_points)).collect();
+            assert_eq!(got, [(want, FINAL_EVAL_POINTS); 5], "{task}");
         }
     }
 }

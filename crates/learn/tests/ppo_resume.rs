@@ -60,6 +60,7 @@ fn config() -> PpoConfig {
             every: 1024,
             episodes: 1,
             seed_offset: 1_000_000,
+            final_points: 0,
         },
     }
 }

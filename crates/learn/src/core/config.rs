@@ -92,7 +92,17 @@ pub struct EvalConfig {
     pub episodes: usize,
     /// Eval envs are seeded from `run.seed + seed_offset`, apart from the training envs.
     pub seed_offset: u64,
+    /// Evaluations inside the last [`FINAL_EVAL_WINDOW`] of the env-step budget, the final
+    /// one included (at `total × (1 − window × k / final_points)`, k < final_points), so the
+    /// asymptote (the mean of the evaluations in that window, the paper's rule) averages
+    /// several. 0 or 1: the final evaluation only. A run stopped by its wall-clock limit gets
+    /// the points it reached before it stopped (its last step is not known in advance).
+    #[serde(default)]
+    pub final_points: usize,
 }
+
+/// The share of the env-step budget the asymptote averages over (the paper's last 3%).
+pub const FINAL_EVAL_WINDOW: f64 = 0.03;
 
 impl RunConfig {
     /// The generic run defaults (the released Adroit code's); presets refine them.
@@ -139,7 +149,31 @@ impl EvalConfig {
             every: 20_000,
             episodes: 10,
             seed_offset: 1_000_000,
+            final_points: 0,
         }
+    }
+
+    /// The env steps of the evaluations [`EvalConfig::final_points`] adds before the final
+    /// one, earliest first (none where they would round onto the budget's end or below 1).
+    pub fn final_points_before(&self, total_env_steps: u64) -> Vec<u64> {
+        let n = self.final_points as u64;
+        let mut points: Vec<u64> = (1..n)
+            .rev()
+            .map(|k| {
+                let back = FINAL_EVAL_WINDOW * total_env_steps as f64 * k as f64 / n as f64;
+                total_env_steps.saturating_sub(back.round() as u64)
+            })
+            .filter(|&at| at >= 1 && at < total_env_steps)
+            .collect();
+        points.dedup();
+        points
+    }
+
+    /// Whether a loop step from `before` to `now` env steps passed one of those points.
+    pub fn passes_final_point(&self, before: u64, now: u64, total_env_steps: u64) -> bool {
+        self.final_points_before(total_env_steps)
+            .iter()
+            .any(|&at| before < at && at <= now)
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
@@ -267,5 +301,29 @@ impl VisualEnvConfig {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn final_points_fall_inside_the_asymptotic_window() {
+        let mut e = EvalConfig::defaults();
+        assert!(e.final_points_before(24_000).is_empty(), "off by default");
+        e.final_points = 3;
+        // 98% and 99% of the budget, then the final evaluation at 100%.
+        assert_eq!(e.final_points_before(24_000), [23_520, 23_760]);
+        assert_eq!(e.final_points_before(1_000_000), [980_000, 990_000]);
+        // A loop step of 16 env steps from 23 504 to 23 520 passes the first; the next does not.
+        assert!(e.passes_final_point(23_504, 23_520, 24_000));
+        assert!(!e.passes_final_point(23_520, 23_536, 24_000));
+        // A step that jumps over both points still evaluates once (the caller evaluates once).
+        assert!(e.passes_final_point(23_000, 23_900, 24_000));
+        // Budgets too small for distinct points: none before the final one.
+        assert!(e.final_points_before(10).is_empty());
+        e.final_points = 1;
+        assert!(e.final_points_before(24_000).is_empty());
     }
 }

@@ -556,6 +556,7 @@ where
         let t_step = Instant::now();
         let next = envs.step(&actions)?;
         let step_s = t_step.elapsed().as_secs_f64();
+        let steps_before = p.env_steps;
         p.env_steps += (n * repeat) as u64;
         p.agent_steps += n as u64;
         for e in &next.episodes {
@@ -589,7 +590,10 @@ where
 
         let steps = p.env_steps;
         let stopping = stop_signal.is_some() || (steps >= stop_at && !finished);
-        let eval_now = if steps >= p.next_eval_at || finished {
+        let final_point = cfg
+            .eval()
+            .passes_final_point(steps_before, steps, r.total_env_steps);
+        let eval_now = if steps >= p.next_eval_at || final_point || finished {
             let t = Instant::now();
             let e = crate::eval::evaluate_with(
                 factory.clone(),

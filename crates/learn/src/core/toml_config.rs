@@ -67,6 +67,8 @@ pub const RANGES: &[(&str, Range)] = &[
     ("eval.every", Range::Any),
     ("eval.episodes", Range::AtLeastOne),
     ("eval.seed_offset", Range::Any),
+    // 0 or 1 = the final evaluation only.
+    ("eval.final_points", Range::Any),
     ("env.num_envs", Range::AtLeastOne),
     ("env.action_repeat", Range::AtLeastOne),
     ("env.time_limit", Range::AtLeastOne),

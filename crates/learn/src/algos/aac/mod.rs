@@ -89,6 +89,7 @@ impl AacConfig {
                 every: 20_000,
                 episodes: 10,
                 seed_offset: 1_000_000,
+                final_points: 0,
             },
         }
     }

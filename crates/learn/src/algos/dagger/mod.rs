@@ -132,6 +132,7 @@ impl DaggerConfig {
                 every: 20_000,
                 episodes: 10,
                 seed_offset: 1_000_000,
+                final_points: 0,
             },
         }
     }

@@ -192,6 +192,7 @@ impl DrqV2Config {
                 every: 20_000,
                 episodes: 10,
                 seed_offset: 1_000_000,
+                final_points: 0,
             },
         }
     }
