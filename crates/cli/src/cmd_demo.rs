@@ -176,10 +176,27 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         println!("\nRecommendation: {}", t.verdict().text);
     }
     println!(
-        "\nThe demo took {:.0} min {:.0} s on {} cores.\n{summary}",
-        (elapsed / 60.0).floor(),
-        elapsed % 60.0,
+        "\nThe demo took {} on {} cores.\n{summary}",
+        minutes_seconds(elapsed),
         s2v_learn::runtime::available_cores()
     );
     Ok(())
+}
+
+/// `m min s s` of whole seconds (rounded once, so 419.6 s is "7 min 0 s", not "6 min 60 s").
+fn minutes_seconds(secs: f64) -> String {
+    let whole = secs.max(0.0).round() as u64;
+    format!("{} min {} s", whole / 60, whole % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::minutes_seconds;
+
+    #[test]
+    fn durations_round_once() {
+        assert_eq!(minutes_seconds(419.6), "7 min 0 s");
+        assert_eq!(minutes_seconds(305.3), "5 min 5 s");
+        assert_eq!(minutes_seconds(59.4), "0 min 59 s");
+    }
 }

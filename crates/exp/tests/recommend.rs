@@ -87,6 +87,29 @@ fn task(s2v: &[f64], s2v_wall: f64, aac: &[f64], aac_wall: f64) -> (Vec<RunRecor
 }
 
 #[test]
+fn a_method_cut_after_two_evaluations_gets_no_final_performance_ranking() {
+    // Without the cut, S2V {780, 790, 800} against AAC {300, 320, 340} is "higher final
+    // performance" (the test below). Keep only AAC's last two evaluations, as a run stopped
+    // early by its wall-clock budget has: its final value is no asymptote any more.
+    let (mut runs, _) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
+    for r in runs.iter_mut().filter(|r| r.method == Method::Aac) {
+        r.curve.drain(..r.curve.len() - 2);
+    }
+    let refs: Vec<&RunRecord> = runs.iter().collect();
+    let t = analyse_task(TASK, &refs);
+    assert_eq!(t.method(Method::Aac).unwrap().few_points_seeds, [0, 1, 2]);
+    assert!(!t.method(Method::Aac).unwrap().still_rising);
+    assert_eq!(t.verdict().final_winner, None);
+    let text = &t.verdict().text;
+    assert!(
+        text.contains("no final-performance ranking: AAC's final value is not an asymptote (seed(s) 0, 1, 2 stopped after fewer than 3 evaluations"),
+        "{text}"
+    );
+    // The wall-clock reading is unaffected: S2V still reaches 90% and AAC does not.
+    assert_eq!(t.verdict().faster, Some(Method::Dagger));
+}
+
+#[test]
 fn s2v_wins_when_its_ci_lies_above() {
     let (_, t) = task(&[780.0, 790.0, 800.0], 100.0, &[300.0, 320.0, 340.0], 300.0);
     assert_eq!(t.baseline.source, BaselineSource::Teacher);

@@ -381,7 +381,7 @@ pub(super) fn markdown(s: &ReportSummary, opts: &ReportOptions) -> String {
         }
     }
     let _ = writeln!(md, "\n## Recommendation per task\n");
-    let _ = writeln!(md, "S2V against each visual-RL method. A method is named only where the 95% CIs separate, at two seeds or more; a final-performance ranking only where neither method is still rising; a verdict at equal wall-clock only where every visual-RL seed ran at least as long as its S2V seed.\n");
+    let _ = writeln!(md, "S2V against each visual-RL method. A method is named only where the 95% CIs separate, at two seeds or more; a final-performance ranking only where neither method is still rising and each seed has at least 3 evaluations; a verdict at equal wall-clock only where every visual-RL seed ran at least as long as its S2V seed.\n");
     for t in &s.tasks {
         for c in &t.comparisons {
             let _ = writeln!(

@@ -82,6 +82,21 @@ fn rising_phrase(m: &MethodResult, unit_scale: f64, of: &str) -> String {
     )
 }
 
+/// Why a method's final value is no asymptote: seeds with fewer than 3 evaluations.
+fn few_points_phrase(m: &MethodResult) -> String {
+    format!(
+        "{}'s final value is not an asymptote (seed(s) {} stopped after fewer than {} \
+         evaluations, so whether it was still rising is not known)",
+        Method::short(m.method),
+        m.few_points_seeds
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+        MIN_ASYMPTOTIC_POINTS
+    )
+}
+
 /// Why an equal-wall-clock verdict is refused: the visual-RL seeds that ran for less
 /// wall-clock than their S2V seed, each with both times. `None` when every one ran at least
 /// as long.
@@ -155,20 +170,27 @@ pub fn recommend(
         pct(&s.of_baseline),
         pct(&a.of_baseline)
     );
-    // A final-performance ranking needs both methods at their asymptote.
+    // A final-performance ranking needs both methods at their asymptote: none still rising, and
+    // none whose "asymptote" is fewer than 3 evaluations (a run cut by its wall-clock budget
+    // after one or two, whose rise the curve cannot show).
     let rising: Vec<&MethodResult> = [s, a].into_iter().filter(|m| m.still_rising).collect();
     let still_rising: Vec<Method> = rising.iter().map(|m| m.method).collect();
-    let final_winner = if rising.is_empty() {
+    let unsettled: Vec<&MethodResult> = [s, a]
+        .into_iter()
+        .filter(|m| !m.still_rising && !m.few_points_seeds.is_empty())
+        .collect();
+    let final_winner = if rising.is_empty() && unsettled.is_empty() {
         ahead(&s.of_baseline, &a.of_baseline, a.method)
     } else {
         None
     };
     let final_text = match final_winner {
-        _ if !rising.is_empty() => format!(
+        _ if !rising.is_empty() || !unsettled.is_empty() => format!(
             "no final-performance ranking: {} ({final_nums})",
             rising
                 .iter()
                 .map(|m| rising_phrase(m, baseline.value, of))
+                .chain(unsettled.iter().map(|m| few_points_phrase(m)))
                 .collect::<Vec<_>>()
                 .join(", and ")
         ),
