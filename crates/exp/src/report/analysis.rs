@@ -184,7 +184,7 @@ pub fn analyse_task(task: &str, runs: &[&RunRecord]) -> TaskResult {
     let (diff, difficulty_reason) = difficulty(&teacher_convergence, EASY_THRESHOLD_STEPS);
     let find = |m: Method| methods.iter().find(|r| r.method == m);
     let comparisons: Vec<Comparison> = Method::visual_rl()
-        .filter(|&m| m == Method::Aac || by_method.contains_key(&m))
+        .filter(|&m| is_listed(m, by_method.contains_key(&m)))
         .map(|m| {
             let equal_wall_clock = match (find(Method::student()), by_method.get(&m)) {
                 (Some(s), Some(runs)) if s.seeds > 0 => {
@@ -278,8 +278,13 @@ fn episodes_at(curve: &[EvalPoint], wall_s: f64) -> Option<usize> {
 /// every report has its recommendation), the others where some task has their runs.
 pub fn reported_visual_methods(tasks: &[TaskResult]) -> Vec<Method> {
     Method::visual_rl()
-        .filter(|&m| m == Method::Aac || tasks.iter().any(|t| t.method(m).is_some()))
+        .filter(|&m| is_listed(m, tasks.iter().any(|t| t.method(m).is_some())))
         .collect()
+}
+
+/// The one rule for which visual-RL methods a task or report lists.
+fn is_listed(m: Method, has_runs: bool) -> bool {
+    m == Method::Aac || has_runs
 }
 
 /// rliable's aggregates of S2V and the visual-RL method `visual` over the tasks with results
