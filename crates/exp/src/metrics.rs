@@ -8,7 +8,8 @@
 //!   has, and [`Asymptotic::few_points`] says so (the report marks it).
 //! * **Still rising** at a run's budget's end: the mean of its asymptotic window exceeds the
 //!   mean of the evaluation points in the stretch of env steps of the same length just before
-//!   that window (the window spans `[a, b]`: the stretch is `[a − (b − a), a)`) by more than
+//!   that window (the window spans `[a, b]`: the stretch is `[a − (b − a), a)`; where no
+//!   evaluation falls there, the one just before the window stands for it) by more than
 //!   [`RISING_TOLERANCE`] (5%) of the curve's range (its highest evaluation minus its lowest:
 //!   what the run gained), and by more than [`RISING_FLOOR`] (1%) of the task's maximum (so
 //!   a curve flat near zero does not rise by wiggling). A method is still rising when its
@@ -140,11 +141,15 @@ pub fn asymptotic(points: &[EvalPoint], total_env_steps: u64, window: f64) -> Op
         points: k,
         from_env_steps: from,
         episodes: tail.iter().map(|p| p.episodes).sum(),
+        // The stretch before the window, or the evaluation just before it where none fall
+        // there: the window's dense final points (`eval.final_points`) span 2% of the budget,
+        // and the periodic evaluation before them usually lies further back.
         before: mean_of(
             head.iter()
                 .filter(|p| p.env_steps >= since && p.env_steps < from)
                 .map(|p| p.value),
-        ),
+        )
+        .or_else(|| head.last().map(|p| p.value)),
     })
 }
 
@@ -463,8 +468,9 @@ mod tests {
         let pts = [p(900, 1.0), p(969, 2.0), p(970, 3.0), p(1000, 7.0)];
         let a = asymptotic(&pts, 1000, ASYMPTOTIC_WINDOW).unwrap();
         assert_eq!((a.value, a.points, a.from_env_steps), (4.0, 3, 969));
-        // Window [969, 1000]: the stretch [938, 969) holds no point.
-        assert_eq!(a.before, None);
+        // Window [969, 1000]: the stretch [938, 969) holds no point, so the one just before
+        // the window (900) stands for it.
+        assert_eq!(a.before, Some(1.0));
         // None inside at all: still the last three (the paper's 3% alone would use one).
         let pts = [
             p(0, 0.0),
@@ -528,6 +534,32 @@ mod tests {
         let a = asymptotic(&[p(0, 0.0), p(500, 50.0), p(1000, 100.0)], 1000, 0.03).unwrap();
         assert_eq!(a.before, None);
         assert!(!a.still_rising(100.0));
+        // Dense final points (98%, 99%, 100% of 24k) after evaluations every 6k: the stretch
+        // before the window ([23 040, 23 520)) holds none, so the one at 18k stands for it.
+        let dense = |last: [f64; 3]| {
+            let mut c: Vec<EvalPoint> = [(6_000, 458.0), (12_000, 836.0), (18_000, 957.0)]
+                .iter()
+                .map(|&(s, v)| p(s, v))
+                .collect();
+            c.extend(
+                [23_520, 23_760, 24_000]
+                    .iter()
+                    .zip(last)
+                    .map(|(&s, v)| p(s, v)),
+            );
+            asymptotic(&c, 24_000, ASYMPTOTIC_WINDOW).unwrap()
+        };
+        let flat = dense([936.0, 971.0, 988.0]);
+        assert_eq!((flat.points, flat.before), (3, Some(957.0)));
+        assert!(
+            !flat.still_rising(1000.0),
+            "965 against 957: within 5% of the range"
+        );
+        let rising = dense([990.0, 995.0, 1000.0]);
+        assert!(
+            rising.still_rising(1000.0),
+            "995 against 957: 38 > 5% of 542"
+        );
     }
 
     #[test]
