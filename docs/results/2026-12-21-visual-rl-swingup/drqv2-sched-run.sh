@@ -5,7 +5,7 @@
 # sigma 1.0 -> 0.1 over 200k env steps (easy.yaml's 100k agent steps x repeat 2), 4000 seed
 # frames, batch 256. Tuning seed (never reported). Resumable: rerun this script.
 set -euo pipefail
-S2V=~/s2v-bin/bin/s2v
+S2V=~/s2v-bin/bin/s2v  # make install PREFIX=~/s2v-bin, at 2ce6fb4 for the session-14 runs
 SEED=${1:-1003}
 OUT=~/s2v-runs/drqv2-sched/seed$SEED
 if [[ -d "$OUT/checkpoints" ]]; then exec nice -n 10 "$S2V" train drqv2 --resume "$OUT"; fi
