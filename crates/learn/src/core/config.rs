@@ -169,13 +169,6 @@ impl EvalConfig {
         points
     }
 
-    /// Whether a loop step from `before` to `now` env steps passed one of those points.
-    pub fn passes_final_point(&self, before: u64, now: u64, total_env_steps: u64) -> bool {
-        self.final_points_before(total_env_steps)
-            .iter()
-            .any(|&at| before < at && at <= now)
-    }
-
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.episodes == 0 {
             return Err(ConfigError::Invalid(
@@ -184,6 +177,12 @@ impl EvalConfig {
         }
         Ok(())
     }
+}
+
+/// Whether a loop step from `before` to `now` env steps passed one of `points` (the run loop
+/// computes [`EvalConfig::final_points_before`] once per run and asks this every step).
+pub fn passes_any(points: &[u64], before: u64, now: u64) -> bool {
+    points.iter().any(|&at| before < at && at <= now)
 }
 
 /// The images a visual learner sees. Defaults come from the task's image spec.
@@ -317,10 +316,11 @@ mod tests {
         assert_eq!(e.final_points_before(24_000), [23_520, 23_760]);
         assert_eq!(e.final_points_before(1_000_000), [980_000, 990_000]);
         // A loop step of 16 env steps from 23 504 to 23 520 passes the first; the next does not.
-        assert!(e.passes_final_point(23_504, 23_520, 24_000));
-        assert!(!e.passes_final_point(23_520, 23_536, 24_000));
+        let points = e.final_points_before(24_000);
+        assert!(passes_any(&points, 23_504, 23_520));
+        assert!(!passes_any(&points, 23_520, 23_536));
         // A step that jumps over both points still evaluates once (the caller evaluates once).
-        assert!(e.passes_final_point(23_000, 23_900, 24_000));
+        assert!(passes_any(&points, 23_000, 23_900));
         // Budgets too small for distinct points: none before the final one.
         assert!(e.final_points_before(10).is_empty());
         e.final_points = 1;

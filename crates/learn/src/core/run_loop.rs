@@ -538,6 +538,7 @@ where
     let mut obs = envs.reset()?;
     algo.on_reset(&obs)?;
     let stop_at = opts.stop_after_env_steps.unwrap_or(u64::MAX);
+    let final_points = cfg.eval().final_points_before(r.total_env_steps);
     let mut interrupted = None;
     let mut finished = r.budget_spent(p.env_steps, wall_now());
     let (mut last_train_return, mut last_losses) = (None, Vec::new());
@@ -590,9 +591,7 @@ where
 
         let steps = p.env_steps;
         let stopping = stop_signal.is_some() || (steps >= stop_at && !finished);
-        let final_point = cfg
-            .eval()
-            .passes_final_point(steps_before, steps, r.total_env_steps);
+        let final_point = crate::config::passes_any(&final_points, steps_before, steps);
         let eval_now = if steps >= p.next_eval_at || final_point || finished {
             let t = Instant::now();
             let e = crate::eval::evaluate_with(

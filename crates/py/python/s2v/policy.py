@@ -410,7 +410,7 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     module.sidecar: dict[str, Any] = sidecar
     module.task = sidecar["task_id"]
     module.action_repeat = sidecar["action_repeat"]
-    module.env_kwargs = _env_kwargs(sidecar)
+    module.env_kwargs = _env_kwargs(sidecar, policy_type)
     # A policy to act with: no gradients, so `policy(obs).numpy()` works as it is.
     module.requires_grad_(False)
     module = module.to(device)
@@ -420,9 +420,9 @@ def load_policy(run_dir: str | Path, device: str = "cpu"):
     return module.eval()
 
 
-def _env_kwargs(sidecar: dict) -> dict[str, Any]:
+def _env_kwargs(sidecar: dict, policy_type: str) -> dict[str, Any]:
     """The `make`/`make_vec` keywords whose observations this policy was trained on."""
-    if sidecar["policy"]["type"] != "visual":
+    if policy_type != "visual":
         return {"obs_mode": "state", "action_repeat": sidecar["action_repeat"]}
     pixels = sidecar["policy"]["pixels"]
     images = "rgbd" if pixels["depth"] else "rgb"
