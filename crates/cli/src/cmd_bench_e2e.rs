@@ -95,42 +95,39 @@ fn recipe(config: E2eConfig) -> Result<Recipe> {
     let list = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     Ok(match config {
         E2eConfig::DemoDagger => {
-            let demo = crate::cmd_demo::demo_sets("dmc/cartpole-balance")?;
+            let task = "dmc/cartpole-balance";
+            let demo = crate::cmd_demo::demo_sets(task)?.with_cpu_presets(task)?;
             Recipe {
-                task: "dmc/cartpole-balance",
+                task,
                 method: "dagger",
                 sets: demo.dagger,
                 teacher: Teacher::DemoSac(demo.sac),
             }
         }
-        E2eConfig::DemoAac => Recipe {
-            task: "dmc/cartpole-balance",
-            method: "aac",
-            sets: crate::cmd_demo::demo_sets("dmc/cartpole-balance")?.aac,
-            teacher: Teacher::None,
-        },
-        // docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh
-        E2eConfig::SwingupAac => Recipe {
-            task: "dmc/cartpole-swingup",
-            method: "aac",
-            sets: list(&[
-                "actor.encoder=tiny",
-                "actor.head.hidden=[256,256]",
-                "critic.hidden=[128,128]",
-                "env.num_envs=4",
-                "env.pixels.action_repeat=4",
-                "sac.batch_size=128",
-                "sac.buffer_size=100000",
-                "sac.learning_starts=2000",
-                "sac.utd=0.5",
-                "eval.episodes=10",
-                "env.pixels.width=48",
-                "env.pixels.height=48",
-                "env.pixels.preset=\"fast-aa\"",
-                "env.pixels.cameras=[\"lookatcart\"]",
-            ]),
-            teacher: Teacher::None,
-        },
+        E2eConfig::DemoAac => {
+            let task = "dmc/cartpole-balance";
+            Recipe {
+                task,
+                method: "aac",
+                sets: crate::cmd_demo::demo_sets(task)?
+                    .with_cpu_presets(task)?
+                    .aac,
+                teacher: Teacher::None,
+            }
+        }
+        // AAC's CPU preset, as docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh ran it.
+        E2eConfig::SwingupAac => {
+            let task = "dmc/cartpole-swingup";
+            let mut sets = s2v_exp::cpu_presets::cpu_sets(s2v_exp::runs::Method::Aac, task)
+                .map_err(anyhow::Error::msg)?;
+            sets.push("eval.episodes=10".into());
+            Recipe {
+                task,
+                method: "aac",
+                sets,
+                teacher: Teacher::None,
+            }
+        }
         // docs/results/2026-12-16-cpu-three-benchmarks/commands.sh, the DAgger side.
         E2eConfig::PickCubeDagger => Recipe {
             task: "maniskill/pick-cube-v1",

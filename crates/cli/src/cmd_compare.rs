@@ -69,6 +69,12 @@ pub struct Args {
     /// One line on the scale of these runs, written at the top of the report.
     #[arg(long, default_value = "")]
     pub(crate) scale_note: String,
+    /// The settings every run starts from: `paper` (the paper's presets: its image sizes,
+    /// encoders and millions of env steps, for GPUs) or `cpu` (the settings tuned on a 2-core
+    /// CPU, DMC tasks only: 48x48 frames, the `tiny` CNN, 100-150k env steps; see
+    /// `s2v_exp::cpu_presets`). `--budget-*` and `--set-*` apply over either.
+    #[arg(long, value_enum, default_value_t = PresetChoice::Paper)]
+    pub(crate) preset: PresetChoice,
     #[command(flatten)]
     pub(crate) launch: crate::cmd_launch::LaunchArgs,
     /// S2V's stage-1 teacher: `sac` (the paper's), `ppo` (state PPO; its env steps and
@@ -95,6 +101,16 @@ pub struct Args {
         value_name = "matched|steps"
     )]
     pub(crate) aac_budget: AacBudget,
+}
+
+/// `compare --preset`: which settings every run starts from.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PresetChoice {
+    /// The paper's presets ([`s2v_exp::presets`]).
+    #[default]
+    Paper,
+    /// The CPU presets over them ([`s2v_exp::cpu_presets`]).
+    Cpu,
 }
 
 /// `--methods` entries: the visual-RL methods of the method table.
@@ -282,13 +298,13 @@ fn requested(
     visual: &[Method],
 ) -> Result<Requested> {
     let ctx = |m: &str| format!("compare: the {m} settings for {task}");
-    let sac = crate::cmd_train::resolve_config(task, None, None, sets.of(Method::Sac))
+    let sac = crate::cmd_train::resolve_config(task, None, None, &sets.of(task, Method::Sac))
         .with_context(|| ctx("stage-1 (--set-sac, --budget-sac)"))?;
     let ppo = match teacher {
         TeacherChoice::Ppo => {
             let preset = s2v_exp::presets::ppo_config(task).map_err(anyhow::Error::msg)?;
             Some(
-                s2v_learn::layering::layer(preset, task, None, None, sets.of(Method::Ppo))
+                s2v_learn::layering::layer(preset, task, None, None, &sets.of(task, Method::Ppo))
                     .with_context(|| ctx("PPO stage-1 (--set-ppo, --budget-ppo)"))?,
             )
         }
@@ -312,15 +328,16 @@ fn requested(
         (None, _) => Some(sac.env.action_repeat),
     };
     dagger.follow_teacher(teacher_repeat);
-    let dagger = s2v_learn::layering::layer(dagger, task, None, None, sets.of(Method::Dagger))
-        .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
+    let dagger =
+        s2v_learn::layering::layer(dagger, task, None, None, &sets.of(task, Method::Dagger))
+            .with_context(|| ctx("stage-2 (--set-dagger, --budget-dagger)"))?;
     let aac = s2v_exp::presets::aac_preset(&spec).map_err(anyhow::Error::msg)?;
-    let aac = s2v_learn::layering::layer(aac, task, None, None, sets.of(Method::Aac))
+    let aac = s2v_learn::layering::layer(aac, task, None, None, &sets.of(task, Method::Aac))
         .with_context(|| ctx("AAC (--set-aac, --budget-aac)"))?;
     let drqv2 = if visual.contains(&Method::Drqv2) {
         let preset = s2v_exp::presets::drqv2_preset(&spec).map_err(anyhow::Error::msg)?;
         Some(
-            s2v_learn::layering::layer(preset, task, None, None, sets.of(Method::Drqv2))
+            s2v_learn::layering::layer(preset, task, None, None, &sets.of(task, Method::Drqv2))
                 .with_context(|| ctx("DrQ-v2 (--set-drqv2, --budget-drqv2)"))?,
         )
     } else {
@@ -525,6 +542,13 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
             list.insert(k, s);
         }
         sets = sets.with(method, list);
+        if args.preset == PresetChoice::Cpu {
+            for task in &tasks {
+                let layer = s2v_exp::cpu_presets::cpu_sets(method, task)
+                    .map_err(|e| anyhow::anyhow!("--preset cpu: {e}; nothing was started"))?;
+                sets = sets.with_task_layer(task, method, layer);
+            }
+        }
     }
     // Every method's settings of every task, checked before the first run.
     let mut asked = std::collections::BTreeMap::new();
@@ -706,6 +730,14 @@ pub fn compare_and_report(args: &Args) -> Result<String> {
         default_scale_note()
     } else {
         args.scale_note.clone()
+    };
+    let note = match args.preset {
+        PresetChoice::Paper => note,
+        PresetChoice::Cpu => format!(
+            "{note} Every run starts from the CPU presets (`--preset cpu`: {img}x{img} frames, \
+             the `tiny` CNN; s2v_exp::cpu_presets), not the paper's.",
+            img = s2v_exp::cpu_presets::CPU_IMAGE
+        ),
     };
     let note = format!("{note} {}", teacher_note(args.teacher));
     let report = write_report(

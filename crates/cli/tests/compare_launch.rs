@@ -266,3 +266,85 @@ fn a_matched_aac_run_waits_for_its_student_and_shows_the_measured_budget() {
         "{t}"
     );
 }
+
+/// `--preset cpu`: every run's command starts from its method's CPU preset
+/// (s2v_exp::cpu_presets), a user's `--set-*` comes after it (so it wins), and a task the
+/// CPU presets were not tuned for is refused before anything starts.
+#[test]
+fn the_cpu_preset_goes_under_every_run_and_refuses_other_benchmarks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("cmp");
+    let o = s2v()
+        .args(["compare", "--task", "dmc/cartpole-swingup", "--seeds", "1"])
+        .args(["--methods", "aac,drqv2", "--preset", "cpu", "--dry-run"])
+        .args(["--set-aac", "sac.utd=0.25", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("plan: 4 runs"), "{t}");
+    let command = |method: &str| {
+        t.lines()
+            .filter(|l| l.trim_start().starts_with("command: "))
+            .find(|l| l.contains(&format!(" train {method} ")))
+            .unwrap_or_else(|| panic!("no {method} command in:\n{t}"))
+            .to_string()
+    };
+    let aac = command("aac");
+    let (cpu_utd, user_utd) = (
+        aac.find("sac.utd=0.5").expect(&aac),
+        aac.find("sac.utd=0.25").expect(&aac),
+    );
+    assert!(
+        cpu_utd < user_utd,
+        "the user's --set-aac must come last: {aac}"
+    );
+    assert!(aac.contains("lookatcart"), "{aac}");
+    let drq = command("drqv2");
+    assert!(drq.contains("drq.std_schedule_env_steps=200000"), "{drq}");
+    assert!(command("sac").contains("env.action_repeat=4"), "{t}");
+    assert!(command("dagger").contains("student.encoder=tiny"), "{t}");
+    // The paper presets stay the default: no CPU setting without --preset cpu.
+    let o = s2v()
+        .args([
+            "compare",
+            "--task",
+            "dmc/cartpole-swingup",
+            "--seeds",
+            "1",
+            "--dry-run",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!text(&o).contains("student.encoder=tiny"), "{}", text(&o));
+
+    let o = s2v()
+        .args([
+            "compare",
+            "--task",
+            "maniskill/pick-cube-v1",
+            "--seeds",
+            "1",
+        ])
+        .args([
+            "--teacher",
+            "scripted",
+            "--preset",
+            "cpu",
+            "--dry-run",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("--preset cpu: no CPU preset for maniskill/pick-cube-v1"),
+        "{}",
+        text(&o)
+    );
+}

@@ -55,23 +55,32 @@ pub fn suite(name: &str) -> Result<Vec<String>> {
     })
 }
 
-/// Per-method extra `--set` overrides (budgets, threads, sizes), by method; a method without
-/// an entry gets none.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct MethodSets(pub BTreeMap<Method, Vec<String>>);
+/// Per-method extra `--set` overrides, by method: a task's preset layer (`compare --preset
+/// cpu`), then every task's (budgets, threads, the user's `--set-<method>`), so the later
+/// ones win. A method without an entry gets none.
+#[derive(Clone, Debug, Default)]
+pub struct MethodSets {
+    every_task: BTreeMap<Method, Vec<String>>,
+    task_layer: BTreeMap<(String, Method), Vec<String>>,
+}
 
 impl MethodSets {
-    /// `sets` for `m` (any earlier ones replaced).
+    /// `sets` for `m` on every task (any earlier ones replaced).
     pub fn with(mut self, m: Method, sets: Vec<String>) -> Self {
-        self.0.insert(m, sets);
+        self.every_task.insert(m, sets);
         self
     }
-    pub fn of(&self, m: Method) -> &[String] {
-        self.0.get(&m).map_or(&[], Vec::as_slice)
+    /// `sets` for `m` on `task` alone, applied before the every-task ones (any earlier
+    /// ones replaced).
+    pub fn with_task_layer(mut self, task: &str, m: Method, sets: Vec<String>) -> Self {
+        self.task_layer.insert((task.to_string(), m), sets);
+        self
     }
-    pub fn of_mut(&mut self, m: Method) -> &mut Vec<String> {
-        self.0.entry(m).or_default()
+    /// Every override of `m` on `task`, in the order they apply.
+    pub fn of(&self, task: &str, m: Method) -> Vec<String> {
+        let layer = self.task_layer.get(&(task.to_string(), m));
+        let every = self.every_task.get(&m);
+        layer.into_iter().chain(every).flatten().cloned().collect()
     }
 }
 
@@ -292,9 +301,9 @@ pub fn plan_with_teacher(
                     dir(m).display().to_string(),
                 ];
                 a.extend(extra);
-                for s in sets.of(m) {
+                for s in sets.of(task, m) {
                     a.push("--set".into());
-                    a.push(s.clone());
+                    a.push(s);
                 }
                 a
             };

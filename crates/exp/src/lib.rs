@@ -2,6 +2,7 @@
 //! reports.
 
 pub mod compare;
+pub mod cpu_presets;
 pub mod launch;
 pub mod metrics;
 pub mod paper;
