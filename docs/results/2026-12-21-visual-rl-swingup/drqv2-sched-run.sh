@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# DrQ-v2 on dmc/cartpole-swingup with AAC's CPU frames and networks (48x48 fast-aa-noshadow
+# DrQ-v2 on dmc/cartpole-swingup with AAC's CPU frames and networks (48x48 fast-aa
 # lookatcart, 4 envs, action repeat 4, tiny encoder + trunk 50, 256x256 heads) and the official
 # code's schedule: one update per 4 env steps (update_every_steps = 2 agent steps at repeat 2),
 # sigma 1.0 -> 0.1 over 200k env steps (easy.yaml's 100k agent steps x repeat 2), 4000 seed
