@@ -11,8 +11,8 @@
 #   run.device=cuda loads libtorch_cuda and the nvidia-* libraries from site-packages (and,
 #   with no GPU here, stops with the clear error);
 #   s2v train stops on SIGINT with a checkpoint and status 130;
-#   s2v demo starts its runs and stops on SIGTERM with status 143 (the full demo takes
-#   20+ minutes on 2 cores, so it is not run to its end here);
+#   s2v demo starts its runs and stops on SIGTERM with status 143; then the whole demo runs
+#   to its recommendation and report (5-7 min on a quiet 2-core VM);
 #   auditwheel show;
 #   with libEGL hidden (/dev/null bound over it), a pixel rollout fails naming the packages.
 # Last, the same seeded tiny SAC run from the wheel's CLI and from target/release/s2v must

@@ -135,22 +135,31 @@ wait "$train_pid" || status=$?
 grep -q "resume with" sigint.log || { cat sigint.log >&2; fail "s2v train did not checkpoint on SIGINT"; }
 log "$(tail -n 1 sigint.log)"
 
-step "s2v demo: starts its runs, then SIGTERM (the full demo takes 20+ min on 2 cores)"
-"$S2V" demo --out "$WORK/demo" --seeds 1 --jobs 1 > demo.log 2>&1 &
+step "s2v demo: starts its runs, then SIGTERM stops it with status 143"
+"$S2V" demo --out "$WORK/demo-sigterm" --seeds 1 --jobs 1 > demo-sigterm.log 2>&1 &
 demo_pid=$!
 for _ in $(seq 1 120); do
-  [[ -n "$(find "$WORK/demo" -name metrics.jsonl -size +0 2>/dev/null | head -n 1)" ]] && break
+  [[ -n "$(find "$WORK/demo-sigterm" -name metrics.jsonl -size +0 2>/dev/null | head -n 1)" ]] && break
   kill -0 "$demo_pid" 2>/dev/null || break
   sleep 1
 done
-[[ -n "$(find "$WORK/demo" -name metrics.jsonl -size +0 2>/dev/null | head -n 1)" ]] \
-  || { cat demo.log >&2; fail "s2v demo wrote no metrics within 120 s"; }
+[[ -n "$(find "$WORK/demo-sigterm" -name metrics.jsonl -size +0 2>/dev/null | head -n 1)" ]] \
+  || { cat demo-sigterm.log >&2; fail "s2v demo wrote no metrics within 120 s"; }
 kill -TERM "$demo_pid"
 status=0
 wait "$demo_pid" || status=$?
-tail -n 3 demo.log >&2
-[[ $status -eq 143 ]] || { cat demo.log >&2; fail "s2v demo ended with status $status on SIGTERM, not 143"; }
-log "s2v demo stopped on SIGTERM with status 143; runs: $(ls "$WORK/demo" | tr '\n' ' ')"
+tail -n 3 demo-sigterm.log >&2
+[[ $status -eq 143 ]] || { cat demo-sigterm.log >&2; fail "s2v demo ended with status $status on SIGTERM, not 143"; }
+log "s2v demo stopped on SIGTERM with status 143; runs: $(ls "$WORK/demo-sigterm" | tr '\n' ' ')"
+
+step "s2v demo, the whole of it, as the README runs it (5-7 min on a quiet 2-core VM)"
+t=$SECONDS
+"$S2V" demo --out "$WORK/demo" > demo.log 2>&1 || { cat demo.log >&2; fail "s2v demo failed"; }
+grep -q "^Recommendation: " demo.log || { cat demo.log >&2; fail "s2v demo printed no recommendation"; }
+[[ -s "$WORK/demo/report/report.md" && -s "$WORK/demo/report/summary.json" ]] \
+  || fail "s2v demo wrote no report/report.md and summary.json"
+sed -n '/^dmc\/cartpole-balance (return)/,$p' demo.log >&2
+log "the whole demo from the wheel took $((SECONDS - t)) s"
 
 step "auditwheel show (the wheel as built, in the copied folder)"
 "$PY" -m pip install --quiet --disable-pip-version-check --only-binary=:all: \
