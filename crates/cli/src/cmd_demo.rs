@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use s2v_exp::runs::Method;
 
 use crate::cmd_compare::{compare_and_report, Args, PresetChoice};
@@ -132,7 +132,12 @@ pub fn demo(a: DemoArgs) -> Result<()> {
         dagger: set_dagger,
         aac: set_aac,
         camera_phrase,
-    } = demo_sets(&a.task)?;
+    } = demo_sets(&a.task).with_context(|| {
+        format!(
+            "s2v demo --task {}: the demo runs DMC tasks only (for other tasks use s2v compare)",
+            a.task
+        )
+    })?;
     let note = format!(
         "**Demo scale, not the paper's.** {task}, {seeds} seed(s) ({seed_list}; the demo's DAgger settings were tuned on seeds 0 and 1, which it does not report) on this machine's {cores} CPU cores, one core per run, {jobs} run(s) at once: \
          stage 1 (state SAC, 2x128 MLPs) {DEMO_SAC_STEPS} env steps, stage 2 (DAgger) {DEMO_DAGGER_STEPS} env steps, \

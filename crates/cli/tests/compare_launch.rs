@@ -348,3 +348,23 @@ fn the_cpu_preset_goes_under_every_run_and_refuses_other_benchmarks() {
         text(&o)
     );
 }
+
+/// The demo starts from the CPU presets, which are DMC's: another benchmark's task is refused
+/// by name before anything is written.
+#[test]
+fn the_demo_refuses_a_task_without_cpu_presets() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    let o = s2v()
+        .args(["demo", "--task", "maniskill/pick-cube-v1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("s2v demo --task maniskill/pick-cube-v1: the demo runs DMC tasks only"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.exists(), "the refused demo created {}", out.display());
+}
