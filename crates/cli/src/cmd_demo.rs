@@ -83,12 +83,10 @@ pub(crate) fn demo_sets(task: &str) -> Result<DemoSets> {
         v.push(format!("eval.episodes={episodes}"));
         v
     };
-    let camera_phrase = match s2v_exp::cpu_presets::cpu_sets(Method::Aac, task)
-        .map_err(anyhow::Error::msg)?
-        .iter()
-        .find_map(|s| s.strip_prefix("env.pixels.cameras="))
-    {
-        Some(c) => format!("the `{}` camera", c.trim_matches(|ch| "[]\"".contains(ch))),
+    // The CPU presets refuse a task they were not tuned for; the demo says so before any run.
+    s2v_exp::cpu_presets::cpu_sets(Method::Aac, task).map_err(anyhow::Error::msg)?;
+    let camera_phrase = match s2v_exp::cpu_presets::cpu_camera(task) {
+        Some(c) => format!("the `{c}` camera"),
         None => "the task's default camera".to_string(),
     };
     let shadowless = format!("env.pixels.preset=\"{DEMO_PRESET}\"");
@@ -127,6 +125,11 @@ pub(crate) fn demo_sets(task: &str) -> Result<DemoSets> {
 /// about ten minutes, then its report. Every setting is an ordinary override of the
 /// benchmark presets, listed in the report's scale note and in each run's config.toml.
 pub fn demo(a: DemoArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.seeds >= 1,
+        "--seeds {}: the demo needs at least 1 (seeds {DEMO_FIRST_SEED}..{DEMO_FIRST_SEED}+N are run)",
+        a.seeds
+    );
     let DemoSets {
         sac: set_sac,
         dagger: set_dagger,

@@ -367,4 +367,17 @@ fn the_demo_refuses_a_task_without_cpu_presets() {
         text(&o)
     );
     assert!(!out.exists(), "the refused demo created {}", out.display());
+    // Its seeds start at 1000, and the error for none says so.
+    let o = s2v()
+        .args(["demo", "--seeds", "0", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("seeds 1000..1000+N are run"),
+        "{}",
+        text(&o)
+    );
+    assert!(!out.exists(), "the refused demo created {}", out.display());
 }

@@ -19,7 +19,7 @@ pub const CPU_IMAGE: usize = 48;
 /// from the cart and following it) shows the pole twice as large as the default `fixed`
 /// camera; at 48x48 the fixed view leaves a student at two thirds of its teacher, this one
 /// within a few percent (docs/benchmarks.md, "The demo, session 6").
-fn cpu_camera(task: &str) -> Option<&'static str> {
+pub fn cpu_camera(task: &str) -> Option<&'static str> {
     task.starts_with("dmc/cartpole-").then_some("lookatcart")
 }
 
