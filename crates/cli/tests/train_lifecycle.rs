@@ -499,3 +499,72 @@ fn final_points_add_evaluations_in_the_asymptotic_window_and_leave_training_alon
         dense.last().unwrap().eval_return
     );
 }
+
+#[test]
+fn background_evaluation_writes_the_metrics_of_evaluation_in_line() {
+    // `eval.background` evaluates a copy of the policy on its own thread while training goes
+    // on: every row, its evaluations included, must be those of the run that evaluates in
+    // line, timings aside, for a state policy and a visual one (and in env-step order).
+    let tmp = tempfile::tempdir().unwrap();
+    let untimed = |rows: Vec<MetricsRow>| -> Vec<serde_json::Value> {
+        rows.into_iter()
+            .map(|r| {
+                let mut v = serde_json::to_value(r).unwrap();
+                let obj = v.as_object_mut().unwrap();
+                obj.retain(|k, _| !k.starts_with("time_") && !k.ends_with("wall_s"));
+                v
+            })
+            .collect()
+    };
+    let run = |method: &str, sets: &[String], background: bool| {
+        let out = tmp.path().join(format!("{method}-{background}"));
+        let mut c = s2v();
+        c.args(["train", method, "--task", TASK, "--seed", "5", "--out"])
+            .arg(&out);
+        with_sets(&mut c, sets);
+        with_sets(&mut c, &[format!("eval.background={background}")]);
+        run_ok(&mut c);
+        let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+        assert!(
+            config.contains(&format!("background = {background}")),
+            "{config}"
+        );
+        rows(&out)
+    };
+    let mut sac = tiny_sac(640);
+    sac.extend(["eval.every=160".into(), "eval.episodes=2".into()]);
+    let mut visual = tiny_visual(384, 192);
+    visual.extend([
+        "eval.every=96".to_string(),
+        "env.pixels.preset=\"fast-noshadow\"".into(),
+        "eval.episodes=2".into(),
+        "actor.encoder=\"tiny\"".into(),
+        "actor.head.hidden=[16]".into(),
+        "critic.hidden=[16]".into(),
+    ]);
+    let mut aac = visual.clone();
+    aac.extend([
+        "sac.batch_size=16".to_string(),
+        "sac.learning_starts=64".into(),
+        "sac.buffer_size=2000".into(),
+    ]);
+    let mut drq = visual;
+    drq.extend([
+        "actor.trunk=8".to_string(),
+        "critic_features=8".into(),
+        "drq.batch_size=16".into(),
+        "drq.learning_starts=64".into(),
+        "drq.buffer_size=2000".into(),
+    ]);
+    for (method, sets) in [("sac", &sac), ("aac", &aac), ("drqv2", &drq)] {
+        let (inline, background) = (run(method, sets, false), run(method, sets, true));
+        let evals = background
+            .iter()
+            .filter(|r| r.eval_return.is_some())
+            .count();
+        assert!(evals >= 4, "{method}: {evals} evaluations");
+        let steps: Vec<u64> = background.iter().map(|r| r.env_steps).collect();
+        assert!(steps.windows(2).all(|w| w[0] < w[1]), "{method}: {steps:?}");
+        assert_eq!(untimed(inline), untimed(background), "{method}");
+    }
+}

@@ -27,6 +27,11 @@ impl PolicyCheckpoint {
     /// Loads a state SAC teacher (any other kind is refused with what it is).
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
         let loaded = Loaded::open_kind(path, &[CheckpointKind::SacTeacher], "a state SAC teacher")?;
+        Self::from_loaded(&loaded, device)
+    }
+
+    /// The policy of an opened state SAC checkpoint.
+    pub fn from_loaded(loaded: &Loaded, device: Device) -> Result<Self, CheckpointError> {
         let s = &loaded.sidecar;
         let PolicySpec::StateSac { network } = &s.policy else {
             return Err(loaded.corrupt("a SAC teacher without a state_sac policy".into()));
@@ -83,9 +88,21 @@ impl StatePolicy {
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
         let sidecar_path = resolve(path)?;
         let kind = read_sidecar(&sidecar_path)?.kind;
-        match kind {
+        if !kind.is_state_policy() {
+            return Err(CheckpointError::WrongKind {
+                path: sidecar_path.display().to_string(),
+                found: kind.describe().to_string(),
+                wanted: "a state teacher (SAC or PPO)".into(),
+            });
+        }
+        Self::from_loaded(&Loaded::open(&sidecar_path)?, device)
+    }
+
+    /// The policy of an opened state checkpoint (SAC or PPO).
+    pub fn from_loaded(loaded: &Loaded, device: Device) -> Result<Self, CheckpointError> {
+        match loaded.sidecar.kind {
             CheckpointKind::SacTeacher => {
-                let p = PolicyCheckpoint::load(&sidecar_path, device)?;
+                let p = PolicyCheckpoint::from_loaded(loaded, device)?;
                 Ok(Self {
                     sidecar: p.sidecar.clone(),
                     path: p.path.clone(),
@@ -93,7 +110,6 @@ impl StatePolicy {
                 })
             }
             CheckpointKind::PpoTeacher => {
-                let loaded = Loaded::open(&sidecar_path)?;
                 let s = &loaded.sidecar;
                 let PolicySpec::StatePpo { params } = &s.policy else {
                     return Err(loaded.corrupt("a PPO teacher without a state_ppo policy".into()));
@@ -117,7 +133,7 @@ impl StatePolicy {
                 })
             }
             other => Err(CheckpointError::WrongKind {
-                path: sidecar_path.display().to_string(),
+                path: loaded.sidecar_path.display().to_string(),
                 found: other.describe().to_string(),
                 wanted: "a state teacher (SAC or PPO)".into(),
             }),
@@ -160,6 +176,21 @@ impl VisualCheckpoint {
             ],
             "a visual policy (DAgger student, AAC or DrQ-v2 actor)",
         )?;
+        // The trainer's own rule (the task's default cameras where none are named), so a
+        // policy is rebuilt with the input it was trained on.
+        let spec = s2v_envs::make(&loaded.sidecar.task_id)
+            .map_err(|e| loaded.corrupt(format!("its task: {e}")))?
+            .spec()
+            .clone();
+        Self::from_loaded(&loaded, &spec, device)
+    }
+
+    /// The policy of an opened visual checkpoint, for `spec` (its task's).
+    pub fn from_loaded(
+        loaded: &Loaded,
+        spec: &TaskSpec,
+        device: Device,
+    ) -> Result<Self, CheckpointError> {
         let PolicySpec::Visual {
             pixels,
             policy,
@@ -169,13 +200,7 @@ impl VisualCheckpoint {
         else {
             return Err(loaded.corrupt("a visual policy without a visual policy spec".into()));
         };
-        // The trainer's own rule (the task's default cameras where none are named), so a
-        // policy is rebuilt with the input it was trained on.
-        let spec = s2v_envs::make(&loaded.sidecar.task_id)
-            .map_err(|e| loaded.corrupt(format!("its task: {e}")))?
-            .spec()
-            .clone();
-        let input = pixels.input_shape(&spec);
+        let input = pixels.input_shape(spec);
         let s = &loaded.sidecar;
         let net = VisualPolicy::new(
             &policy,
@@ -211,6 +236,39 @@ impl VisualCheckpoint {
             self.device,
         );
         tch::no_grad(|| self.policy.act(&x))
+    }
+}
+
+/// Any trained policy, ready to act deterministically on a VecEnv's batch: a state teacher
+/// reads the states, a visual policy its pixels (and state inputs).
+pub enum ActingPolicy {
+    State(Box<StatePolicy>),
+    Visual(Box<VisualCheckpoint>),
+}
+
+impl ActingPolicy {
+    /// The policy of an opened checkpoint of any kind, for `spec` (its task's).
+    pub fn from_loaded(
+        loaded: &Loaded,
+        spec: &TaskSpec,
+        device: Device,
+    ) -> Result<Self, CheckpointError> {
+        if loaded.sidecar.kind.is_state_policy() {
+            StatePolicy::from_loaded(loaded, device).map(|p| Self::State(Box::new(p)))
+        } else {
+            VisualCheckpoint::from_loaded(loaded, spec, device).map(|v| Self::Visual(Box::new(v)))
+        }
+    }
+
+    /// Deterministic actions (`[n, action_dim]`) for the batch's `n` observations.
+    pub fn act(&self, batch: &BatchStep) -> Tensor {
+        match self {
+            Self::State(p) => {
+                let n = batch.env_ids.len() as i64;
+                p.act(&Tensor::from_slice(&batch.states).reshape([n, -1]))
+            }
+            Self::Visual(v) => v.act(batch),
+        }
     }
 }
 

@@ -61,6 +61,7 @@ fn config() -> PpoConfig {
             episodes: 1,
             seed_offset: 1_000_000,
             final_points: 0,
+            background: false,
         },
     }
 }

@@ -367,6 +367,16 @@ impl Loaded {
         })
     }
 
+    /// Tensors held in memory as if read from a checkpoint: a snapshot of a training policy
+    /// (`eval.background`). `label` stands in for the sidecar's path in messages.
+    pub fn in_memory(sidecar: Sidecar, label: PathBuf, tensors: Vec<(String, Tensor)>) -> Self {
+        Self {
+            sidecar,
+            sidecar_path: label,
+            tensors,
+        }
+    }
+
     /// Opens a checkpoint that must be one of `wanted` (what the caller needs, in words, for
     /// the message: "a state teacher").
     pub fn open_kind(

@@ -99,6 +99,13 @@ pub struct EvalConfig {
     /// the points it reached before it stopped (its last step is not known in advance).
     #[serde(default)]
     pub final_points: usize,
+    /// Evaluate a snapshot of the policy on a thread of its own while training goes on (the
+    /// second core's work): the same episodes and results, and the training rows unchanged;
+    /// each evaluation row is written once its evaluation ends. Off by default: with one core
+    /// per run it only adds contention. Phases then overlap, so `time_eval_s` (the eval
+    /// thread's own time) is not part of the wall-clock.
+    #[serde(default)]
+    pub background: bool,
 }
 
 /// The share of the env-step budget the asymptote averages over (the paper's last 3%).
@@ -150,6 +157,7 @@ impl EvalConfig {
             episodes: 10,
             seed_offset: 1_000_000,
             final_points: 0,
+            background: false,
         }
     }
 

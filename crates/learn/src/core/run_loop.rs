@@ -542,6 +542,8 @@ where
     let mut interrupted = None;
     let mut finished = r.budget_spent(p.env_steps, wall_now());
     let (mut last_train_return, mut last_losses) = (None, Vec::new());
+    let background = cfg.eval().background;
+    let mut in_flight: Option<BackgroundEval> = None;
 
     while !finished {
         // Act, step every env, observe.
@@ -592,7 +594,25 @@ where
         let steps = p.env_steps;
         let stopping = stop_signal.is_some() || (steps >= stop_at && !finished);
         let final_point = crate::config::passes_any(&final_points, steps_before, steps);
-        let eval_now = if steps >= p.next_eval_at || final_point || finished {
+        if in_flight.as_ref().is_some_and(|b| b.handle.is_finished()) {
+            settle(&mut in_flight, &mut p, &mut run, &mut tb)?;
+        }
+        let eval_due = steps >= p.next_eval_at || final_point || finished;
+        if eval_due && background {
+            // One evaluation at a time: the previous one ends before the next snapshot.
+            settle(&mut in_flight, &mut p, &mut run, &mut tb)?;
+            advance(&mut p.next_eval_at, steps, cfg.eval().every);
+            in_flight = Some(BackgroundEval::start(
+                snapshot(&cfg, &spec, &algo, &p, &run.path),
+                spec.clone(),
+                factory.clone(),
+                cfg.eval().episodes,
+                env_threads,
+                r.seed.wrapping_add(cfg.eval().seed_offset),
+                device,
+            )?);
+        }
+        let eval_now = if eval_due && !background {
             let t = Instant::now();
             let e = crate::eval::evaluate_with(
                 factory.clone(),
@@ -608,17 +628,19 @@ where
         } else {
             None
         };
-        if steps >= p.next_log_at || eval_now.is_some() || finished || stopping {
+        if steps >= p.next_log_at || eval_due || finished || stopping {
             p.timers.wall = wall_now();
             let row = metrics_row(&cfg, &mut p, eval_now.as_ref(), &mut algo);
-            run.log(&row)?;
-            tb.add_scalars(steps, unix_now(), &tensorboard_scalars(&row))
-                .with_context(|| format!("writing {}", tb.path().display()))?;
             if row.train_return.is_some() {
                 last_train_return = row.train_return;
             }
             last_losses = row.losses();
             advance(&mut p.next_log_at, steps, r.log_every);
+            match &mut in_flight {
+                // Held until the evaluation ends, so the file stays in env-step order.
+                Some(b) => b.held.push(row),
+                None => write_row(&mut run, &mut tb, &row)?,
+            }
         }
         // Every iteration: the bar moves; plain lines keep their own `log_every` cadence.
         progress.update(&ProgressLine {
@@ -631,6 +653,8 @@ where
             losses: last_losses.clone(),
         });
         if steps >= p.next_ckpt_at || finished || stopping {
+            // A checkpoint holds every evaluation up to its step.
+            settle(&mut in_flight, &mut p, &mut run, &mut tb)?;
             let t = Instant::now();
             advance(&mut p.next_ckpt_at, steps, r.checkpoint_every);
             p.timers.wall = wall_now();
@@ -665,6 +689,105 @@ where
         },
         algo,
     ))
+}
+
+/// Writes a metrics row to `metrics.jsonl` and TensorBoard.
+fn write_row(
+    run: &mut RunDir,
+    tb: &mut crate::tensorboard::TbWriter,
+    row: &MetricsRow,
+) -> Result<()> {
+    run.log(row)?;
+    tb.add_scalars(row.env_steps, unix_now(), &tensorboard_scalars(row))
+        .with_context(|| format!("writing {}", tb.path().display()))
+}
+
+/// An evaluation on its own thread (`eval.background`), with the metrics rows logged since
+/// it started, held back until it ends.
+struct BackgroundEval {
+    handle: std::thread::JoinHandle<Result<(EvalResult, f64)>>,
+    /// The row at the evaluation's env step first (it gets the result), then later ones.
+    held: Vec<MetricsRow>,
+}
+
+impl BackgroundEval {
+    /// Evaluates `policy` on `episodes` envs seeded `seed`: the synchronous protocol, on a
+    /// copy of the weights, so training and the result are those of an evaluation in line.
+    #[allow(clippy::too_many_arguments)]
+    fn start(
+        policy: Loaded,
+        spec: TaskSpec,
+        factory: EnvFactory,
+        episodes: usize,
+        threads: usize,
+        seed: u64,
+        device: Device,
+    ) -> Result<Self> {
+        let handle = std::thread::Builder::new()
+            .name("s2v-eval".into())
+            .spawn(move || {
+                let t = Instant::now();
+                let acting = crate::policy::ActingPolicy::from_loaded(&policy, &spec, device)?;
+                let e = crate::eval::evaluate_with(factory, episodes, threads, seed, &|b| {
+                    acting.act(b)
+                })?;
+                Ok((e, t.elapsed().as_secs_f64()))
+            })
+            .context("starting the evaluation thread")?;
+        Ok(Self {
+            handle,
+            held: Vec::new(),
+        })
+    }
+}
+
+/// Waits for the evaluation in flight, if any, and writes its row and the rows held behind it.
+fn settle(
+    in_flight: &mut Option<BackgroundEval>,
+    p: &mut LoopProgress,
+    run: &mut RunDir,
+    tb: &mut crate::tensorboard::TbWriter,
+) -> Result<()> {
+    let Some(b) = in_flight.take() else {
+        return Ok(());
+    };
+    let (e, secs) = b
+        .handle
+        .join()
+        .map_err(|_| anyhow::anyhow!("the background evaluation thread panicked"))?
+        .context("background evaluation")?;
+    p.timers.eval += secs;
+    let mut rows = b.held;
+    if let Some(first) = rows.first_mut() {
+        first.set_eval(&e);
+    }
+    p.last_eval = Some(e);
+    for row in &rows {
+        write_row(run, tb, row)?;
+    }
+    Ok(())
+}
+
+/// The acting policy as it is now, as an in-memory checkpoint with its own copy of the
+/// weights (training goes on changing the originals).
+fn snapshot<A: Algorithm>(
+    cfg: &A::Config,
+    spec: &TaskSpec,
+    algo: &A,
+    p: &LoopProgress,
+    run_dir: &Path,
+) -> Loaded {
+    let state = algo.save(false);
+    let mut sidecar = Sidecar::new(A::KIND, spec, cfg.action_repeat(), algo.policy_spec());
+    sidecar.env_steps = p.env_steps;
+    sidecar.updates = p.updates;
+    let tensors = state
+        .tensors
+        .into_iter()
+        .map(|(name, t)| (name, tch::no_grad(|| t.detach().copy())))
+        .collect();
+    let label = run_dir.join(format!("<policy at env step {}>", p.env_steps));
+    Loaded::in_memory(sidecar, label, tensors)
 }
 
 fn unix_now() -> f64 {

@@ -180,6 +180,7 @@ pub fn toy_config(total_env_steps: u64) -> PpoConfig {
             episodes: 4,
             seed_offset: 1_000_000,
             final_points: 0,
+            background: false,
         },
     }
 }

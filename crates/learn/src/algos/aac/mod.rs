@@ -90,6 +90,7 @@ impl AacConfig {
                 episodes: 10,
                 seed_offset: 1_000_000,
                 final_points: 0,
+                background: false,
             },
         }
     }

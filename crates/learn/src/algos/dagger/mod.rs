@@ -133,6 +133,7 @@ impl DaggerConfig {
                 episodes: 10,
                 seed_offset: 1_000_000,
                 final_points: 0,
+                background: false,
             },
         }
     }

@@ -193,6 +193,7 @@ impl DrqV2Config {
                 episodes: 10,
                 seed_offset: 1_000_000,
                 final_points: 0,
+                background: false,
             },
         }
     }
