@@ -53,16 +53,20 @@ pub enum E2eConfig {
     /// AAC on dmc/cartpole-swingup with the settings that reached the teacher (issue 29):
     /// the visual-RL side of the campaign at CPU scale.
     SwingupAac,
+    /// DrQ-v2 on dmc/cartpole-swingup with its CPU preset (issue 29): the campaign's other
+    /// DMC visual-RL method. Its 4,000 seed frames come first: give `--env-steps` well past them.
+    SwingupDrqv2,
     /// The pick-cube student of `docs/results/2026-12-16-cpu-three-benchmarks` (2x64x64
     /// RGBD + state, scripted teacher): the campaign's ManiSkill student preset.
     PickCubeDagger,
 }
 
 impl E2eConfig {
-    const ALL: [E2eConfig; 4] = [
+    const ALL: [E2eConfig; 5] = [
         E2eConfig::DemoDagger,
         E2eConfig::DemoAac,
         E2eConfig::SwingupAac,
+        E2eConfig::SwingupDrqv2,
         E2eConfig::PickCubeDagger,
     ];
 }
@@ -115,15 +119,20 @@ fn recipe(config: E2eConfig) -> Result<Recipe> {
                 teacher: Teacher::None,
             }
         }
-        // AAC's CPU preset, as docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh ran it.
-        E2eConfig::SwingupAac => {
+        // The CPU presets, as docs/results/2026-12-21-visual-rl-swingup/aac-run-seed.sh and
+        // drqv2-report-run.sh ran them.
+        E2eConfig::SwingupAac | E2eConfig::SwingupDrqv2 => {
             let task = "dmc/cartpole-swingup";
-            let mut sets = s2v_exp::cpu_presets::cpu_sets(s2v_exp::runs::Method::Aac, task)
-                .map_err(anyhow::Error::msg)?;
+            let (method, name) = match config {
+                E2eConfig::SwingupAac => (s2v_exp::runs::Method::Aac, "aac"),
+                _ => (s2v_exp::runs::Method::Drqv2, "drqv2"),
+            };
+            let mut sets =
+                s2v_exp::cpu_presets::cpu_sets(method, task).map_err(anyhow::Error::msg)?;
             sets.push("eval.episodes=10".into());
             Recipe {
                 task,
-                method: "aac",
+                method: name,
                 sets,
                 teacher: Teacher::None,
             }

@@ -1,14 +1,16 @@
 //! DrQ's random-shift augmentation of replayed frames (Kostrikov et al. 2020; DrQ-v2's
 //! `RandomShiftsAug`): pad each image by `pad` pixels, replicating its border, then crop back
-//! to its size at a random integer offset in `[0, 2·pad]` on each axis, by bilinear
-//! `grid_sample` at the shifted pixel centres (which, at integer offsets, is an exact crop).
+//! to its size at a random integer offset in `[0, 2·pad]` on each axis. DrQ-v2 does the crop
+//! with a bilinear `grid_sample` at the shifted pixel centres, which at integer offsets is an
+//! exact crop up to its float rounding; here it is one `gather` of the clamped indices, the
+//! same pixels at a fraction of the cost (a test holds it to the `grid_sample` version).
 //!
 //! The offsets are drawn from the caller's seeded RNG, not libtorch's global one, so that a
 //! run's augmentation depends only on its seed. All channels of a sample — every frame of
 //! a stack, every camera — share one offset.
 
 use rand::Rng;
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 /// Randomly shifted copies of `x` (`[B, C, H, W]` floats), one offset per sample.
 pub fn random_shift<R: Rng>(x: &Tensor, pad: usize, rng: &mut R) -> Tensor {
@@ -30,41 +32,36 @@ pub fn random_shift<R: Rng>(x: &Tensor, pad: usize, rng: &mut R) -> Tensor {
     shift_by(x, pad, &shifts, h, w)
 }
 
-/// `x` padded by `pad` and cropped at offsets `(dx, dy)` per sample.
+/// `x` padded by `pad` (replicating the border) and cropped at offsets `(dx, dy)` per
+/// sample, as one `gather`: output pixel `(i, j)` of sample `b` is input pixel
+/// `(clamp(i + dy − pad), clamp(j + dx − pad))`, the clamp being the replication. This is what
+/// DrQ-v2's bilinear `grid_sample` at integer shifts computes (tested against it below), at a
+/// fraction of its cost: the interpolation was a fifth of a CPU DrQ-v2 run's time.
 fn shift_by(x: &Tensor, pad: usize, shifts: &[(i64, i64)], h: i64, w: i64) -> Tensor {
+    let (b, c) = (x.size()[0], x.size()[1]);
     let p = pad as i64;
-    let device = x.device();
-    let padded = x.replication_pad2d([p, p, p, p]);
-    // Normalised centres of the padded image's first h (w) pixels (align_corners = false).
-    let axis = |n: i64| {
-        let eps = 1.0 / (n + 2 * p) as f64;
-        Tensor::linspace(-1.0 + eps, 1.0 - eps, n + 2 * p, (Kind::Float, device)).narrow(0, 0, n)
-    };
-    let xs = axis(w).view([1, 1, w, 1]).expand([1, h, w, 1], false);
-    let ys = axis(h).view([1, h, 1, 1]).expand([1, h, w, 1], false);
-    let base = Tensor::cat(&[xs, ys], 3); // [1, h, w, 2]: (x, y)
-    let offsets: Vec<f32> = shifts
-        .iter()
-        .flat_map(|&(dx, dy)| {
-            [
-                dx as f32 * 2.0 / (w + 2 * p) as f32,
-                dy as f32 * 2.0 / (h + 2 * p) as f32,
-            ]
-        })
-        .collect();
-    let offsets =
-        Tensor::from_slice(&offsets)
-            .to_device(device)
-            .view([shifts.len() as i64, 1, 1, 2]);
-    // Bilinear (0), zero padding (0), align_corners = false.
-    padded.grid_sampler_2d(&(base + offsets), 0, 0, false)
+    let mut index = Vec::with_capacity(shifts.len() * (h * w) as usize);
+    for &(dx, dy) in shifts {
+        for i in 0..h {
+            let row = (i + dy - p).clamp(0, h - 1);
+            index.extend((0..w).map(|j| row * w + (j + dx - p).clamp(0, w - 1)));
+        }
+    }
+    let index = Tensor::from_slice(&index)
+        .to_device(x.device())
+        .view([b, 1, h * w])
+        .expand([b, c, h * w], false);
+    x.contiguous()
+        .view([b, c, h * w])
+        .gather(2, &index, false)
+        .view([b, c, h, w])
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::SeedableRng;
-    use tch::Device;
+    use tch::{Device, Kind};
 
     /// An image whose every value encodes (sample, channel, row, column).
     fn coded(b: i64, c: i64, h: i64, w: i64) -> Tensor {
@@ -73,6 +70,51 @@ mod tests {
 
     fn close(a: &Tensor, b: &Tensor) -> bool {
         (a - b).abs().max().double_value(&[]) < 1e-3
+    }
+
+    /// DrQ-v2's own `RandomShiftsAug` (replication pad, then bilinear `grid_sample` at the
+    /// shifted pixel centres, align_corners = false): the reference `shift_by` must equal.
+    fn shift_by_grid_sample(x: &Tensor, pad: usize, shifts: &[(i64, i64)]) -> Tensor {
+        let (h, w) = (x.size()[2], x.size()[3]);
+        let p = pad as i64;
+        let padded = x.replication_pad2d([p, p, p, p]);
+        let axis = |n: i64| {
+            let eps = 1.0 / (n + 2 * p) as f64;
+            Tensor::linspace(-1.0 + eps, 1.0 - eps, n + 2 * p, (Kind::Float, Device::Cpu))
+                .narrow(0, 0, n)
+        };
+        let xs = axis(w).view([1, 1, w, 1]).expand([1, h, w, 1], false);
+        let ys = axis(h).view([1, h, 1, 1]).expand([1, h, w, 1], false);
+        let base = Tensor::cat(&[xs, ys], 3);
+        let offsets: Vec<f32> = shifts
+            .iter()
+            .flat_map(|&(dx, dy)| {
+                [
+                    dx as f32 * 2.0 / (w + 2 * p) as f32,
+                    dy as f32 * 2.0 / (h + 2 * p) as f32,
+                ]
+            })
+            .collect();
+        let offsets = Tensor::from_slice(&offsets).view([shifts.len() as i64, 1, 1, 2]);
+        padded.grid_sampler_2d(&(base + offsets), 0, 0, false)
+    }
+
+    #[test]
+    fn the_crop_is_drqv2s_grid_sample_at_every_offset() {
+        // Frames as s2v replays them (values 0-255, stacks of 3 RGB frames), at the CPU
+        // presets' and the paper's sizes, every offset in range.
+        for (h, pad) in [(48i64, 2usize), (64, 4), (84, 4)] {
+            let n = 2 * pad as i64 + 1;
+            let shifts: Vec<(i64, i64)> = (0..n * n).map(|k| (k % n, k / n)).collect();
+            let b = shifts.len() as i64;
+            let x = (Tensor::rand([b, 9, h, h], (Kind::Float, Device::Cpu)) * 255.0).round();
+            let ours = shift_by(&x, pad, &shifts, h, h);
+            let reference = shift_by_grid_sample(&x, pad, &shifts);
+            // grid_sample's own float rounding (its interpolation weights are 1 and 0 only up
+            // to about 1e-5) is the whole difference.
+            let diff = (&ours - &reference).abs().max().double_value(&[]);
+            assert!(diff < 0.01, "{h}x{h}, pad {pad}: max abs difference {diff}");
+        }
     }
 
     #[test]
