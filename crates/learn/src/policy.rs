@@ -7,9 +7,7 @@ use std::path::{Path, PathBuf};
 
 use tch::{Device, Kind, Tensor};
 
-use crate::checkpoint::{
-    read_sidecar, resolve, CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar,
-};
+use crate::checkpoint::{CheckpointError, CheckpointKind, Loaded, PolicySpec, Sidecar};
 use crate::config::PixelEnvConfig;
 use crate::nets::visual::{VisualInput, VisualPolicy};
 use crate::nets::{init_rng, GaussianActor};
@@ -86,16 +84,12 @@ enum StateNet {
 
 impl StatePolicy {
     pub fn load(path: &Path, device: Device) -> Result<Self, CheckpointError> {
-        let sidecar_path = resolve(path)?;
-        let kind = read_sidecar(&sidecar_path)?.kind;
-        if !kind.is_state_policy() {
-            return Err(CheckpointError::WrongKind {
-                path: sidecar_path.display().to_string(),
-                found: kind.describe().to_string(),
-                wanted: "a state teacher (SAC or PPO)".into(),
-            });
-        }
-        Self::from_loaded(&Loaded::open(&sidecar_path)?, device)
+        let loaded = Loaded::open_kind(
+            path,
+            &[CheckpointKind::SacTeacher, CheckpointKind::PpoTeacher],
+            "a state teacher (SAC or PPO)",
+        )?;
+        Self::from_loaded(&loaded, device)
     }
 
     /// The policy of an opened state checkpoint (SAC or PPO).

@@ -768,6 +768,19 @@ fn settle(
     Ok(())
 }
 
+/// The sidecar of the algorithm's policy as it is now (a checkpoint adds its training state).
+fn sidecar_now<A: Algorithm>(
+    cfg: &A::Config,
+    spec: &TaskSpec,
+    algo: &A,
+    p: &LoopProgress,
+) -> Sidecar {
+    let mut sidecar = Sidecar::new(A::KIND, spec, cfg.action_repeat(), algo.policy_spec());
+    sidecar.env_steps = p.env_steps;
+    sidecar.updates = p.updates;
+    sidecar
+}
+
 /// The acting policy as it is now, as an in-memory checkpoint with its own copy of the
 /// weights (training goes on changing the originals).
 fn snapshot<A: Algorithm>(
@@ -778,9 +791,7 @@ fn snapshot<A: Algorithm>(
     run_dir: &Path,
 ) -> Loaded {
     let state = algo.save(false);
-    let mut sidecar = Sidecar::new(A::KIND, spec, cfg.action_repeat(), algo.policy_spec());
-    sidecar.env_steps = p.env_steps;
-    sidecar.updates = p.updates;
+    let sidecar = sidecar_now(cfg, spec, algo, p);
     let tensors = state
         .tensors
         .into_iter()
@@ -875,9 +886,7 @@ where
     A::Config: Serialize,
 {
     let state = algo.save(cfg.run().save_buffer);
-    let mut sidecar = Sidecar::new(A::KIND, spec, cfg.action_repeat(), algo.policy_spec());
-    sidecar.env_steps = p.env_steps;
-    sidecar.updates = p.updates;
+    let mut sidecar = sidecar_now(cfg, spec, algo, p);
     sidecar.training = serde_json::to_value(TrainingState {
         config: cfg,
         progress: p.clone(),
